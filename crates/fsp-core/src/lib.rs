@@ -1,3 +1,5 @@
 //! fsp-core: the speech model of fsp (paper §3), its builder, landmarks, camera and adaptation.
+pub mod camera;
 pub mod model;
+pub use camera::{Camera, Pose};
 pub use model::{Mode, SpeechModel, SurfacePoint};

@@ -1,1 +1,2 @@
-//! fsp-track
+//! fsp-track: Levenberg–Marquardt (paper eqs. 12–14), landmark fitting (§3.2) and photometric
+//! tracking (§4).
