@@ -1,5 +1,6 @@
 //! fsp-core: the speech model of fsp (paper §3), its builder, landmarks, camera and adaptation.
 pub mod camera;
+pub mod landmarks;
 pub mod model;
 pub use camera::{Camera, Pose};
 pub use model::{Mode, SpeechModel, SurfacePoint};

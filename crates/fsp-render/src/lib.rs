@@ -1,1 +1,2 @@
 //! fsp-render
+pub use wgpu;
