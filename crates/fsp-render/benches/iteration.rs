@@ -1,1 +1,79 @@
-fn main() {}
+//! One tracker iteration on the GPU, median of many runs; prints a markdown table.
+//! `cargo bench -p fsp-render --bench iteration` (not a timed test).
+//!
+//! Analytic iteration = upload positions + per-vertex Jacobians, render, per-pixel Jacobian
+//! reduction, fixed-order sum, readback of the 320-byte result. FD iteration = 11 renders +
+//! finite-difference reduction + the same sum and readback.
+
+use std::time::Instant;
+
+use fsp_render::synthetic::{background, smooth_texture, Camera, SyntheticFace};
+use fsp_render::{GpuContext, GpuRenderer, RobustParams, TextureLayer, Viewport, DEFAULT_MARGIN, FD_RENDERS};
+
+fn median_ms(runs: usize, mut f: impl FnMut()) -> f64 {
+    for _ in 0..5 {
+        f();
+    }
+    let mut t: Vec<f64> = (0..runs)
+        .map(|_| {
+            let s = Instant::now();
+            f();
+            s.elapsed().as_secs_f64() * 1e3
+        })
+        .collect();
+    t.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    t[runs / 2]
+}
+
+fn main() {
+    let ctx = GpuContext::new_for_tests().unwrap_or_else(|e| panic!("{e}"));
+    let face = SyntheticFace::new(64, 128);
+    let texture = smooth_texture(256, 256, 0);
+    let robust = RobustParams::default();
+    println!("adapter: {}\n", ctx.describe());
+    println!("mesh: {} vertices, {} triangles\n", face.rest.len(), face.triangles.len());
+    println!("| face crop | viewport (px) | covered px | analytic median (ms) | FD (11 renders) median (ms) | FD / analytic |");
+    println!("| --- | --- | --- | --- | --- | --- |");
+    for size in [96.0, 160.0, 256.0] {
+        let cam = Camera::centred(800.0, 384, 384);
+        let mut p = SyntheticFace::pose_at_depth(SyntheticFace::depth_for_width(&cam, size));
+        p[1] = -0.1;
+        let pos = face.project(&cam, &p);
+        let jac = face.jacobians(&cam, &p);
+        let layer = TextureLayer { image: &texture, uvs: &face.uvs };
+        let mut r = GpuRenderer::new(&ctx, pos.len(), &face.triangles, &[layer]).unwrap();
+        let frame = background(384, 384);
+        r.set_frame(&ctx, &frame).unwrap();
+        let vp = Viewport::around(&pos, 384, 384, DEFAULT_MARGIN);
+        let mut count = 0;
+        let analytic = median_ms(101, || {
+            count = r.reduce_analytic(&ctx, &pos, &[1.0], &jac, &robust).unwrap().count;
+        });
+        let fd = if size == 160.0 {
+            let sets: Vec<Vec<[f32; 3]>> = (0..FD_RENDERS)
+                .map(|j| {
+                    let mut q = p;
+                    if j > 0 {
+                        q[j - 1] += 1e-3;
+                    }
+                    face.project(&cam, &q)
+                })
+                .collect();
+            let refs: Vec<&[[f32; 3]]> = sets.iter().map(|v| v.as_slice()).collect();
+            let steps = [1e-3f32; 10];
+            Some(median_ms(31, || {
+                r.reduce_fd(&ctx, &refs, &steps, &[1.0], &robust).unwrap();
+            }))
+        } else {
+            None
+        };
+        let (fd_s, ratio) = match fd {
+            Some(f) => (format!("{f:.2}"), format!("{:.1}x", f / analytic)),
+            None => ("–".into(), "–".into()),
+        };
+        println!(
+            "| {size}² | {}×{} | {count} | {analytic:.2} | {fd_s} | {ratio} |",
+            vp.width, vp.height
+        );
+    }
+}

@@ -1,2 +1,33 @@
-//! fsp-render
+//! fsp-render: headless rendering of a screen-space textured triangle mesh and the photometric
+//! reductions of Reveret & Essa (2001) for the analysis-by-synthesis tracker.
+//!
+//! * [`GpuContext`] — instance, adapter, device, queue; made once and passed around.
+//! * [`GpuRenderer`] — a mesh with 1..=6 blended textures (eqs. 15–16) on the GPU: per-pixel
+//!   render (colour, coverage, triangle id, perspective-correct barycentrics), the analytic
+//!   reduction (one render) and the paper's finite-difference reduction (11 renders) into
+//!   [`Normal`] = (E = Σρ, g = Σ w Jᵀr, H = Σ w JᵀJ, count).
+//! * [`cpu`] — the plain-CPU reference rasteriser and reducer with the same conventions
+//!   (test oracle, CPU fallback, supersampled ground truth).
+//! * [`images`] — pictures for people: textured model over a frame, wire-frame, shaded model.
+//! * [`synthetic`] — a procedurally made "face" (ellipsoid cap, pinhole camera, smooth texture)
+//!   for tests and benchmarks.
+//!
+//! The crate takes screen-space geometry only; see [`types`] for the conventions.
+
+pub mod context;
+pub mod cpu;
+pub mod error;
+pub mod gpu;
+pub mod images;
+pub mod pod;
+pub mod synthetic;
+pub mod types;
+
+pub use context::{GpuContext, GpuOptions};
+pub use error::{RenderError, Result};
+pub use gpu::{GpuRenderer, FD_RENDERS};
+pub use types::{
+    expand_upper, Normal, RenderOutput, RobustParams, TextureLayer, VertexJacobian, Viewport,
+    DEFAULT_MARGIN, MAX_TEXTURES, NH, NO_TRIANGLE, NPARAMS,
+};
 pub use wgpu;

@@ -1,0 +1,76 @@
+// Analytic photometric reduction (appended to reduce_common.wgsl).
+//
+// For each covered pixel x of the viewport:
+//   ∇Î(x): central differences of the rendered colour, one-sided where a neighbour is not
+//          covered (or outside the viewport), zero if neither neighbour is covered;
+//   dP/dp(x) = Σ_i b_i dP_i/dp over the 3 vertices of the visible triangle (2 × 10);
+//   J = −∇Î(x) · dP/dp(x), i.e. J_c = −(∂_x Î_c · dx/dp + ∂_y Î_c · dy/dp).
+
+@group(0) @binding(3) var colour_tex: texture_2d<f32>;
+@group(0) @binding(4) var id_tex: texture_2d<u32>;
+@group(0) @binding(5) var<storage, read> triangles: array<u32>;
+@group(0) @binding(6) var<storage, read> vjac: array<vec4<f32>>;
+
+// Colour at (x, y) with coverage in .a (0 outside the viewport).
+fn rendered(x: i32, y: i32) -> vec4<f32> {
+    if (x < 0 || y < 0 || x >= i32(ru.geom.x) || y >= i32(ru.geom.y)) {
+        return vec4<f32>(0.0);
+    }
+    return textureLoad(colour_tex, vec2<i32>(x, y), 0);
+}
+
+// Derivative along one axis from the centre c and neighbours m (−1) and p (+1).
+fn diff(c: vec3<f32>, m: vec4<f32>, p: vec4<f32>) -> vec3<f32> {
+    let hm = m.a > 0.5;
+    let hp = p.a > 0.5;
+    if (hm && hp) {
+        return 0.5 * (p.rgb - m.rgb);
+    }
+    if (hp) {
+        return p.rgb - c;
+    }
+    if (hm) {
+        return c - m.rgb;
+    }
+    return vec3<f32>(0.0);
+}
+
+@compute @workgroup_size(64)
+fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let tid = gid.x;
+    let width = ru.geom.x;
+    let total = ru.geom.x * ru.geom.y;
+    for (var k = tid; k < total; k += NTHREADS) {
+        let x = i32(k % width);
+        let y = i32(k / width);
+        let ids = textureLoad(id_tex, vec2<i32>(x, y), 0);
+        if (ids.x == 0u) {
+            continue;
+        }
+        let c = textureLoad(colour_tex, vec2<i32>(x, y), 0).rgb;
+        let gx = diff(c, rendered(x - 1, y), rendered(x + 1, y));
+        let gy = diff(c, rendered(x, y - 1), rendered(x, y + 1));
+        let r = c - frame_colour(x, y);
+        let w = add_residual(r);
+
+        let t = 3u * (ids.x - 1u);
+        let b = bitcast<vec3<f32>>(ids.yzw);
+        let o0 = 6u * triangles[t];
+        let o1 = 6u * triangles[t + 1u];
+        let o2 = 6u * triangles[t + 2u];
+        var dp: array<vec4<f32>, 6>;
+        for (var s = 0u; s < 6u; s++) {
+            dp[s] = b.x * vjac[o0 + s] + b.y * vjac[o1 + s] + b.z * vjac[o2 + s];
+        }
+        // Rows J_c = −(gx_c dx/dp + gy_c dy/dp).
+        for (var ch = 0u; ch < 3u; ch++) {
+            let ax = -gx[ch];
+            let ay = -gy[ch];
+            let a = ax * dp[0] + ay * dp[3];
+            let bb = ax * dp[1] + ay * dp[4];
+            let d = ax * dp[2].xy + ay * dp[5].xy;
+            add_row(a, bb, d, w, r[ch]);
+        }
+    }
+    write_partials(tid);
+}

@@ -1,0 +1,51 @@
+// Finite-difference photometric reduction, the paper's way (appended to reduce_common.wgsl).
+//
+// Layer 0 of fd_tex is the render at p, layer j (1..10) the render at p + h_j e_j, all in the
+// same viewport. Over pixels covered in layer 0: column j of J is (Î_j − Î_0) / h_j; where the
+// pixel is not covered in layer j that column is 0 for this pixel (the perturbed model no longer
+// sees it, so the difference would measure the background, not the model).
+
+@group(0) @binding(3) var fd_tex: texture_2d_array<f32>;
+
+fn column(x: i32, y: i32, j: u32, base: vec3<f32>, inv_h: f32) -> vec3<f32> {
+    let c = textureLoad(fd_tex, vec2<i32>(x, y), j + 1u, 0);
+    if (c.a > 0.5) {
+        return (c.rgb - base) * inv_h;
+    }
+    return vec3<f32>(0.0);
+}
+
+@compute @workgroup_size(64)
+fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let tid = gid.x;
+    let width = ru.geom.x;
+    let total = ru.geom.x * ru.geom.y;
+    for (var k = tid; k < total; k += NTHREADS) {
+        let x = i32(k % width);
+        let y = i32(k / width);
+        let base4 = textureLoad(fd_tex, vec2<i32>(x, y), 0u, 0);
+        if (base4.a < 0.5) {
+            continue;
+        }
+        let base = base4.rgb;
+        let r = base - frame_colour(x, y);
+        let w = add_residual(r);
+        let c0 = column(x, y, 0u, base, ru.inv_h[0].x);
+        let c1 = column(x, y, 1u, base, ru.inv_h[0].y);
+        let c2 = column(x, y, 2u, base, ru.inv_h[0].z);
+        let c3 = column(x, y, 3u, base, ru.inv_h[0].w);
+        let c4 = column(x, y, 4u, base, ru.inv_h[1].x);
+        let c5 = column(x, y, 5u, base, ru.inv_h[1].y);
+        let c6 = column(x, y, 6u, base, ru.inv_h[1].z);
+        let c7 = column(x, y, 7u, base, ru.inv_h[1].w);
+        let c8 = column(x, y, 8u, base, ru.inv_h[2].x);
+        let c9 = column(x, y, 9u, base, ru.inv_h[2].y);
+        for (var ch = 0u; ch < 3u; ch++) {
+            let a = vec4<f32>(c0[ch], c1[ch], c2[ch], c3[ch]);
+            let b = vec4<f32>(c4[ch], c5[ch], c6[ch], c7[ch]);
+            let d = vec2<f32>(c8[ch], c9[ch]);
+            add_row(a, b, d, w, r[ch]);
+        }
+    }
+    write_partials(tid);
+}
