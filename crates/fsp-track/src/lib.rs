@@ -1,2 +1,5 @@
 //! fsp-track: Levenberg–Marquardt (paper eqs. 12–14), landmark fitting (§3.2) and photometric
 //! tracking (§4).
+
+pub mod output;
+pub mod video;

@@ -1,0 +1,377 @@
+//! Result writers: one [`FrameRecord`] per tracked frame, as CSV or JSON, written atomically.
+//!
+//! CSV: a header of exactly [`CSV_COLUMNS`], one row per frame; `converged` is `1`/`0`; a value
+//! that is NaN in memory (a lost frame's parameters) is an empty cell. JSON:
+//! `{"meta": TrackMeta, "columns": [...], "frames": [{column: value, ...}, ...]}` with NaN
+//! written as `null`.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Deserializer, Serialize};
+
+/// The CSV columns, in order.
+pub const CSV_COLUMNS: [&str; 20] = [
+    "frame",
+    "time_s",
+    "jaw_opening",
+    "lip_rounding",
+    "lip_closure",
+    "lip_raising",
+    "rot_x_deg",
+    "rot_y_deg",
+    "rot_z_deg",
+    "tx",
+    "ty",
+    "tz",
+    "cost",
+    "iterations",
+    "pixels",
+    "converged",
+    "lip_aperture_mm",
+    "lip_width_mm",
+    "lip_protrusion_mm",
+    "jaw_drop_mm",
+];
+
+/// What was measured on one frame. NaN marks a value not measured (a lost frame).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct FrameRecord {
+    pub frame: usize,
+    #[serde(deserialize_with = "nan_if_null")]
+    pub time_s: f64,
+    /// Facial speech parameters (σ units).
+    #[serde(deserialize_with = "nan_if_null")]
+    pub jaw_opening: f64,
+    #[serde(deserialize_with = "nan_if_null")]
+    pub lip_rounding: f64,
+    #[serde(deserialize_with = "nan_if_null")]
+    pub lip_closure: f64,
+    #[serde(deserialize_with = "nan_if_null")]
+    pub lip_raising: f64,
+    /// Head rotation (degrees) and translation (mm, camera frame).
+    #[serde(deserialize_with = "nan_if_null")]
+    pub rot_x_deg: f64,
+    #[serde(deserialize_with = "nan_if_null")]
+    pub rot_y_deg: f64,
+    #[serde(deserialize_with = "nan_if_null")]
+    pub rot_z_deg: f64,
+    #[serde(deserialize_with = "nan_if_null")]
+    pub tx: f64,
+    #[serde(deserialize_with = "nan_if_null")]
+    pub ty: f64,
+    #[serde(deserialize_with = "nan_if_null")]
+    pub tz: f64,
+    /// Final objective E (eq. 9), LM iterations, pixels the model covered, LM convergence.
+    #[serde(deserialize_with = "nan_if_null")]
+    pub cost: f64,
+    pub iterations: u32,
+    pub pixels: u64,
+    pub converged: bool,
+    /// Articulatory measurements on the fitted mesh (mm).
+    #[serde(deserialize_with = "nan_if_null")]
+    pub lip_aperture_mm: f64,
+    #[serde(deserialize_with = "nan_if_null")]
+    pub lip_width_mm: f64,
+    #[serde(deserialize_with = "nan_if_null")]
+    pub lip_protrusion_mm: f64,
+    #[serde(deserialize_with = "nan_if_null")]
+    pub jaw_drop_mm: f64,
+}
+
+fn nan_if_null<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
+}
+
+impl FrameRecord {
+    /// A frame where tracking was lost: every measured value NaN, 0 iterations and pixels.
+    pub fn lost(frame: usize, time_s: f64) -> FrameRecord {
+        let nan = f64::NAN;
+        FrameRecord {
+            frame,
+            time_s,
+            jaw_opening: nan,
+            lip_rounding: nan,
+            lip_closure: nan,
+            lip_raising: nan,
+            rot_x_deg: nan,
+            rot_y_deg: nan,
+            rot_z_deg: nan,
+            tx: nan,
+            ty: nan,
+            tz: nan,
+            cost: nan,
+            iterations: 0,
+            pixels: 0,
+            converged: false,
+            lip_aperture_mm: nan,
+            lip_width_mm: nan,
+            lip_protrusion_mm: nan,
+            jaw_drop_mm: nan,
+        }
+    }
+
+    /// True when the speech parameters were not measured.
+    pub fn is_lost(&self) -> bool {
+        self.jaw_opening.is_nan()
+    }
+
+    /// The f64 columns in CSV order, with the columns before them (`frame`) and the integer and
+    /// bool columns left out.
+    fn floats(&self) -> [f64; 16] {
+        [
+            self.time_s,
+            self.jaw_opening,
+            self.lip_rounding,
+            self.lip_closure,
+            self.lip_raising,
+            self.rot_x_deg,
+            self.rot_y_deg,
+            self.rot_z_deg,
+            self.tx,
+            self.ty,
+            self.tz,
+            self.cost,
+            self.lip_aperture_mm,
+            self.lip_width_mm,
+            self.lip_protrusion_mm,
+            self.jaw_drop_mm,
+        ]
+    }
+
+    /// Equal field by field, NaN equal to NaN (for tests and comparisons).
+    pub fn same_as(&self, other: &FrameRecord) -> bool {
+        let eq = |a: f64, b: f64| a == b || (a.is_nan() && b.is_nan());
+        self.frame == other.frame
+            && self.iterations == other.iterations
+            && self.pixels == other.pixels
+            && self.converged == other.converged
+            && self
+                .floats()
+                .iter()
+                .zip(other.floats())
+                .all(|(&a, b)| eq(a, b))
+    }
+}
+
+/// Pinhole intrinsics (pixels) of the camera the video was tracked with.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CameraMeta {
+    pub fx: f64,
+    pub fy: f64,
+    pub cx: f64,
+    pub cy: f64,
+}
+
+/// What a result file was made from and how.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrackMeta {
+    pub fsp_version: String,
+    pub model_id: String,
+    pub video: String,
+    pub width: u32,
+    pub height: u32,
+    pub fps: f64,
+    pub camera: CameraMeta,
+    /// Subject adaptation details (free form).
+    pub subject: serde_json::Value,
+    /// Tracking options used (free form).
+    pub options: serde_json::Value,
+}
+
+/// Why a result file could not be written or read.
+#[derive(Debug, thiserror::Error)]
+pub enum OutputError {
+    #[error("cannot write {path}: {source}; check that the folder exists and is writable")]
+    Write {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("cannot read {path}: {source}")]
+    Read {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("{path} line {line}: {message}; expected an fsp result CSV with columns {cols}", cols = CSV_COLUMNS.join(","))]
+    Csv {
+        path: PathBuf,
+        line: usize,
+        message: String,
+    },
+    #[error("{path} is not an fsp result JSON: {message}")]
+    Json { path: PathBuf, message: String },
+}
+
+/// Writes `bytes` to `path` atomically: a temporary file in the same folder, then a rename. On
+/// failure no file is left behind.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), OutputError> {
+    let err = |source| OutputError::Write {
+        path: path.to_path_buf(),
+        source,
+    };
+    let dir = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    let mut tmp = tempfile::NamedTempFile::new_in(dir).map_err(err)?;
+    tmp.write_all(bytes).map_err(err)?;
+    tmp.as_file().sync_all().map_err(err)?;
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        let perms = std::fs::Permissions::from_mode(0o644);
+        tmp.as_file().set_permissions(perms).map_err(err)?;
+    }
+    tmp.persist(path).map_err(|e| err(e.error))?;
+    Ok(())
+}
+
+fn cell(v: f64) -> String {
+    if v.is_nan() {
+        String::new()
+    } else {
+        format!("{v}")
+    }
+}
+
+/// The CSV text of `records` (header + one line per record).
+pub fn to_csv_string(records: &[FrameRecord]) -> String {
+    let mut out = CSV_COLUMNS.join(",");
+    out.push('\n');
+    for r in records {
+        let f = r.floats();
+        let mut row: Vec<String> = Vec::with_capacity(CSV_COLUMNS.len());
+        row.push(r.frame.to_string());
+        row.extend(f[..12].iter().map(|&v| cell(v)));
+        row.push(r.iterations.to_string());
+        row.push(r.pixels.to_string());
+        row.push(if r.converged { "1" } else { "0" }.to_string());
+        row.extend(f[12..].iter().map(|&v| cell(v)));
+        out.push_str(&row.join(","));
+        out.push('\n');
+    }
+    out
+}
+
+/// Writes `records` as CSV, atomically.
+pub fn write_csv(path: impl AsRef<Path>, records: &[FrameRecord]) -> Result<(), OutputError> {
+    write_atomic(path.as_ref(), to_csv_string(records).as_bytes())
+}
+
+/// Parses a CSV written by [`write_csv`] (empty cells become NaN).
+pub fn read_csv(path: impl AsRef<Path>) -> Result<Vec<FrameRecord>, OutputError> {
+    let path = path.as_ref();
+    let text = std::fs::read_to_string(path).map_err(|source| OutputError::Read {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    parse_csv(&text).map_err(|(line, message)| OutputError::Csv {
+        path: path.to_path_buf(),
+        line,
+        message,
+    })
+}
+
+/// Parses CSV text; errors are `(1-based line, message)`.
+pub fn parse_csv(text: &str) -> Result<Vec<FrameRecord>, (usize, String)> {
+    let mut lines = text.lines().enumerate();
+    let header = lines.next().map(|(_, l)| l.trim()).unwrap_or("");
+    if header != CSV_COLUMNS.join(",") {
+        return Err((1, format!("unexpected header {header:?}")));
+    }
+    let mut records = Vec::new();
+    for (i, line) in lines {
+        let line_no = i + 1;
+        if line.trim().is_empty() {
+            continue;
+        }
+        let cells: Vec<&str> = line.split(',').map(str::trim).collect();
+        if cells.len() != CSV_COLUMNS.len() {
+            let msg = format!("{} cells, expected {}", cells.len(), CSV_COLUMNS.len());
+            return Err((line_no, msg));
+        }
+        let bad = |col: usize| {
+            (
+                line_no,
+                format!("bad {} value {:?}", CSV_COLUMNS[col], cells[col]),
+            )
+        };
+        let float = |col: usize| -> Result<f64, (usize, String)> {
+            match cells[col] {
+                "" => Ok(f64::NAN),
+                s => s.parse().map_err(|_| bad(col)),
+            }
+        };
+        let converged = match cells[15] {
+            "1" => true,
+            "0" => false,
+            _ => return Err(bad(15)),
+        };
+        records.push(FrameRecord {
+            frame: cells[0].parse().map_err(|_| bad(0))?,
+            time_s: float(1)?,
+            jaw_opening: float(2)?,
+            lip_rounding: float(3)?,
+            lip_closure: float(4)?,
+            lip_raising: float(5)?,
+            rot_x_deg: float(6)?,
+            rot_y_deg: float(7)?,
+            rot_z_deg: float(8)?,
+            tx: float(9)?,
+            ty: float(10)?,
+            tz: float(11)?,
+            cost: float(12)?,
+            iterations: cells[13].parse().map_err(|_| bad(13))?,
+            pixels: cells[14].parse().map_err(|_| bad(14))?,
+            converged,
+            lip_aperture_mm: float(16)?,
+            lip_width_mm: float(17)?,
+            lip_protrusion_mm: float(18)?,
+            jaw_drop_mm: float(19)?,
+        });
+    }
+    Ok(records)
+}
+
+#[derive(Serialize)]
+struct JsonOut<'a> {
+    meta: &'a TrackMeta,
+    columns: [&'static str; 20],
+    frames: &'a [FrameRecord],
+}
+
+#[derive(Deserialize)]
+struct JsonIn {
+    meta: TrackMeta,
+    frames: Vec<FrameRecord>,
+}
+
+/// Writes `{"meta", "columns", "frames"}` JSON (NaN as null), atomically.
+pub fn write_json(
+    path: impl AsRef<Path>,
+    meta: &TrackMeta,
+    records: &[FrameRecord],
+) -> Result<(), OutputError> {
+    let doc = JsonOut {
+        meta,
+        columns: CSV_COLUMNS,
+        frames: records,
+    };
+    let mut text = serde_json::to_string_pretty(&doc).expect("results serialise");
+    text.push('\n');
+    write_atomic(path.as_ref(), text.as_bytes())
+}
+
+/// Reads a file written by [`write_json`] (null becomes NaN).
+pub fn read_json(path: impl AsRef<Path>) -> Result<(TrackMeta, Vec<FrameRecord>), OutputError> {
+    let path = path.as_ref();
+    let text = std::fs::read_to_string(path).map_err(|source| OutputError::Read {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let doc: JsonIn = serde_json::from_str(&text).map_err(|e| OutputError::Json {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    })?;
+    Ok((doc.meta, doc.frames))
+}

@@ -1,0 +1,387 @@
+//! Video input and output through the `ffmpeg`/`ffprobe` programs (subprocesses, no FFI).
+//!
+//! [`VideoSource::open`] takes a video file, a folder of numbered images or one image;
+//! [`VideoSource::frames`] streams [`Frame`]s (RGB, presentation time from the container), one at
+//! a time, never holding the whole video. [`VideoWriter`] pipes RGB frames into ffmpeg to write
+//! an H.264 mp4 atomically.
+
+mod decode;
+mod writer;
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+
+use image::RgbImage;
+
+use decode::FfmpegReader;
+pub use writer::{VideoWriter, VideoWriterOptions};
+
+/// Frame rate given to a folder of images or a single image unless told otherwise.
+pub const DEFAULT_IMAGE_FPS: f64 = 25.0;
+const INSTALL: &str = "install it with `apt-get install ffmpeg`";
+
+/// What went wrong reading or writing video, naming the input and the fix.
+#[derive(Debug, thiserror::Error)]
+pub enum VideoError {
+    #[error("{0} does not exist: check the path")]
+    Missing(PathBuf),
+    #[error("`{0}` was not found on PATH: {INSTALL}")]
+    FfmpegMissing(&'static str),
+    #[error("{path} is not a video ffprobe can read ({detail}): give a video file (mp4, mov, mkv, mpg, ...), a folder of numbered images or a png/jpg image")]
+    NotAVideo { path: PathBuf, detail: String },
+    #[error("{0} has no video stream (audio only?): give a file with video")]
+    NoVideoStream(PathBuf),
+    #[error("{0} is empty (0 bytes): copy or export the video again")]
+    Empty(PathBuf),
+    #[error("{path} is corrupt or truncated: {detail}; copy or export the video again")]
+    Corrupt { path: PathBuf, detail: String },
+    #[error("folder {0} holds no png/jpg images: put numbered frames (frame_0001.png, ...) in it")]
+    EmptyFolder(PathBuf),
+    #[error("{0} has no number in its name: name every image in the folder with its frame number (frame_0001.png)")]
+    Unnumbered(PathBuf),
+    #[error("{path} is {got:?} (w, h) but {first} is {expected:?}: every image in a folder must have the same size")]
+    DimensionMismatch {
+        path: PathBuf,
+        first: PathBuf,
+        expected: (u32, u32),
+        got: (u32, u32),
+    },
+    #[error("cannot read image {path}: {source}")]
+    Image {
+        path: PathBuf,
+        source: image::ImageError,
+    },
+    #[error(
+        "frame range {start}..{end} is empty: end is exclusive and must be greater than start"
+    )]
+    EmptyRange { start: usize, end: usize },
+    #[error("frame range starts at frame {start}, past the end of {path}: choose a smaller start")]
+    RangePastEnd { path: PathBuf, start: usize },
+    #[error("{what} {path}: {source}")]
+    Io {
+        what: &'static str,
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error(
+        "frame is {got:?} (w, h) but the video {path} is {expected:?}: write frames of one size"
+    )]
+    FrameSize {
+        path: PathBuf,
+        expected: (u32, u32),
+        got: (u32, u32),
+    },
+    #[error("ffmpeg failed writing {path}: {detail}")]
+    Encode { path: PathBuf, detail: String },
+}
+
+type Result<T> = std::result::Result<T, VideoError>;
+
+/// Size, rate and length of a video source.
+#[derive(Debug, Clone, PartialEq)]
+pub struct VideoInfo {
+    pub width: u32,
+    pub height: u32,
+    /// Frames per second (the stream's average rate, else its base rate).
+    pub fps: f64,
+    /// Number of frames when the container says (or for image sources).
+    pub n_frames: Option<u64>,
+    /// Duration in seconds when known.
+    pub duration: Option<f64>,
+}
+
+/// One decoded frame.
+#[derive(Debug, Clone)]
+pub struct Frame {
+    /// 0-based frame number in the source.
+    pub index: usize,
+    /// Presentation time (s) from the container, relative to the file's start; index / fps
+    /// where the container gives none.
+    pub time_s: f64,
+    pub image: RgbImage,
+}
+
+/// Frames `start..end` (start inclusive, end exclusive, None = to the end).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct FrameRange {
+    pub start: usize,
+    pub end: Option<usize>,
+}
+
+impl FrameRange {
+    pub fn all() -> FrameRange {
+        FrameRange::default()
+    }
+    pub fn new(start: usize, end: Option<usize>) -> FrameRange {
+        FrameRange { start, end }
+    }
+}
+
+#[derive(Debug, Clone)]
+enum Kind {
+    /// A video file; `start_time` of the file and of its video stream (s).
+    File { file_start: f64, stream_start: f64 },
+    /// Numbered images sorted by their number.
+    Images(Vec<PathBuf>),
+}
+
+/// A source of frames: a video file, a folder of numbered images or one image.
+#[derive(Debug, Clone)]
+pub struct VideoSource {
+    path: PathBuf,
+    info: VideoInfo,
+    kind: Kind,
+}
+
+impl VideoSource {
+    /// Opens a video file, a folder of numbered png/jpg images or one png/jpg image (images at
+    /// [`DEFAULT_IMAGE_FPS`]).
+    pub fn open(path: impl AsRef<Path>) -> Result<VideoSource> {
+        VideoSource::open_with_fps(path, DEFAULT_IMAGE_FPS)
+    }
+
+    /// As [`open`](Self::open), with the frame rate to give image sources.
+    pub fn open_with_fps(path: impl AsRef<Path>, image_fps: f64) -> Result<VideoSource> {
+        let path = path.as_ref().to_path_buf();
+        let meta = std::fs::metadata(&path).map_err(|_| VideoError::Missing(path.clone()))?;
+        if meta.is_dir() {
+            let files = numbered_images(&path)?;
+            return VideoSource::images(path, files, image_fps);
+        }
+        if is_image(&path) {
+            return VideoSource::images(path.clone(), vec![path], image_fps);
+        }
+        if meta.len() == 0 {
+            return Err(VideoError::Empty(path));
+        }
+        probe(path)
+    }
+
+    fn images(path: PathBuf, files: Vec<PathBuf>, fps: f64) -> Result<VideoSource> {
+        let (width, height) =
+            image::image_dimensions(&files[0]).map_err(|source| VideoError::Image {
+                path: files[0].clone(),
+                source,
+            })?;
+        let n = files.len();
+        let info = VideoInfo {
+            width,
+            height,
+            fps,
+            n_frames: Some(n as u64),
+            duration: Some(n as f64 / fps),
+        };
+        let kind = Kind::Images(files);
+        Ok(VideoSource { path, info, kind })
+    }
+
+    pub fn info(&self) -> &VideoInfo {
+        &self.info
+    }
+
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Streams the frames of `range`. A late start in a video file is reached by seeking.
+    pub fn frames(&self, range: FrameRange) -> Result<FrameReader> {
+        if let Some(end) = range.end {
+            if end <= range.start {
+                return Err(VideoError::EmptyRange {
+                    start: range.start,
+                    end,
+                });
+            }
+        }
+        let inner = match &self.kind {
+            Kind::Images(files) => {
+                if range.start >= files.len() {
+                    return Err(VideoError::RangePastEnd {
+                        path: self.path.clone(),
+                        start: range.start,
+                    });
+                }
+                let end = range.end.unwrap_or(usize::MAX).min(files.len());
+                Inner::Images {
+                    files: files[..end].to_vec(),
+                    next: range.start,
+                }
+            }
+            Kind::File { .. } => Inner::Ffmpeg(FfmpegReader::spawn(self, range)?),
+        };
+        Ok(FrameReader {
+            source: self.clone(),
+            inner,
+        })
+    }
+}
+
+fn is_image(path: &Path) -> bool {
+    let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("");
+    matches!(ext.to_ascii_lowercase().as_str(), "png" | "jpg" | "jpeg")
+}
+
+/// The last run of digits in the file stem: `frame_0012.png` → 12.
+fn file_number(path: &Path) -> Option<u64> {
+    let stem = path.file_stem()?.to_str()?;
+    let end = stem.rfind(|c: char| c.is_ascii_digit())? + 1;
+    let start = stem[..end]
+        .rfind(|c: char| !c.is_ascii_digit())
+        .map_or(0, |i| i + 1);
+    stem[start..end].parse().ok()
+}
+
+fn numbered_images(dir: &Path) -> Result<Vec<PathBuf>> {
+    let io = |source| VideoError::Io {
+        what: "cannot list the image folder",
+        path: dir.to_path_buf(),
+        source,
+    };
+    let mut numbered = Vec::new();
+    for entry in std::fs::read_dir(dir).map_err(io)? {
+        let path = entry.map_err(io)?.path();
+        if path.is_file() && is_image(&path) {
+            let n = file_number(&path).ok_or_else(|| VideoError::Unnumbered(path.clone()))?;
+            numbered.push((n, path));
+        }
+    }
+    if numbered.is_empty() {
+        return Err(VideoError::EmptyFolder(dir.to_path_buf()));
+    }
+    numbered.sort();
+    Ok(numbered.into_iter().map(|(_, p)| p).collect())
+}
+
+fn spawn_error(program: &'static str, e: std::io::Error, path: &Path) -> VideoError {
+    if e.kind() == std::io::ErrorKind::NotFound {
+        VideoError::FfmpegMissing(program)
+    } else {
+        VideoError::Io {
+            what: "cannot run ffmpeg for",
+            path: path.to_path_buf(),
+            source: e,
+        }
+    }
+}
+
+fn parse_rate(s: Option<&str>) -> Option<f64> {
+    let (n, d) = s?.split_once('/')?;
+    let (n, d): (f64, f64) = (n.parse().ok()?, d.parse().ok()?);
+    (n > 0.0 && d > 0.0).then(|| n / d)
+}
+
+fn probe(path: PathBuf) -> Result<VideoSource> {
+    let out = Command::new("ffprobe")
+        .args(["-v", "error", "-select_streams", "v:0", "-show_entries"])
+        .arg("stream=width,height,r_frame_rate,avg_frame_rate,nb_frames,duration,start_time:format=duration,start_time")
+        .args(["-of", "json"])
+        .arg(&path)
+        .stdin(Stdio::null())
+        .output()
+        .map_err(|e| spawn_error("ffprobe", e, &path))?;
+    let stderr = String::from_utf8_lossy(&out.stderr).trim().to_string();
+    if !out.status.success() {
+        let detail = last_line(&stderr);
+        return Err(VideoError::NotAVideo { path, detail });
+    }
+    let json: serde_json::Value =
+        serde_json::from_slice(&out.stdout).map_err(|e| VideoError::NotAVideo {
+            path: path.clone(),
+            detail: format!("unreadable ffprobe output: {e}"),
+        })?;
+    let Some(stream) = json["streams"].get(0) else {
+        return Err(VideoError::NoVideoStream(path));
+    };
+    let num = |v: &serde_json::Value| v.as_str().and_then(|s| s.parse::<f64>().ok());
+    let (width, height) = (stream["width"].as_u64(), stream["height"].as_u64());
+    let (Some(width), Some(height)) = (width, height) else {
+        let detail = "ffprobe reports no frame size".to_string();
+        return Err(VideoError::Corrupt { path, detail });
+    };
+    let fps = parse_rate(stream["avg_frame_rate"].as_str())
+        .or_else(|| parse_rate(stream["r_frame_rate"].as_str()))
+        .unwrap_or(DEFAULT_IMAGE_FPS);
+    let info = VideoInfo {
+        width: width as u32,
+        height: height as u32,
+        fps,
+        n_frames: stream["nb_frames"].as_str().and_then(|s| s.parse().ok()),
+        duration: num(&stream["duration"]).or_else(|| num(&json["format"]["duration"])),
+    };
+    let file_start = num(&json["format"]["start_time"]).unwrap_or(0.0);
+    let stream_start = num(&stream["start_time"]).unwrap_or(file_start);
+    let kind = Kind::File {
+        file_start,
+        stream_start,
+    };
+    Ok(VideoSource { path, info, kind })
+}
+
+fn last_line(s: &str) -> String {
+    s.lines().last().unwrap_or("no message").trim().to_string()
+}
+
+/// Streams frames; see [`VideoSource::frames`]. Yields `Err` once and then ends when the input
+/// turns out corrupt or truncated (after the frames that did decode) or an image cannot be read.
+#[derive(Debug)]
+pub struct FrameReader {
+    source: VideoSource,
+    inner: Inner,
+}
+
+#[derive(Debug)]
+enum Inner {
+    Ffmpeg(FfmpegReader),
+    Images { files: Vec<PathBuf>, next: usize },
+    Done,
+}
+
+impl Iterator for FrameReader {
+    type Item = Result<Frame>;
+
+    fn next(&mut self) -> Option<Result<Frame>> {
+        let item = match &mut self.inner {
+            Inner::Done => return None,
+            Inner::Ffmpeg(reader) => reader.next_frame(&self.source),
+            Inner::Images { files, next } => {
+                if *next >= files.len() {
+                    None
+                } else {
+                    *next += 1;
+                    Some(read_image(&self.source, &files[*next - 1], *next - 1))
+                }
+            }
+        };
+        if !matches!(item, Some(Ok(_))) {
+            self.inner = Inner::Done;
+        }
+        item
+    }
+}
+
+fn read_image(source: &VideoSource, path: &Path, index: usize) -> Result<Frame> {
+    let image = image::open(path)
+        .map_err(|e| VideoError::Image {
+            path: path.to_path_buf(),
+            source: e,
+        })?
+        .into_rgb8();
+    let expected = (source.info.width, source.info.height);
+    if image.dimensions() != expected {
+        let Kind::Images(files) = &source.kind else {
+            unreachable!("image frames come from image sources")
+        };
+        return Err(VideoError::DimensionMismatch {
+            path: path.to_path_buf(),
+            first: files[0].clone(),
+            expected,
+            got: image.dimensions(),
+        });
+    }
+    let time_s = index as f64 / source.info.fps;
+    Ok(Frame {
+        index,
+        time_s,
+        image,
+    })
+}

@@ -1,0 +1,260 @@
+//! Decoding a video file: an ffmpeg child writing rgb24 frames to a pipe, with each frame's
+//! presentation time parsed from the `showinfo` filter's log.
+
+use std::io::{BufRead, BufReader, Read};
+use std::process::{Child, ChildStdout, Command, Stdio};
+use std::sync::mpsc;
+use std::thread::JoinHandle;
+
+use image::RgbImage;
+
+use super::{spawn_error, Frame, FrameRange, Kind, Result, VideoError, VideoSource};
+
+/// A range start later than this many seconds is reached by seeking (from this much earlier).
+const SEEK_MARGIN_S: f64 = 3.0;
+
+/// An ffmpeg child decoding to rgb24 on stdout, its `showinfo` frame times parsed from stderr.
+#[derive(Debug)]
+pub(super) struct FfmpegReader {
+    child: Child,
+    stdout: BufReader<ChildStdout>,
+    /// One entry per decoded frame: its pts in seconds (None when the container has none).
+    times: mpsc::Receiver<Option<f64>>,
+    peeked: Option<Option<f64>>,
+    log: Option<JoinHandle<Vec<String>>>,
+    range: FrameRange,
+    /// After a seek, frames are numbered from their time rather than by counting.
+    index_from_time: bool,
+    next_index: usize,
+    yielded: usize,
+}
+
+impl FfmpegReader {
+    pub(super) fn spawn(source: &VideoSource, range: FrameRange) -> Result<FfmpegReader> {
+        let seek_to = range.start as f64 / source.info.fps - SEEK_MARGIN_S;
+        if seek_to > 0.0 {
+            let mut reader = FfmpegReader::spawn_with(source, range, Some(seek_to))?;
+            // MPEG-PS seeks are coarse and can land after the target: then decode from the start.
+            if reader.first_index_after_seek(source) <= Some(range.start) {
+                return Ok(reader);
+            }
+        }
+        FfmpegReader::spawn_with(source, range, None)
+    }
+
+    fn spawn_with(source: &VideoSource, range: FrameRange, seek: Option<f64>) -> Result<Self> {
+        let Kind::File { stream_start, .. } = source.kind else {
+            unreachable!("ffmpeg reads video files")
+        };
+        let mut cmd = Command::new("ffmpeg");
+        cmd.args([
+            "-hide_banner",
+            "-nostdin",
+            "-nostats",
+            "-loglevel",
+            "level+info",
+            "-copyts",
+        ]);
+        let filter = match seek {
+            Some(t) => {
+                cmd.args(["-ss", &format!("{t:.6}")]);
+                let t0 = stream_start + (range.start as f64 - 0.5) / source.info.fps;
+                format!("select=gte(t\\,{t0:.6}),showinfo")
+            }
+            None if range.start > 0 => format!("select=gte(n\\,{}),showinfo", range.start),
+            None => "showinfo".to_string(),
+        };
+        cmd.arg("-i").arg(&source.path);
+        cmd.args(["-map", "0:v:0", "-an", "-sn", "-dn", "-vf", &filter]);
+        cmd.args(["-fps_mode", "passthrough"]);
+        if let Some(end) = range.end {
+            cmd.args(["-frames:v", &(end - range.start).to_string()]);
+        }
+        cmd.args(["-f", "rawvideo", "-pix_fmt", "rgb24", "pipe:1"]);
+        let mut child = cmd
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .map_err(|e| spawn_error("ffmpeg", e, &source.path))?;
+        let stdout = BufReader::with_capacity(1 << 20, child.stdout.take().expect("piped"));
+        let stderr = child.stderr.take().expect("piped");
+        let (tx, times) = mpsc::channel();
+        let log = std::thread::spawn(move || read_log(stderr, tx));
+        Ok(FfmpegReader {
+            child,
+            stdout,
+            times,
+            peeked: None,
+            log: Some(log),
+            range,
+            index_from_time: seek.is_some(),
+            next_index: range.start,
+            yielded: 0,
+        })
+    }
+
+    /// The index of the first frame after a seek (None when no frame came).
+    fn first_index_after_seek(&mut self, source: &VideoSource) -> Option<usize> {
+        let t = self.times.recv().ok()?;
+        self.peeked = Some(t);
+        t.map(|t| frame_index(source, t))
+    }
+
+    fn next_time(&mut self) -> Option<f64> {
+        match self.peeked.take() {
+            Some(t) => t,
+            None => self
+                .times
+                .recv_timeout(std::time::Duration::from_secs(10))
+                .ok()
+                .flatten(),
+        }
+    }
+
+    pub(super) fn next_frame(&mut self, source: &VideoSource) -> Option<Result<Frame>> {
+        let (w, h) = (source.info.width, source.info.height);
+        let Kind::File { file_start, .. } = source.kind else {
+            unreachable!("ffmpeg reads video files")
+        };
+        loop {
+            let mut buf = vec![0u8; w as usize * h as usize * 3];
+            match read_full(&mut self.stdout, &mut buf) {
+                Ok(0) => return self.finish(source),
+                Ok(n) if n < buf.len() => {
+                    let detail = format!(
+                        "the decoder's output stopped inside frame {}",
+                        self.next_index
+                    );
+                    return Some(Err(self.failure(source, detail)));
+                }
+                Ok(_) => {}
+                Err(e) => return Some(Err(self.failure(source, e.to_string()))),
+            }
+            let t = self.next_time();
+            let index = match (self.index_from_time, t) {
+                (true, Some(t)) => frame_index(source, t),
+                _ => self.next_index,
+            };
+            self.next_index = index + 1;
+            if index < self.range.start {
+                continue;
+            }
+            if self.range.end.is_some_and(|end| index >= end) {
+                return None;
+            }
+            self.yielded += 1;
+            let time_s = t.map_or(index as f64 / source.info.fps, |t| t - file_start);
+            let image = RgbImage::from_raw(w, h, buf).expect("buffer holds one frame");
+            return Some(Ok(Frame {
+                index,
+                time_s,
+                image,
+            }));
+        }
+    }
+
+    /// Waits for ffmpeg at the end of its output: an error if it failed, gave no frame, or
+    /// reported decode errors (a damaged or truncated file; the frames before were yielded).
+    fn finish(&mut self, source: &VideoSource) -> Option<Result<Frame>> {
+        let status = self.child.wait();
+        let log = self.log.take().map(|h| h.join().unwrap_or_default());
+        let log = log.unwrap_or_default();
+        let corrupt = |detail: String| {
+            Some(Err(VideoError::Corrupt {
+                path: source.path.clone(),
+                detail,
+            }))
+        };
+        if !status.is_ok_and(|s| s.success()) {
+            return corrupt(format!("ffmpeg failed: {}", log.join(" | ")));
+        }
+        if self.yielded == 0 {
+            if self.range.start > 0 && log.is_empty() {
+                return Some(Err(VideoError::RangePastEnd {
+                    path: source.path.clone(),
+                    start: self.range.start,
+                }));
+            }
+            return corrupt(format!("no frame could be decoded ({})", log.join(" | ")));
+        }
+        if !log.is_empty() {
+            let listed = source
+                .info
+                .n_frames
+                .map_or(String::new(), |n| format!(" of {n}"));
+            let detail = format!(
+                "ffmpeg reported decode errors; {} frames{listed} decoded ({})",
+                self.yielded,
+                log.join(" | ")
+            );
+            return corrupt(detail);
+        }
+        None
+    }
+
+    fn failure(&mut self, source: &VideoSource, detail: String) -> VideoError {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+        let log = self.log.take().map(|h| h.join().unwrap_or_default());
+        let log = log.unwrap_or_default().join(" | ");
+        VideoError::Corrupt {
+            path: source.path.clone(),
+            detail: format!("{detail} ({log})"),
+        }
+    }
+}
+
+impl Drop for FfmpegReader {
+    fn drop(&mut self) {
+        if let Ok(None) = self.child.try_wait() {
+            let _ = self.child.kill();
+            let _ = self.child.wait();
+        }
+    }
+}
+
+fn frame_index(source: &VideoSource, t: f64) -> usize {
+    let Kind::File { stream_start, .. } = source.kind else {
+        return 0;
+    };
+    ((t - stream_start) * source.info.fps).round().max(0.0) as usize
+}
+
+/// Reads until `buf` is full or the stream ends; returns the bytes read.
+fn read_full(r: &mut impl Read, buf: &mut [u8]) -> std::io::Result<usize> {
+    let mut n = 0;
+    while n < buf.len() {
+        match r.read(&mut buf[n..]) {
+            Ok(0) => break,
+            Ok(k) => n += k,
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+            Err(e) => return Err(e),
+        }
+    }
+    Ok(n)
+}
+
+/// Parses ffmpeg's log (`-loglevel level+...`): sends each `showinfo` frame's pts_time (None
+/// when it has none) and returns the last error messages.
+pub(super) fn read_log(stderr: impl Read, times: mpsc::Sender<Option<f64>>) -> Vec<String> {
+    let mut errors: Vec<String> = Vec::new();
+    let mut reader = BufReader::new(stderr);
+    let mut line = Vec::new();
+    while reader.read_until(b'\n', &mut line).unwrap_or(0) > 0 {
+        let text = String::from_utf8_lossy(&line).trim().to_string();
+        line.clear();
+        if text.contains("Parsed_showinfo") {
+            if let (true, Some(at)) = (text.contains(" n:"), text.find("pts_time:")) {
+                let value = text[at + 9..].split_whitespace().next().unwrap_or("");
+                let _ = times.send(value.parse::<f64>().ok());
+            }
+        } else if text.contains("[error] ") || text.contains("[fatal] ") {
+            errors.push(text.replace("[error] ", "").replace("[fatal] ", ""));
+            if errors.len() > 4 {
+                errors.remove(0);
+            }
+        }
+    }
+    errors
+}

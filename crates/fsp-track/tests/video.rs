@@ -1,0 +1,337 @@
+//! Video decoding and encoding through ffmpeg (needs the `ffmpeg` package) on a GRID clip
+//! from `../shared/data/grid-s1` (override the shared folder with `FSP_SHARED`).
+
+use std::path::{Path, PathBuf};
+
+use fsp_track::video::{FrameRange, VideoError, VideoSource, VideoWriter, VideoWriterOptions};
+use image::{Rgb, RgbImage};
+
+fn shared() -> PathBuf {
+    std::env::var_os("FSP_SHARED")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared"))
+}
+
+fn grid_clip(name: &str) -> PathBuf {
+    let path = shared().join("data/grid-s1/video").join(name);
+    assert!(path.exists(), "GRID clip {} missing", path.display());
+    path
+}
+
+#[test]
+fn decodes_a_grid_clip() {
+    let source = VideoSource::open(grid_clip("bbaf2n.mpg")).unwrap();
+    let info = source.info();
+    assert_eq!((info.width, info.height), (360, 288));
+    assert_eq!(info.fps, 25.0);
+    assert!((info.duration.unwrap() - 3.0).abs() < 0.05);
+    let mut count = 0;
+    let mut last_time = -1.0;
+    for (i, frame) in source.frames(FrameRange::all()).unwrap().enumerate() {
+        let frame = frame.unwrap();
+        assert_eq!(frame.index, i);
+        assert_eq!(frame.image.dimensions(), (360, 288));
+        assert!(frame.time_s > last_time, "time goes back at frame {i}");
+        assert!(
+            (frame.time_s - i as f64 / 25.0).abs() < 1e-6,
+            "frame {i} at {}",
+            frame.time_s
+        );
+        last_time = frame.time_s;
+        count += 1;
+    }
+    assert_eq!(count, 75);
+}
+
+fn collect(source: &VideoSource, range: FrameRange) -> Vec<fsp_track::video::Frame> {
+    source
+        .frames(range)
+        .unwrap()
+        .collect::<Result<Vec<_>, _>>()
+        .unwrap()
+}
+
+#[test]
+fn a_range_gives_the_same_frames_as_a_full_decode() {
+    let source = VideoSource::open(grid_clip("bbaf2n.mpg")).unwrap();
+    let all = collect(&source, FrameRange::all());
+    // Short start (no seek), a late start (seeks, 3 s margin: frames ≥ 75 needed for a seek in a
+    // 3 s clip, so this also covers the coarse-seek fallback), an open end.
+    for range in [FrameRange::new(10, Some(15)), FrameRange::new(70, None)] {
+        let part = collect(&source, range);
+        let end = range.end.unwrap_or(75);
+        assert_eq!(part.len(), end - range.start, "{range:?}");
+        for f in &part {
+            let reference = &all[f.index];
+            assert_eq!(f.image, reference.image, "frame {}", f.index);
+            assert_eq!(f.time_s, reference.time_s);
+        }
+        assert_eq!(part[0].index, range.start);
+    }
+    let e = source.frames(FrameRange::new(80, None)).unwrap().next();
+    assert!(
+        matches!(e, Some(Err(VideoError::RangePastEnd { .. }))),
+        "{e:?}"
+    );
+    let e = source.frames(FrameRange::new(5, Some(5))).unwrap_err();
+    assert!(e.to_string().contains("exclusive"), "{e}");
+}
+
+#[test]
+fn seeking_in_a_longer_video_lands_on_the_right_frames() {
+    // 8 s made by encoding: long enough that a start at frame 150 (6 s) seeks.
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("long.mp4");
+    let mut w = VideoWriter::create(&path, 64, 48, 25.0, &ultrafast()).unwrap();
+    for i in 0..200u32 {
+        w.write_frame(&pattern(64, 48, i)).unwrap();
+    }
+    w.finish().unwrap();
+    let source = VideoSource::open(&path).unwrap();
+    let all = collect(&source, FrameRange::all());
+    assert_eq!(all.len(), 200);
+    let part = collect(&source, FrameRange::new(150, Some(160)));
+    assert_eq!(part.len(), 10);
+    for (k, f) in part.iter().enumerate() {
+        assert_eq!(f.index, 150 + k);
+        assert_eq!(f.image, all[f.index].image, "frame {}", f.index);
+        assert!((f.time_s - f.index as f64 / 25.0).abs() < 1e-6);
+    }
+}
+
+fn ultrafast() -> VideoWriterOptions {
+    VideoWriterOptions {
+        preset: "ultrafast".into(),
+        ..Default::default()
+    }
+}
+
+/// A smooth moving pattern (compresses well, so the round-trip error is small).
+fn pattern(w: u32, h: u32, t: u32) -> RgbImage {
+    RgbImage::from_fn(w, h, |x, y| {
+        let r = ((x * 255) / w + t * 3) % 256;
+        let g = (y * 255) / h;
+        let b = (((x + y) * 128) / (w + h) + t) % 256;
+        Rgb([r as u8, g as u8, b as u8])
+    })
+}
+
+#[test]
+fn encode_and_read_back() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("clip.mp4");
+    let mut w = VideoWriter::create(&path, 96, 64, 25.0, &Default::default()).unwrap();
+    let frames: Vec<RgbImage> = (0..20).map(|t| pattern(96, 64, t)).collect();
+    for f in &frames {
+        w.write_frame(f).unwrap();
+        assert!(!path.exists(), "the file appears only when finished");
+    }
+    assert_eq!(w.frames_written(), 20);
+    w.finish().unwrap();
+    let source = VideoSource::open(&path).unwrap();
+    assert_eq!((source.info().width, source.info().height), (96, 64));
+    assert_eq!(source.info().fps, 25.0);
+    let back = collect(&source, FrameRange::all());
+    assert_eq!(back.len(), 20);
+    for (a, b) in frames.iter().zip(&back) {
+        let err: f64 = a
+            .as_raw()
+            .iter()
+            .zip(b.image.as_raw())
+            .map(|(&p, &q)| (p as f64 - q as f64).abs())
+            .sum::<f64>()
+            / a.as_raw().len() as f64;
+        assert!(err < 4.0, "mean abs error {err} at frame {}", b.index);
+    }
+    // Only the finished file is left: no temporary files.
+    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
+}
+
+#[test]
+fn odd_sizes_are_padded_and_audio_is_muxed() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("odd.mp4");
+    let options = VideoWriterOptions {
+        audio_from: Some(grid_clip("bbaf2n.mpg")),
+        ..ultrafast()
+    };
+    let mut w = VideoWriter::create(&path, 33, 21, 25.0, &options).unwrap();
+    for t in 0..10 {
+        w.write_frame(&pattern(33, 21, t)).unwrap();
+    }
+    let e = w.write_frame(&pattern(32, 21, 0)).unwrap_err();
+    assert!(matches!(e, VideoError::FrameSize { .. }), "{e}");
+    w.finish().unwrap();
+    let info = VideoSource::open(&path).unwrap().info().clone();
+    assert_eq!((info.width, info.height), (34, 22));
+    let out = std::process::Command::new("ffprobe")
+        .args([
+            "-v",
+            "error",
+            "-show_entries",
+            "stream=codec_type,codec_name",
+        ])
+        .args(["-of", "csv=p=0"])
+        .arg(&path)
+        .output()
+        .unwrap();
+    let streams = String::from_utf8(out.stdout).unwrap();
+    assert!(streams.contains("h264,video"), "{streams}");
+    assert!(streams.contains("aac,audio"), "{streams}");
+}
+
+#[test]
+fn an_unfinished_writer_leaves_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("dropped.mp4");
+    {
+        let mut w = VideoWriter::create(&path, 32, 32, 25.0, &ultrafast()).unwrap();
+        w.write_frame(&pattern(32, 32, 0)).unwrap();
+    }
+    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0);
+    let e = VideoWriter::create("/no/such/dir/x.mp4", 32, 32, 25.0, &ultrafast()).unwrap_err();
+    assert!(e.to_string().contains("/no/such/dir/x.mp4"), "{e}");
+}
+
+#[test]
+fn image_folder_and_single_image() {
+    let dir = tempfile::tempdir().unwrap();
+    // Numbers sort numerically, not as text: 2 before 10.
+    for (n, t) in [(10u32, 2u32), (2, 1), (1, 0)] {
+        pattern(40, 30, t * 10)
+            .save(dir.path().join(format!("img_{n}.png")))
+            .unwrap();
+    }
+    std::fs::write(dir.path().join("notes.txt"), "ignored").unwrap();
+    let source = VideoSource::open_with_fps(dir.path(), 10.0).unwrap();
+    assert_eq!(source.info().n_frames, Some(3));
+    let frames = collect(&source, FrameRange::all());
+    assert_eq!(frames.len(), 3);
+    for (i, f) in frames.iter().enumerate() {
+        assert_eq!(f.index, i);
+        assert_eq!(f.image, pattern(40, 30, i as u32 * 10));
+        assert!((f.time_s - i as f64 / 10.0).abs() < 1e-12);
+    }
+    let part = collect(&source, FrameRange::new(1, Some(2)));
+    assert_eq!(part.len(), 1);
+    assert_eq!(part[0].index, 1);
+
+    let one = VideoSource::open(dir.path().join("img_2.png")).unwrap();
+    let frames = collect(&one, FrameRange::all());
+    assert_eq!(frames.len(), 1);
+    assert_eq!(frames[0].image, pattern(40, 30, 10));
+
+    pattern(41, 30, 0)
+        .save(dir.path().join("img_11.png"))
+        .unwrap();
+    let source = VideoSource::open(dir.path()).unwrap();
+    let results: Vec<_> = source.frames(FrameRange::all()).unwrap().collect();
+    assert_eq!(results.len(), 4);
+    let e = results[3].as_ref().unwrap_err().to_string();
+    assert!(
+        e.contains("img_11.png") && e.contains("img_1.png") && e.contains("same size"),
+        "{e}"
+    );
+}
+
+#[test]
+fn folder_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    let e = VideoSource::open(dir.path()).unwrap_err();
+    assert!(matches!(e, VideoError::EmptyFolder(_)), "{e}");
+    pattern(8, 8, 0).save(dir.path().join("face.png")).unwrap();
+    let e = VideoSource::open(dir.path()).unwrap_err();
+    assert!(
+        e.to_string().contains("face.png") && e.to_string().contains("number"),
+        "{e}"
+    );
+}
+
+#[test]
+fn a_missing_path_is_named() {
+    let e = VideoSource::open("/no/such/video.mp4").unwrap_err();
+    assert!(matches!(e, VideoError::Missing(_)));
+    assert!(e.to_string().contains("/no/such/video.mp4"), "{e}");
+}
+
+#[test]
+fn a_text_file_named_mp4_is_not_a_video() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("notes.mp4");
+    std::fs::write(&path, "these are my notes, not a video\n".repeat(20)).unwrap();
+    let e = VideoSource::open(&path).unwrap_err();
+    assert!(matches!(e, VideoError::NotAVideo { .. }), "{e}");
+    let msg = e.to_string();
+    assert!(
+        msg.contains("notes.mp4") && msg.contains("not a video"),
+        "{msg}"
+    );
+}
+
+#[test]
+fn an_empty_file_is_reported_as_empty() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("empty.mp4");
+    std::fs::write(&path, b"").unwrap();
+    let e = VideoSource::open(&path).unwrap_err();
+    assert!(matches!(e, VideoError::Empty(_)), "{e}");
+    assert!(e.to_string().contains("empty.mp4"));
+}
+
+#[test]
+fn an_audio_only_file_has_no_video_stream() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("voice.wav");
+    let status = std::process::Command::new("ffmpeg")
+        .args(["-v", "error", "-nostdin", "-i"])
+        .arg(grid_clip("bbaf2n.mpg"))
+        .args(["-vn", "-t", "0.5"])
+        .arg(&path)
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let e = VideoSource::open(&path).unwrap_err();
+    assert!(matches!(e, VideoError::NoVideoStream(_)), "{e}");
+    assert!(e.to_string().contains("voice.wav"));
+}
+
+#[test]
+fn a_truncated_file_is_reported_as_corrupt() {
+    let dir = tempfile::tempdir().unwrap();
+    // An mp4 cut in half loses its index (moov at the end without faststart, or its data).
+    let full = dir.path().join("full.mp4");
+    let mut w = VideoWriter::create(&full, 64, 48, 25.0, &ultrafast()).unwrap();
+    for t in 0..50 {
+        w.write_frame(&pattern(64, 48, t)).unwrap();
+    }
+    w.finish().unwrap();
+    let bytes = std::fs::read(&full).unwrap();
+    let cut = dir.path().join("cut.mp4");
+    std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
+    let result = VideoSource::open(&cut).and_then(|s| {
+        s.frames(FrameRange::all())?
+            .collect::<Result<Vec<_>, _>>()
+            .map(|v| v.len())
+    });
+    let e = result.expect_err("half an mp4 must not decode cleanly");
+    let msg = e.to_string();
+    assert!(msg.contains("cut.mp4"), "{msg}");
+    assert!(
+        msg.contains("corrupt") || msg.contains("not a video"),
+        "{msg}"
+    );
+
+    // An MPEG-PS clip cut after its first kilobytes: nothing decodable.
+    let grid = std::fs::read(grid_clip("bbaf2n.mpg")).unwrap();
+    let cut = dir.path().join("cut.mpg");
+    std::fs::write(&cut, &grid[..2048]).unwrap();
+    let result = VideoSource::open(&cut).and_then(|s| {
+        s.frames(FrameRange::all())?
+            .collect::<Result<Vec<_>, _>>()
+            .map(|v| v.len())
+    });
+    let msg = result
+        .expect_err("2 KiB of an mpg must not decode")
+        .to_string();
+    assert!(msg.contains("cut.mpg"), "{msg}");
+}
