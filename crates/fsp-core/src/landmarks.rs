@@ -49,7 +49,9 @@ pub const MEDIAPIPE468_INDEX: [usize; 16] = [
 ];
 
 /// For each of [`FEATURE_NAMES`], its 0-based index among the 68 Multi-PIE (iBUG/dlib) points.
-pub const MULTIPIE68_INDEX: [usize; 16] = [36, 39, 42, 45, 27, 30, 33, 48, 54, 60, 64, 51, 62, 66, 57, 8];
+pub const MULTIPIE68_INDEX: [usize; 16] = [
+    36, 39, 42, 45, 27, 30, 33, 48, 54, 60, 64, 51, 62, 66, 57, 8,
+];
 
 /// Index of a named feature in [`FEATURE_NAMES`], or None for an unknown name.
 pub fn feature_index(name: &str) -> Option<usize> {
@@ -143,9 +145,13 @@ pub enum LandmarksError {
         column: usize,
         message: String,
     },
-    #[error("unknown landmark scheme {0:?}: use one of mediapipe478, mediapipe468, multipie68, named")]
+    #[error(
+        "unknown landmark scheme {0:?}: use one of mediapipe478, mediapipe468, multipie68, named"
+    )]
     UnknownScheme(String),
-    #[error("landmarks have neither \"points\" (one image) nor \"frames\" (a video): add one of them")]
+    #[error(
+        "landmarks have neither \"points\" (one image) nor \"frames\" (a video): add one of them"
+    )]
     NoPoints,
     #[error("landmarks have both \"points\" and \"frames\": keep \"points\" for one image or \"frames\" for a video")]
     BothPointsAndFrames,
@@ -352,10 +358,7 @@ impl Landmarks {
 
     /// The points of frame number `frame`, None when the frame is absent or has no face.
     pub fn frame(&self, frame: usize) -> Option<&[[f64; 2]]> {
-        let k = self
-            .frames
-            .binary_search_by_key(&frame, |(f, _)| *f)
-            .ok()?;
+        let k = self.frames.binary_search_by_key(&frame, |(f, _)| *f).ok()?;
         self.frames[k].1.as_deref()
     }
 

@@ -89,7 +89,8 @@ fn first_with_face_skips_lost_frames() {
         vec![(3, None), (4, None), (5, Some(grid(68, 100.0, 100.0)))],
     );
     assert_eq!(lm.first_with_face().unwrap().0, 5);
-    let text = r#"{"scheme":"multipie68","image_size":[10,10],"frames":[{"frame":0,"points":null}]}"#;
+    let text =
+        r#"{"scheme":"multipie68","image_size":[10,10],"frames":[{"frame":0,"points":null}]}"#;
     assert!(Landmarks::from_json_str(text)
         .unwrap()
         .first_with_face()
@@ -143,7 +144,10 @@ fn non_finite_values_are_rejected() {
     pts[5] = [f64::NAN, 1.0];
     let lm = Landmarks::image(Scheme::MultiPie68, [10, 10], pts);
     let e = lm.to_json_string().unwrap_err();
-    assert!(matches!(e, LandmarksError::NonFinite { point: 5, .. }), "{e}");
+    assert!(
+        matches!(e, LandmarksError::NonFinite { point: 5, .. }),
+        "{e}"
+    );
     assert!(e.to_string().contains("not finite"));
     // JSON cannot spell NaN; an overflowing literal is refused by the parser.
     let e = err(r#"{"scheme":"named","image_size":[10,10],"names":["chin"],"points":[[1e999,1]]}"#);
@@ -162,7 +166,10 @@ fn points_outside_the_image_beyond_the_margin() {
         .validate()
         .unwrap_err()
         .to_string();
-    assert!(e.contains("point 3") && e.contains("outside the 100x100 image"), "{e}");
+    assert!(
+        e.contains("point 3") && e.contains("outside the 100x100 image"),
+        "{e}"
+    );
     assert!(e.contains("normalised"), "{e}");
 }
 
