@@ -159,6 +159,12 @@ impl ProjectionJacobian {
         }
     }
 
+    /// `Y = R X + t`: the camera-frame position (mm) of a model-frame point.
+    #[inline]
+    pub fn camera_point(&self, x: [f64; 3]) -> [f64; 3] {
+        add(mat_vec(&self.r, x), self.t)
+    }
+
     /// Pixel position and the 2×10 Jacobian `∂(u, v)/∂p` of a point whose current model-frame
     /// position is `x = X(a)` and whose mode displacements (mm per σ) are `phi[k] = Φ_k`.
     ///
@@ -167,7 +173,7 @@ impl ProjectionJacobian {
     /// `∂Y/∂r_i = (∂R/∂r_i) X`, `∂Y/∂t = 1`, `∂Y/∂a_k = R Φ_k`.
     #[inline]
     pub fn point(&self, x: [f64; 3], phi: &[[f64; 3]; 4]) -> ([f64; 2], [[f64; N_PARAMS]; 2]) {
-        let y = add(mat_vec(&self.r, x), self.t);
+        let y = self.camera_point(x);
         let iz = 1.0 / y[2];
         let (fx, fy) = (self.camera.fx * iz, self.camera.fy * iz);
         let (xz, yz) = (y[0] * iz, y[1] * iz);
