@@ -8,7 +8,9 @@
 use std::time::Instant;
 
 use fsp_render::synthetic::{background, smooth_texture, Camera, SyntheticFace};
-use fsp_render::{GpuContext, GpuRenderer, RobustParams, TextureLayer, Viewport, DEFAULT_MARGIN, FD_RENDERS};
+use fsp_render::{
+    GpuContext, GpuRenderer, RobustParams, TextureLayer, Viewport, DEFAULT_MARGIN, FD_RENDERS,
+};
 
 fn median_ms(runs: usize, mut f: impl FnMut()) -> f64 {
     for _ in 0..5 {
@@ -31,7 +33,11 @@ fn main() {
     let texture = smooth_texture(256, 256, 0);
     let robust = RobustParams::default();
     println!("adapter: {}\n", ctx.describe());
-    println!("mesh: {} vertices, {} triangles\n", face.rest.len(), face.triangles.len());
+    println!(
+        "mesh: {} vertices, {} triangles\n",
+        face.rest.len(),
+        face.triangles.len()
+    );
     println!("| face crop | viewport (px) | covered px | analytic median (ms) | FD (11 renders) median (ms) | FD / analytic |");
     println!("| --- | --- | --- | --- | --- | --- |");
     for size in [96.0, 160.0, 256.0] {
@@ -40,14 +46,20 @@ fn main() {
         p[1] = -0.1;
         let pos = face.project(&cam, &p);
         let jac = face.jacobians(&cam, &p);
-        let layer = TextureLayer { image: &texture, uvs: &face.uvs };
+        let layer = TextureLayer {
+            image: &texture,
+            uvs: &face.uvs,
+        };
         let mut r = GpuRenderer::new(&ctx, pos.len(), &face.triangles, &[layer]).unwrap();
         let frame = background(384, 384);
         r.set_frame(&ctx, &frame).unwrap();
         let vp = Viewport::around(&pos, 384, 384, DEFAULT_MARGIN);
         let mut count = 0;
         let analytic = median_ms(101, || {
-            count = r.reduce_analytic(&ctx, &pos, &[1.0], &jac, &robust).unwrap().count;
+            count = r
+                .reduce_analytic(&ctx, &pos, &[1.0], &jac, &robust)
+                .unwrap()
+                .count;
         });
         let fd = if size == 160.0 {
             let sets: Vec<Vec<[f32; 3]>> = (0..FD_RENDERS)

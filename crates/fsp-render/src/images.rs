@@ -63,7 +63,12 @@ pub fn textured_cpu(
 ) -> Result<RgbaImage> {
     let mut opts = CpuRenderOptions::new(background.width(), background.height());
     opts.supersample = supersample;
-    let out = cpu::render(positions, triangles, &Shading::Textured { layers, weights }, &opts)?;
+    let out = cpu::render(
+        positions,
+        triangles,
+        &Shading::Textured { layers, weights },
+        &opts,
+    )?;
     Ok(compose_over(&out, background))
 }
 
@@ -81,7 +86,11 @@ pub struct WireStyle {
 
 impl Default for WireStyle {
     fn default() -> Self {
-        Self { colour: [80, 255, 120], alpha: 0.6, visible_only: true }
+        Self {
+            colour: [80, 255, 120],
+            alpha: 0.6,
+            visible_only: true,
+        }
     }
 }
 
@@ -106,7 +115,12 @@ pub fn wireframe(
     let visible: Option<HashSet<u32>> = if style.visible_only {
         let colours = vec![[0.0f32; 3]; positions.len()];
         let opts = CpuRenderOptions::new(frame.width(), frame.height());
-        let ids = cpu::render(positions, triangles, &Shading::VertexColours(&colours), &opts)?;
+        let ids = cpu::render(
+            positions,
+            triangles,
+            &Shading::VertexColours(&colours),
+            &opts,
+        )?;
         Some(ids.triangle.iter().copied().collect())
     } else {
         None
@@ -158,7 +172,11 @@ pub fn vertex_normals(points: &[[f32; 3]], triangles: &[[u32; 3]]) -> Vec<[f32; 
         ];
         // Orient each face towards the camera before accumulating.
         let centre = [0, 1, 2].map(|k| p[0][k] + p[1][k] + p[2][k]);
-        let s = if c[0] * centre[0] + c[1] * centre[1] + c[2] * centre[2] > 0.0 { -1.0 } else { 1.0 };
+        let s = if c[0] * centre[0] + c[1] * centre[1] + c[2] * centre[2] > 0.0 {
+            -1.0
+        } else {
+            1.0
+        };
         for &v in tri {
             for k in 0..3 {
                 n[v as usize][k] += s * c[k];
@@ -195,7 +213,11 @@ pub fn shaded(
 ) -> Result<RgbaImage> {
     let mut opts = CpuRenderOptions::new(background.width(), background.height());
     opts.supersample = supersample;
-    let shading = Shading::Lambert { normals, albedo, light };
+    let shading = Shading::Lambert {
+        normals,
+        albedo,
+        light,
+    };
     let out = cpu::render(positions, triangles, &shading, &opts)?;
     Ok(compose_over(&out, background))
 }

@@ -5,7 +5,7 @@
 
 use bytemuck::{Pod, Zeroable};
 
-use crate::types::{Normal, NPARAMS, NH};
+use crate::types::{Normal, NH, NPARAMS};
 
 /// Threads of the per-thread partial-sum reduction (fixed, so sums are deterministic). Each
 /// thread walks pixels `tid, tid + N, tid + 2N, …` of the viewport.

@@ -27,7 +27,13 @@ pub struct Camera {
 impl Camera {
     /// A camera with the principal point at the frame centre.
     pub fn centred(f: f64, width: u32, height: u32) -> Self {
-        Self { f, cx: width as f64 / 2.0, cy: height as f64 / 2.0, width, height }
+        Self {
+            f,
+            cx: width as f64 / 2.0,
+            cy: height as f64 / 2.0,
+            width,
+            height,
+        }
     }
 
     /// Screen position `[x_px, y_px, z_cam]` of camera-space point `p` (mm).
@@ -62,9 +68,21 @@ fn rotation(r: [f64; 3]) -> [[f64; 3]; 3] {
     let (s, c) = th.sin_cos();
     let v = 1.0 - c;
     [
-        [c + k[0] * k[0] * v, k[0] * k[1] * v - k[2] * s, k[0] * k[2] * v + k[1] * s],
-        [k[1] * k[0] * v + k[2] * s, c + k[1] * k[1] * v, k[1] * k[2] * v - k[0] * s],
-        [k[2] * k[0] * v - k[1] * s, k[2] * k[1] * v + k[0] * s, c + k[2] * k[2] * v],
+        [
+            c + k[0] * k[0] * v,
+            k[0] * k[1] * v - k[2] * s,
+            k[0] * k[2] * v + k[1] * s,
+        ],
+        [
+            k[1] * k[0] * v + k[2] * s,
+            c + k[1] * k[1] * v,
+            k[1] * k[2] * v - k[0] * s,
+        ],
+        [
+            k[2] * k[0] * v - k[1] * s,
+            k[2] * k[1] * v + k[0] * s,
+            c + k[2] * k[2] * v,
+        ],
     ]
 }
 
@@ -79,7 +97,11 @@ impl SyntheticFace {
             let th = theta_max * i as f64 / rings as f64;
             for j in 0..segments {
                 let ph = std::f64::consts::TAU * j as f64 / segments as f64;
-                rest.push([a * th.sin() * ph.cos(), b * th.sin() * ph.sin(), -c * th.cos()]);
+                rest.push([
+                    a * th.sin() * ph.cos(),
+                    b * th.sin() * ph.sin(),
+                    -c * th.cos(),
+                ]);
             }
         }
         let ring = |i: usize, j: usize| (1 + (i - 1) * segments + j % segments) as u32;
@@ -89,25 +111,52 @@ impl SyntheticFace {
         }
         for i in 1..rings {
             for j in 0..segments {
-                let (p, q, r, s) = (ring(i, j), ring(i, j + 1), ring(i + 1, j), ring(i + 1, j + 1));
+                let (p, q, r, s) = (
+                    ring(i, j),
+                    ring(i, j + 1),
+                    ring(i + 1, j),
+                    ring(i + 1, j + 1),
+                );
                 triangles.push([p, r, q]);
                 triangles.push([q, r, s]);
             }
         }
         let uvs = rest
             .iter()
-            .map(|p| [(0.5 + p[0] / (2.1 * a)) as f32, (0.5 + p[1] / (2.1 * b)) as f32])
+            .map(|p| {
+                [
+                    (0.5 + p[0] / (2.1 * a)) as f32,
+                    (0.5 + p[1] / (2.1 * b)) as f32,
+                ]
+            })
             .collect();
         // Smooth modes: "jaw" (lower half moves down), "protrusion" (mouth bulges towards the
         // camera), "stretch" (mouth widens), "raise" (upper lip region moves up).
         let g = |p: &[f64; 3], cx: f64, cy: f64, s: f64| {
             (-((p[0] - cx).powi(2) + (p[1] - cy).powi(2)) / (2.0 * s * s)).exp()
         };
-        let jaw = rest.iter().map(|p| [0.0, 4.0 / (1.0 + (-(p[1] - 20.0) / 10.0).exp()), 0.0]).collect();
-        let protrude = rest.iter().map(|p| [0.0, 0.0, -5.0 * g(p, 0.0, 35.0, 20.0)]).collect();
-        let stretch = rest.iter().map(|p| [0.15 * p[0] * g(p, 0.0, 35.0, 25.0), 0.0, 0.0]).collect();
-        let raise = rest.iter().map(|p| [0.0, -4.0 * g(p, 0.0, 20.0, 15.0), 0.0]).collect();
-        Self { rest, modes: [jaw, protrude, stretch, raise], triangles, uvs }
+        let jaw = rest
+            .iter()
+            .map(|p| [0.0, 4.0 / (1.0 + (-(p[1] - 20.0) / 10.0).exp()), 0.0])
+            .collect();
+        let protrude = rest
+            .iter()
+            .map(|p| [0.0, 0.0, -5.0 * g(p, 0.0, 35.0, 20.0)])
+            .collect();
+        let stretch = rest
+            .iter()
+            .map(|p| [0.15 * p[0] * g(p, 0.0, 35.0, 25.0), 0.0, 0.0])
+            .collect();
+        let raise = rest
+            .iter()
+            .map(|p| [0.0, -4.0 * g(p, 0.0, 20.0, 15.0), 0.0])
+            .collect();
+        Self {
+            rest,
+            modes: [jaw, protrude, stretch, raise],
+            triangles,
+            uvs,
+        }
     }
 
     /// Camera-space vertices for parameters `p`.
@@ -134,7 +183,10 @@ impl SyntheticFace {
 
     /// Screen positions for parameters `p`.
     pub fn project(&self, cam: &Camera, p: &[f64; NPARAMS]) -> Vec<[f32; 3]> {
-        self.vertices(p).into_iter().map(|x| cam.project(x)).collect()
+        self.vertices(p)
+            .into_iter()
+            .map(|x| cam.project(x))
+            .collect()
     }
 
     /// Per-vertex dP/dp (pixels per parameter unit) by central differences in f64.
@@ -191,6 +243,11 @@ pub fn smooth_texture(width: u32, height: u32, seed: u32) -> RgbaImage {
 pub fn background(width: u32, height: u32) -> RgbaImage {
     RgbaImage::from_fn(width, height, |_, y| {
         let t = y as f32 / height.max(1) as f32;
-        Rgba([(40.0 + 30.0 * t) as u8, (50.0 + 20.0 * t) as u8, (70.0 + 10.0 * t) as u8, 255])
+        Rgba([
+            (40.0 + 30.0 * t) as u8,
+            (50.0 + 20.0 * t) as u8,
+            (70.0 + 10.0 * t) as u8,
+            255,
+        ])
     })
 }

@@ -188,7 +188,12 @@ pub struct Normal {
 
 impl Default for Normal {
     fn default() -> Self {
-        Self { e_sum: 0.0, g: [0.0; NPARAMS], h: [0.0; NH], count: 0 }
+        Self {
+            e_sum: 0.0,
+            g: [0.0; NPARAMS],
+            h: [0.0; NH],
+            count: 0,
+        }
     }
 }
 

@@ -39,14 +39,23 @@ fn check(name: &str, actual: &RgbaImage) {
         diff.put_pixel(x, y, Rgba([v, v, v, 255]));
     }
     let frac = bad as f64 / (SIZE * SIZE) as f64;
-    println!("{name}: {bad} pixels differ by > {CHANNEL_TOL} ({frac:.4}), max channel difference {max}");
+    println!(
+        "{name}: {bad} pixels differ by > {CHANNEL_TOL} ({frac:.4}), max channel difference {max}"
+    );
     if frac > PIXEL_FRACTION_TOL {
         let out = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("golden");
         std::fs::create_dir_all(&out).unwrap();
-        let (a, d) = (out.join(format!("{name}.actual.png")), out.join(format!("{name}.diff.png")));
+        let (a, d) = (
+            out.join(format!("{name}.actual.png")),
+            out.join(format!("{name}.diff.png")),
+        );
         actual.save(&a).unwrap();
         diff.save(&d).unwrap();
-        panic!("{name} differs from {golden_path}: see {} and {}", a.display(), d.display());
+        panic!(
+            "{name} differs from {golden_path}: see {} and {}",
+            a.display(),
+            d.display()
+        );
     }
 }
 

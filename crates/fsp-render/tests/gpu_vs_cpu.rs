@@ -6,7 +6,9 @@ mod common;
 use common::{gpu, normalised, rel, Scene};
 use fsp_render::cpu::{self, CpuRenderOptions, Shading};
 use fsp_render::images::compose_over;
-use fsp_render::{GpuRenderer, RenderOutput, RobustParams, TextureLayer, FD_RENDERS, NO_TRIANGLE, NPARAMS};
+use fsp_render::{
+    GpuRenderer, RenderOutput, RobustParams, TextureLayer, FD_RENDERS, NO_TRIANGLE, NPARAMS,
+};
 
 const FRAME: u32 = 256;
 const WIDTH_PX: f64 = 160.0;
@@ -21,18 +23,36 @@ impl Setup {
     fn new() -> Self {
         let scene = Scene::new(FRAME, 40, 80);
         let uvs = scene.uvs();
-        Self { scene, uvs, weights: [0.7, 0.3] }
+        Self {
+            scene,
+            uvs,
+            weights: [0.7, 0.3],
+        }
     }
 
     fn layers(&self) -> Vec<TextureLayer<'_>> {
-        (0..2).map(|k| TextureLayer { image: &self.scene.textures[k], uvs: &self.uvs[k] }).collect()
+        (0..2)
+            .map(|k| TextureLayer {
+                image: &self.scene.textures[k],
+                uvs: &self.uvs[k],
+            })
+            .collect()
     }
 
     fn cpu_render(&self, pos: &[[f32; 3]], supersample: u32) -> RenderOutput {
         let layers = self.layers();
         let mut o = CpuRenderOptions::new(FRAME, FRAME);
         o.supersample = supersample;
-        cpu::render(pos, &self.scene.face.triangles, &Shading::Textured { layers: &layers, weights: &self.weights }, &o).unwrap()
+        cpu::render(
+            pos,
+            &self.scene.face.triangles,
+            &Shading::Textured {
+                layers: &layers,
+                weights: &self.weights,
+            },
+            &o,
+        )
+        .unwrap()
     }
 
     /// The "video frame": the model at a slightly different pose, anti-aliased, over the background.
@@ -50,7 +70,10 @@ impl Setup {
     fn steps(&self, p: &[f64; NPARAMS]) -> [f32; NPARAMS] {
         let jac = self.scene.face.jacobians(&self.scene.cam, p);
         std::array::from_fn(|j| {
-            let m = jac.iter().map(|v| v[0][j].abs().max(v[1][j].abs())).fold(0.0f32, f32::max);
+            let m = jac
+                .iter()
+                .map(|v| v[0][j].abs().max(v[1][j].abs()))
+                .fold(0.0f32, f32::max);
             0.5 / m
         })
     }
@@ -79,9 +102,17 @@ fn gpu_render_matches_cpu_reference() {
     let c = s.cpu_render(&pos, 1);
     assert_eq!(g.viewport, c.viewport);
     let n = g.coverage.len();
-    let same_cov = (0..n).filter(|&k| (g.coverage[k] > 0.5) == (c.triangle[k] != NO_TRIANGLE)).count();
-    let both: Vec<usize> = (0..n).filter(|&k| g.triangle[k] != NO_TRIANGLE && c.triangle[k] != NO_TRIANGLE).collect();
-    let same_tri: Vec<usize> = both.iter().copied().filter(|&k| g.triangle[k] == c.triangle[k]).collect();
+    let same_cov = (0..n)
+        .filter(|&k| (g.coverage[k] > 0.5) == (c.triangle[k] != NO_TRIANGLE))
+        .count();
+    let both: Vec<usize> = (0..n)
+        .filter(|&k| g.triangle[k] != NO_TRIANGLE && c.triangle[k] != NO_TRIANGLE)
+        .collect();
+    let same_tri: Vec<usize> = both
+        .iter()
+        .copied()
+        .filter(|&k| g.triangle[k] == c.triangle[k])
+        .collect();
     let (mut max_col, mut sum_col, mut max_bary) = (0.0f32, 0.0f64, 0.0f32);
     for &k in &same_tri {
         for ch in 0..3 {
@@ -100,9 +131,16 @@ fn gpu_render_matches_cpu_reference() {
         g.viewport, cov_frac, tri_frac, both.len(), max_col, max_col * 255.0, mean_col, max_bary
     );
     assert!(g.covered_count() > 15_000, "the face covers the viewport");
-    assert!(cov_frac >= 0.999, "coverage differs on {} pixels", n - same_cov);
+    assert!(
+        cov_frac >= 0.999,
+        "coverage differs on {} pixels",
+        n - same_cov
+    );
     assert!(tri_frac >= 0.995, "triangle ids differ");
-    assert!(max_col <= 1.0 / 255.0, "colour tolerance 1/255 (half-float textures, sampler precision)");
+    assert!(
+        max_col <= 1.0 / 255.0,
+        "colour tolerance 1/255 (half-float textures, sampler precision)"
+    );
     assert!(mean_col <= 0.1 / 255.0);
     assert!(max_bary <= 1e-3);
 }
@@ -123,11 +161,17 @@ fn gpu_reductions_match_cpu_reference() {
     // Analytic: GPU reduction vs the CPU reducer on the GPU's own render (same pixels: only
     // f32-vs-f64 summation differs), and vs the CPU reducer on the CPU render (also renderer
     // differences).
-    let gpu_a = r.reduce_analytic(&ctx, &pos, &s.weights, &jac, &robust).unwrap();
+    let gpu_a = r
+        .reduce_analytic(&ctx, &pos, &s.weights, &jac, &robust)
+        .unwrap();
     let g_render = r.render(&ctx, &pos, &s.weights, (FRAME, FRAME)).unwrap();
     let cpu_same = cpu::reduce_analytic(&g_render, tris, &jac, &frame, &robust).unwrap();
-    let cpu_ref = cpu::reduce_analytic(&s.cpu_render(&pos, 1), tris, &jac, &frame, &robust).unwrap();
-    for (name, cpu_n, tol) in [("same render", &cpu_same, 1e-4), ("cpu render", &cpu_ref, 2e-3)] {
+    let cpu_ref =
+        cpu::reduce_analytic(&s.cpu_render(&pos, 1), tris, &jac, &frame, &robust).unwrap();
+    for (name, cpu_n, tol) in [
+        ("same render", &cpu_same, 1e-4),
+        ("cpu render", &cpu_ref, 2e-3),
+    ] {
         let (gg, gh) = normalised(&gpu_a, cpu_n);
         let (cg, ch) = normalised(cpu_n, cpu_n);
         let (eg, eh) = (rel(&gg, &cg), rel(&gh, &ch));
@@ -141,16 +185,24 @@ fn gpu_reductions_match_cpu_reference() {
     let steps = s.steps(&p);
     let sets = s.fd_sets(&p, &steps);
     let refs: Vec<&[[f32; 3]]> = sets.iter().map(|v| v.as_slice()).collect();
-    let gpu_fd = r.reduce_fd(&ctx, &refs, &steps, &s.weights, &robust).unwrap();
+    let gpu_fd = r
+        .reduce_fd(&ctx, &refs, &steps, &s.weights, &robust)
+        .unwrap();
     let vp = g_render.viewport;
-    let renders: Vec<RenderOutput> = sets.iter().map(|set| r.render_viewport(&ctx, set, &s.weights, vp).unwrap()).collect();
+    let renders: Vec<RenderOutput> = sets
+        .iter()
+        .map(|set| r.render_viewport(&ctx, set, &s.weights, vp).unwrap())
+        .collect();
     let cpu_fd = cpu::reduce_fd(&renders, &steps, &frame, &robust).unwrap();
     let (gg, gh) = normalised(&gpu_fd, &cpu_fd);
     let (cg, ch) = normalised(&cpu_fd, &cpu_fd);
     let (eg, eh) = (rel(&gg, &cg), rel(&gh, &ch));
     let ee = (gpu_fd.e_sum - cpu_fd.e_sum).abs() / cpu_fd.e_sum;
     println!("fd vs CPU (same renders): E rel {ee:.2e}, g rel {eg:.2e}, H rel {eh:.2e}");
-    assert!(ee < 1e-4 && eg < 1e-4 && eh < 1e-4, "relative tolerance 1e-4");
+    assert!(
+        ee < 1e-4 && eg < 1e-4 && eh < 1e-4,
+        "relative tolerance 1e-4"
+    );
     assert_eq!(gpu_fd.count, cpu_fd.count);
 }
 
@@ -165,17 +217,28 @@ fn analytic_jacobian_matches_finite_differences_of_the_renderer() {
     let robust = RobustParams::default();
     let mut r = GpuRenderer::new(&ctx, pos.len(), &s.scene.face.triangles, &s.layers()).unwrap();
     r.set_frame(&ctx, &frame).unwrap();
-    let analytic = r.reduce_analytic(&ctx, &pos, &s.weights, &jac, &robust).unwrap();
+    let analytic = r
+        .reduce_analytic(&ctx, &pos, &s.weights, &jac, &robust)
+        .unwrap();
     let steps = s.steps(&p);
     let sets = s.fd_sets(&p, &steps);
     let refs: Vec<&[[f32; 3]]> = sets.iter().map(|v| v.as_slice()).collect();
-    let fd = r.reduce_fd(&ctx, &refs, &steps, &s.weights, &robust).unwrap();
+    let fd = r
+        .reduce_fd(&ctx, &refs, &steps, &s.weights, &robust)
+        .unwrap();
     let (ag, ah) = normalised(&analytic, &fd);
     let (fg, fh) = normalised(&fd, &fd);
     let (eg, eh) = (rel(&ag, &fg), rel(&ah, &fh));
-    println!("analytic vs finite differences (diag(H_fd) = 1 scaling): g rel {eg:.3}, H rel {eh:.3}");
+    println!(
+        "analytic vs finite differences (diag(H_fd) = 1 scaling): g rel {eg:.3}, H rel {eh:.3}"
+    );
     for j in 0..NPARAMS {
-        println!("  p{j}: g analytic {:+.4e} fd {:+.4e}; H_jj ratio {:.3}", analytic.g[j], fd.g[j], ah[j * NPARAMS + j]);
+        println!(
+            "  p{j}: g analytic {:+.4e} fd {:+.4e}; H_jj ratio {:.3}",
+            analytic.g[j],
+            fd.g[j],
+            ah[j * NPARAMS + j]
+        );
     }
     assert_eq!(analytic.count, fd.count);
     assert!(eg < 0.05, "g within 5 % of finite differences");
@@ -193,14 +256,22 @@ fn two_runs_give_bit_identical_sums() {
     let robust = RobustParams::default();
     let mut r = GpuRenderer::new(&ctx, pos.len(), &s.scene.face.triangles, &s.layers()).unwrap();
     r.set_frame(&ctx, &frame).unwrap();
-    let a = r.reduce_analytic(&ctx, &pos, &s.weights, &jac, &robust).unwrap();
-    let b = r.reduce_analytic(&ctx, &pos, &s.weights, &jac, &robust).unwrap();
+    let a = r
+        .reduce_analytic(&ctx, &pos, &s.weights, &jac, &robust)
+        .unwrap();
+    let b = r
+        .reduce_analytic(&ctx, &pos, &s.weights, &jac, &robust)
+        .unwrap();
     assert_eq!(a, b);
     let steps = s.steps(&p);
     let sets = s.fd_sets(&p, &steps);
     let refs: Vec<&[[f32; 3]]> = sets.iter().map(|v| v.as_slice()).collect();
-    let f1 = r.reduce_fd(&ctx, &refs, &steps, &s.weights, &robust).unwrap();
-    let f2 = r.reduce_fd(&ctx, &refs, &steps, &s.weights, &robust).unwrap();
+    let f1 = r
+        .reduce_fd(&ctx, &refs, &steps, &s.weights, &robust)
+        .unwrap();
+    let f2 = r
+        .reduce_fd(&ctx, &refs, &steps, &s.weights, &robust)
+        .unwrap();
     assert_eq!(f1, f2);
     assert!(a.count > 0 && a.e_sum > 0.0);
 }
@@ -216,7 +287,9 @@ fn invalid_input_is_a_typed_error() {
     let pos = s.scene.face.project(&s.scene.cam, &p);
     let mut r = GpuRenderer::new(&ctx, pos.len(), &s.scene.face.triangles, &layers).unwrap();
     let jac = s.scene.face.jacobians(&s.scene.cam, &p);
-    let e = r.reduce_analytic(&ctx, &pos, &s.weights, &jac, &RobustParams::default()).unwrap_err();
+    let e = r
+        .reduce_analytic(&ctx, &pos, &s.weights, &jac, &RobustParams::default())
+        .unwrap_err();
     assert!(matches!(e, fsp_render::RenderError::NoFrame), "{e}");
     let e = r.render(&ctx, &pos, &[1.0], (FRAME, FRAME)).unwrap_err();
     assert!(e.to_string().contains("weights"), "{e}");

@@ -18,11 +18,18 @@ pub fn sample_bilinear(img: &RgbaImage, uv: [f32; 2]) -> [f32; 3] {
     let (xf, yf) = (x.floor(), y.floor());
     let (fx, fy) = (x - xf, y - yf);
     let texel = |i: i64, j: i64| {
-        let p = img.get_pixel(i.clamp(0, w - 1) as u32, j.clamp(0, h - 1) as u32).0;
+        let p = img
+            .get_pixel(i.clamp(0, w - 1) as u32, j.clamp(0, h - 1) as u32)
+            .0;
         [p[0] as f64, p[1] as f64, p[2] as f64]
     };
     let (i, j) = (xf as i64, yf as i64);
-    let (a, b, c, d) = (texel(i, j), texel(i + 1, j), texel(i, j + 1), texel(i + 1, j + 1));
+    let (a, b, c, d) = (
+        texel(i, j),
+        texel(i + 1, j),
+        texel(i, j + 1),
+        texel(i + 1, j + 1),
+    );
     let mut out = [0.0f32; 3];
     for k in 0..3 {
         let top = a[k] * (1.0 - fx) + b[k] * fx;
@@ -43,10 +50,18 @@ fn top_left(a: [f64; 2], b: [f64; 2]) -> bool {
     (dy == 0.0 && dx > 0.0) || dy < 0.0
 }
 
-fn check_inputs(positions: &[[f32; 3]], triangles: &[[u32; 3]], shading: &Shading<'_>) -> Result<()> {
+fn check_inputs(
+    positions: &[[f32; 3]],
+    triangles: &[[u32; 3]],
+    shading: &Shading<'_>,
+) -> Result<()> {
     let n = positions.len();
     if let Some(t) = triangles.iter().flatten().find(|&&v| v as usize >= n) {
-        return Err(RenderError::invalid("triangles", format!("indices < {n}"), t));
+        return Err(RenderError::invalid(
+            "triangles",
+            format!("indices < {n}"),
+            t,
+        ));
     }
     match shading {
         Shading::Textured { layers, weights } => {
@@ -61,7 +76,9 @@ fn check_inputs(positions: &[[f32; 3]], triangles: &[[u32; 3]], shading: &Shadin
                 return Err(RenderError::invalid("uvs", n, l.uvs.len()));
             }
         }
-        Shading::VertexColours(c) if c.len() != n => return Err(RenderError::invalid("colours", n, c.len())),
+        Shading::VertexColours(c) if c.len() != n => {
+            return Err(RenderError::invalid("colours", n, c.len()))
+        }
         Shading::Lambert { normals, .. } if normals.len() != n => {
             return Err(RenderError::invalid("normals", n, normals.len()))
         }
@@ -100,7 +117,11 @@ fn shade(shading: &Shading<'_>, tri: [u32; 3], b: [f32; 3]) -> [f32; 3] {
             c
         }
         Shading::VertexColours(colours) => interp3(colours),
-        Shading::Lambert { normals, albedo, light } => {
+        Shading::Lambert {
+            normals,
+            albedo,
+            light,
+        } => {
             let n = interp3(normals);
             let l = light.direction;
             let nn = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt().max(1e-12);
@@ -136,7 +157,9 @@ pub fn render(
     let sf = s as f64;
     for (t, tri) in triangles.iter().enumerate() {
         let p = tri.map(|v| positions[v as usize]);
-        if p.iter().any(|v| !(v[2] > 0.0) || !v[0].is_finite() || !v[1].is_finite()) {
+        if p.iter()
+            .any(|v| v[2].is_nan() || v[2] <= 0.0 || !v[0].is_finite() || !v[1].is_finite())
+        {
             continue;
         }
         // Viewport-relative, snapped, in sample units (sample centres at integer + 0.5).
@@ -157,20 +180,39 @@ pub fn render(
             z.swap(1, 2);
             order.swap(1, 2);
         }
-        let lo = |k: usize| (v.iter().map(|q| q[k]).fold(f64::INFINITY, f64::min) - 0.5).floor().max(0.0);
-        let hi = |k: usize, max: usize| ((v.iter().map(|q| q[k]).fold(f64::NEG_INFINITY, f64::max) - 0.5).ceil() as i64).min(max as i64 - 1);
+        let lo = |k: usize| {
+            (v.iter().map(|q| q[k]).fold(f64::INFINITY, f64::min) - 0.5)
+                .floor()
+                .max(0.0)
+        };
+        let hi = |k: usize, max: usize| {
+            ((v.iter().map(|q| q[k]).fold(f64::NEG_INFINITY, f64::max) - 0.5).ceil() as i64)
+                .min(max as i64 - 1)
+        };
         let (x0, y0) = (lo(0) as i64, lo(1) as i64);
         let (x1, y1) = (hi(0, sw), hi(1, sh));
-        let tl = [top_left(v[1], v[2]), top_left(v[2], v[0]), top_left(v[0], v[1])];
+        let tl = [
+            top_left(v[1], v[2]),
+            top_left(v[2], v[0]),
+            top_left(v[0], v[1]),
+        ];
         let area_exact = edge(u[0], u[1], u[2]);
         for sy in y0..=y1 {
             for sx in x0..=x1 {
                 let q = [sx as f64 + 0.5, sy as f64 + 0.5];
-                let w = [edge(v[1], v[2], q), edge(v[2], v[0], q), edge(v[0], v[1], q)];
+                let w = [
+                    edge(v[1], v[2], q),
+                    edge(v[2], v[0], q),
+                    edge(v[0], v[1], q),
+                ];
                 if (0..3).any(|i| w[i] < 0.0 || (w[i] == 0.0 && !tl[i])) {
                     continue;
                 }
-                let we = [edge(u[1], u[2], q), edge(u[2], u[0], q), edge(u[0], u[1], q)];
+                let we = [
+                    edge(u[1], u[2], q),
+                    edge(u[2], u[0], q),
+                    edge(u[0], u[1], q),
+                ];
                 let lam = we.map(|wi| wi / area_exact);
                 let invz = lam[0] / z[0] + lam[1] / z[1] + lam[2] / z[2];
                 let k = sy as usize * sw + sx as usize;

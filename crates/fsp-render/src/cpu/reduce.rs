@@ -8,7 +8,11 @@ use crate::types::{Normal, RenderOutput, RobustParams, VertexJacobian, NO_TRIANG
 
 fn frame_colour(frame: &RgbaImage, x: u32, y: u32) -> [f64; 3] {
     let p = frame.get_pixel(x, y).0;
-    [p[0] as f64 / 255.0, p[1] as f64 / 255.0, p[2] as f64 / 255.0]
+    [
+        p[0] as f64 / 255.0,
+        p[1] as f64 / 255.0,
+        p[2] as f64 / 255.0,
+    ]
 }
 
 fn check_frame(out: &RenderOutput, frame: &RgbaImage) -> Result<()> {
@@ -85,9 +89,9 @@ pub fn reduce_analytic(
             if t == NO_TRIANGLE {
                 continue;
             }
-            let tri = triangles
-                .get(t as usize)
-                .ok_or_else(|| RenderError::invalid("triangle id", format!("< {}", triangles.len()), t))?;
+            let tri = triangles.get(t as usize).ok_or_else(|| {
+                RenderError::invalid("triangle id", format!("< {}", triangles.len()), t)
+            })?;
             let c = out.colour[k];
             let gx = diff(c, at(x - 1, y), at(x + 1, y));
             let gy = diff(c, at(x, y - 1), at(x, y + 1));
@@ -96,9 +100,9 @@ pub fn reduce_analytic(
             let b = out.bary[k];
             let mut dp = [[0.0f64; NPARAMS]; 2];
             for (i, &v) in tri.iter().enumerate() {
-                let jv = jacobians
-                    .get(v as usize)
-                    .ok_or_else(|| RenderError::invalid("jacobians", format!("> {v}"), jacobians.len()))?;
+                let jv = jacobians.get(v as usize).ok_or_else(|| {
+                    RenderError::invalid("jacobians", format!("> {v}"), jacobians.len())
+                })?;
                 for a in 0..2 {
                     for p in 0..NPARAMS {
                         dp[a][p] += b[i] as f64 * jv[a][p] as f64;
@@ -155,7 +159,7 @@ pub fn reduce_fd(
                 if rj.coverage[k] <= 0.5 {
                     continue;
                 }
-                let inv_h = 1.0 / steps[j] as f32;
+                let inv_h = 1.0 / steps[j];
                 for ch in 0..3 {
                     // Same f32 operations as the shader, then widened.
                     jac[ch][j] = ((rj.colour[k][ch] - c0[ch]) * inv_h) as f64;

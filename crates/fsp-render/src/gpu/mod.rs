@@ -84,12 +84,23 @@ fn f16_bits(v: f32) -> u16 {
     ((exp as u32) << 10 | mant) as u16
 }
 
-fn make_texture(ctx: &GpuContext, w: u32, h: u32, format: wgpu::TextureFormat, data: &[u8], label: &str) -> wgpu::Texture {
+fn make_texture(
+    ctx: &GpuContext,
+    w: u32,
+    h: u32,
+    format: wgpu::TextureFormat,
+    data: &[u8],
+    label: &str,
+) -> wgpu::Texture {
     ctx.device.create_texture_with_data(
         &ctx.queue,
         &wgpu::TextureDescriptor {
             label: Some(label),
-            size: wgpu::Extent3d { width: w, height: h, depth_or_array_layers: 1 },
+            size: wgpu::Extent3d {
+                width: w,
+                height: h,
+                depth_or_array_layers: 1,
+            },
             mip_level_count: 1,
             sample_count: 1,
             dimension: wgpu::TextureDimension::D2,
@@ -105,15 +116,33 @@ fn make_texture(ctx: &GpuContext, w: u32, h: u32, format: wgpu::TextureFormat, d
 /// Model textures are uploaded as Rgba16Float (byte / 255 rounded to half): lavapipe filters
 /// 8-bit textures with 8-bit results, which would quantise Î and the finite differences.
 fn upload_model_texture(ctx: &GpuContext, img: &RgbaImage) -> wgpu::Texture {
-    let data: Vec<u16> = img.as_raw().iter().map(|&b| f16_bits(b as f32 / 255.0)).collect();
+    let data: Vec<u16> = img
+        .as_raw()
+        .iter()
+        .map(|&b| f16_bits(b as f32 / 255.0))
+        .collect();
     let fmt = wgpu::TextureFormat::Rgba16Float;
-    make_texture(ctx, img.width(), img.height(), fmt, bytemuck::cast_slice(&data), "model texture")
+    make_texture(
+        ctx,
+        img.width(),
+        img.height(),
+        fmt,
+        bytemuck::cast_slice(&data),
+        "model texture",
+    )
 }
 
 /// The video frame is read with `textureLoad` only (no filtering), so Rgba8Unorm is exact.
 fn upload_frame(ctx: &GpuContext, img: &RgbaImage) -> wgpu::Texture {
     let fmt = wgpu::TextureFormat::Rgba8Unorm;
-    make_texture(ctx, img.width(), img.height(), fmt, img.as_raw(), "video frame")
+    make_texture(
+        ctx,
+        img.width(),
+        img.height(),
+        fmt,
+        img.as_raw(),
+        "video frame",
+    )
 }
 
 impl GpuRenderer {
@@ -126,20 +155,40 @@ impl GpuRenderer {
         layers: &[TextureLayer<'_>],
     ) -> Result<Self> {
         if layers.is_empty() || layers.len() > MAX_TEXTURES {
-            return Err(RenderError::invalid("layers", "1..=6 textures", layers.len()));
+            return Err(RenderError::invalid(
+                "layers",
+                "1..=6 textures",
+                layers.len(),
+            ));
         }
         if num_vertices == 0 || triangles.is_empty() {
-            return Err(RenderError::invalid("mesh", "at least one triangle", triangles.len()));
+            return Err(RenderError::invalid(
+                "mesh",
+                "at least one triangle",
+                triangles.len(),
+            ));
         }
-        if let Some(t) = triangles.iter().flatten().find(|&&v| v as usize >= num_vertices) {
-            return Err(RenderError::invalid("triangles", format!("indices < {num_vertices}"), t));
+        if let Some(t) = triangles
+            .iter()
+            .flatten()
+            .find(|&&v| v as usize >= num_vertices)
+        {
+            return Err(RenderError::invalid(
+                "triangles",
+                format!("indices < {num_vertices}"),
+                t,
+            ));
         }
         for l in layers {
             if l.uvs.len() != num_vertices {
                 return Err(RenderError::invalid("uvs", num_vertices, l.uvs.len()));
             }
             if l.image.width() == 0 || l.image.height() == 0 {
-                return Err(RenderError::invalid("texture", "non-empty image", "0 pixels"));
+                return Err(RenderError::invalid(
+                    "texture",
+                    "non-empty image",
+                    "0 pixels",
+                ));
             }
         }
         let device = &ctx.device;
@@ -170,12 +219,32 @@ impl GpuRenderer {
             usage,
         );
         let uniform = wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST;
-        let draw_uniforms = init("draw uniforms", bytemuck::bytes_of(&DrawUniforms::zeroed()), uniform);
-        let reduce_uniforms = init("reduce uniforms", bytemuck::bytes_of(&ReduceUniforms::zeroed()), uniform);
+        let draw_uniforms = init(
+            "draw uniforms",
+            bytemuck::bytes_of(&DrawUniforms::zeroed()),
+            uniform,
+        );
+        let reduce_uniforms = init(
+            "reduce uniforms",
+            bytemuck::bytes_of(&ReduceUniforms::zeroed()),
+            uniform,
+        );
         let sums = std::mem::size_of::<ReducedSums>() as u64;
-        let partials = empty("partials", sums * REDUCE_THREADS as u64, wgpu::BufferUsages::STORAGE);
-        let result = empty("result", sums, wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC);
-        let readback = empty("readback", sums, wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST);
+        let partials = empty(
+            "partials",
+            sums * REDUCE_THREADS as u64,
+            wgpu::BufferUsages::STORAGE,
+        );
+        let result = empty(
+            "result",
+            sums,
+            wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
+        );
+        let readback = empty(
+            "readback",
+            sums,
+            wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+        );
 
         let mut textures: Vec<wgpu::Texture> = layers
             .iter()
@@ -185,7 +254,10 @@ impl GpuRenderer {
         while textures.len() < MAX_TEXTURES {
             textures.push(upload_model_texture(ctx, &dummy));
         }
-        let views: Vec<wgpu::TextureView> = textures.iter().map(|t| t.create_view(&Default::default())).collect();
+        let views: Vec<wgpu::TextureView> = textures
+            .iter()
+            .map(|t| t.create_view(&Default::default()))
+            .collect();
         // Bilinear, clamp to edge, no mipmaps: matches `cpu::sample_bilinear`.
         let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
             label: Some("bilinear clamp"),
@@ -196,11 +268,26 @@ impl GpuRenderer {
             ..Default::default()
         });
         let mut entries = vec![
-            wgpu::BindGroupEntry { binding: 0, resource: draw_uniforms.as_entire_binding() },
-            wgpu::BindGroupEntry { binding: 1, resource: positions.as_entire_binding() },
-            wgpu::BindGroupEntry { binding: 2, resource: tri_buf.as_entire_binding() },
-            wgpu::BindGroupEntry { binding: 3, resource: uv_buf.as_entire_binding() },
-            wgpu::BindGroupEntry { binding: 4, resource: wgpu::BindingResource::Sampler(&sampler) },
+            wgpu::BindGroupEntry {
+                binding: 0,
+                resource: draw_uniforms.as_entire_binding(),
+            },
+            wgpu::BindGroupEntry {
+                binding: 1,
+                resource: positions.as_entire_binding(),
+            },
+            wgpu::BindGroupEntry {
+                binding: 2,
+                resource: tri_buf.as_entire_binding(),
+            },
+            wgpu::BindGroupEntry {
+                binding: 3,
+                resource: uv_buf.as_entire_binding(),
+            },
+            wgpu::BindGroupEntry {
+                binding: 4,
+                resource: wgpu::BindingResource::Sampler(&sampler),
+            },
         ];
         for (k, v) in views.iter().enumerate() {
             entries.push(wgpu::BindGroupEntry {
@@ -218,8 +305,14 @@ impl GpuRenderer {
                 label: Some("reduce_sum"),
                 layout: &pipelines.sum_bgl,
                 entries: &[
-                    wgpu::BindGroupEntry { binding: 0, resource: partials.as_entire_binding() },
-                    wgpu::BindGroupEntry { binding: 1, resource: result.as_entire_binding() },
+                    wgpu::BindGroupEntry {
+                        binding: 0,
+                        resource: partials.as_entire_binding(),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 1,
+                        resource: result.as_entire_binding(),
+                    },
                 ],
             });
             (render_bg, sum_bg)
@@ -273,7 +366,12 @@ impl GpuRenderer {
             _ => {
                 let texture = upload_frame(ctx, frame);
                 let view = texture.create_view(&Default::default());
-                self.frame = Some(Frame { width: w, height: h, texture, view });
+                self.frame = Some(Frame {
+                    width: w,
+                    height: h,
+                    texture,
+                    view,
+                });
                 self.reduce_bgs = None;
             }
         }
@@ -291,7 +389,11 @@ impl GpuRenderer {
         let round = |v: u32| v.div_ceil(32) * 32;
         let (w, h) = (round(vp.width), round(vp.height));
         if let Some(t) = &self.targets {
-            if t.width >= vp.width && t.height >= vp.height && t.width <= w + 64 && t.height <= h + 64 {
+            if t.width >= vp.width
+                && t.height >= vp.height
+                && t.width <= w + 64
+                && t.height <= h + 64
+            {
                 return;
             }
         }
@@ -299,7 +401,11 @@ impl GpuRenderer {
         let make = |label, format, layers, usage| {
             device.create_texture(&wgpu::TextureDescriptor {
                 label: Some(label),
-                size: wgpu::Extent3d { width: w, height: h, depth_or_array_layers: layers },
+                size: wgpu::Extent3d {
+                    width: w,
+                    height: h,
+                    depth_or_array_layers: layers,
+                },
                 mip_level_count: 1,
                 sample_count: 1,
                 dimension: wgpu::TextureDimension::D2,
@@ -313,7 +419,12 @@ impl GpuRenderer {
             | wgpu::TextureUsages::COPY_SRC;
         let colour = make("colour", COLOUR_FORMAT, FD_RENDERS as u32, usage);
         let ids = make("ids", ID_FORMAT, 1, usage);
-        let depth = make("depth", DEPTH_FORMAT, 1, wgpu::TextureUsages::RENDER_ATTACHMENT);
+        let depth = make(
+            "depth",
+            DEPTH_FORMAT,
+            1,
+            wgpu::TextureUsages::RENDER_ATTACHMENT,
+        );
         let layer_views = (0..FD_RENDERS as u32)
             .map(|layer| {
                 colour.create_view(&wgpu::TextureViewDescriptor {

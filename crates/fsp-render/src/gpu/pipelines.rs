@@ -35,7 +35,11 @@ pub mod sources {
     }
 }
 
-fn buffer_entry(binding: u32, vis: wgpu::ShaderStages, ty: wgpu::BufferBindingType) -> wgpu::BindGroupLayoutEntry {
+fn buffer_entry(
+    binding: u32,
+    vis: wgpu::ShaderStages,
+    ty: wgpu::BufferBindingType,
+) -> wgpu::BindGroupLayoutEntry {
     wgpu::BindGroupLayoutEntry {
         binding,
         visibility: vis,
@@ -93,8 +97,8 @@ impl Pipelines {
         let mut render_entries = vec![
             buffer_entry(0, vf, wgpu::BufferBindingType::Uniform),
             storage(1, wgpu::ShaderStages::VERTEX, true),
-            storage(2, wgpu::ShaderStages::VERTEX, true),
-            storage(3, wgpu::ShaderStages::VERTEX, true),
+            storage(2, vf, true),
+            storage(3, wgpu::ShaderStages::FRAGMENT, true),
             wgpu::BindGroupLayoutEntry {
                 binding: 4,
                 visibility: wgpu::ShaderStages::FRAGMENT,
@@ -134,26 +138,27 @@ impl Pipelines {
                 })
             })
         };
-        let compute = |label: &'static str, module: &wgpu::ShaderModule, layout: &wgpu::BindGroupLayout| {
-            let pl = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-                label: Some(label),
-                bind_group_layouts: &[Some(layout)],
-                immediate_size: 0,
-            });
-            scoped(device, label, true, || {
-                device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+        let compute =
+            |label: &'static str, module: &wgpu::ShaderModule, layout: &wgpu::BindGroupLayout| {
+                let pl = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
                     label: Some(label),
-                    layout: Some(&pl),
-                    module,
-                    entry_point: Some("main"),
-                    compilation_options: wgpu::PipelineCompilationOptions {
-                        constants: &constants,
-                        ..Default::default()
-                    },
-                    cache: None,
+                    bind_group_layouts: &[Some(layout)],
+                    immediate_size: 0,
+                });
+                scoped(device, label, true, || {
+                    device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                        label: Some(label),
+                        layout: Some(&pl),
+                        module,
+                        entry_point: Some("main"),
+                        compilation_options: wgpu::PipelineCompilationOptions {
+                            constants: &constants,
+                            ..Default::default()
+                        },
+                        cache: None,
+                    })
                 })
-            })
-        };
+            };
 
         let render_bgl = bgl("render", &render_entries);
         let render_module = compile("render.wgsl", sources::RENDER.to_string())?;
@@ -210,7 +215,12 @@ impl Pipelines {
 
         let fd_bgl = bgl(
             "reduce_fd",
-            &common(vec![texture(3, cs, UNFILTERABLE, wgpu::TextureViewDimension::D2Array)]),
+            &common(vec![texture(
+                3,
+                cs,
+                UNFILTERABLE,
+                wgpu::TextureViewDimension::D2Array,
+            )]),
         );
         let fd_module = compile("reduce_fd.wgsl", sources::fd())?;
         let fd = compute("reduce_fd", &fd_module, &fd_bgl)?;

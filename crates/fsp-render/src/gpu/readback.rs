@@ -5,7 +5,11 @@ use crate::error::{RenderError, Result};
 
 /// Map `buffer[..size]`, wait for the GPU, copy the bytes out and unmap.
 /// Returned as 32-bit words (the mapped range is aligned, a `Vec<u8>` copy would not be).
-pub(crate) fn read_buffer(device: &wgpu::Device, buffer: &wgpu::Buffer, size: u64) -> Result<Vec<u32>> {
+pub(crate) fn read_buffer(
+    device: &wgpu::Device,
+    buffer: &wgpu::Buffer,
+    size: u64,
+) -> Result<Vec<u32>> {
     let slice = buffer.slice(..size);
     let (tx, rx) = std::sync::mpsc::channel();
     slice.map_async(wgpu::MapMode::Read, move |r| {

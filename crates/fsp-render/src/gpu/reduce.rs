@@ -4,7 +4,9 @@
 use super::{readback, GpuRenderer, FD_RENDERS};
 use crate::context::GpuContext;
 use crate::error::{RenderError, Result};
-use crate::pod::{GpuVertexJacobian, ReduceUniforms, ReducedSums, REDUCE_THREADS, REDUCE_WORKGROUP};
+use crate::pod::{
+    GpuVertexJacobian, ReduceUniforms, ReducedSums, REDUCE_THREADS, REDUCE_WORKGROUP,
+};
 use crate::types::{Normal, RobustParams, VertexJacobian, Viewport, DEFAULT_MARGIN, NPARAMS};
 
 impl GpuRenderer {
@@ -13,7 +15,10 @@ impl GpuRenderer {
             return Ok(());
         }
         let frame = self.frame.as_ref().ok_or(RenderError::NoFrame)?;
-        let t = self.targets.as_ref().expect("targets allocated before reducing");
+        let t = self
+            .targets
+            .as_ref()
+            .expect("targets allocated before reducing");
         let device = &ctx.device;
         let tv = wgpu::BindingResource::TextureView;
         let bgs = readback::scoped(device, "reduce bind groups", false, || {
@@ -21,23 +26,56 @@ impl GpuRenderer {
                 label: Some("reduce_analytic"),
                 layout: &self.pipelines.analytic_bgl,
                 entries: &[
-                    wgpu::BindGroupEntry { binding: 0, resource: self.reduce_uniforms.as_entire_binding() },
-                    wgpu::BindGroupEntry { binding: 1, resource: self.partials.as_entire_binding() },
-                    wgpu::BindGroupEntry { binding: 2, resource: tv(&frame.view) },
-                    wgpu::BindGroupEntry { binding: 3, resource: tv(&t.layer_views[0]) },
-                    wgpu::BindGroupEntry { binding: 4, resource: tv(&t.ids_view) },
-                    wgpu::BindGroupEntry { binding: 5, resource: self.triangles.as_entire_binding() },
-                    wgpu::BindGroupEntry { binding: 6, resource: self.jacobians.as_entire_binding() },
+                    wgpu::BindGroupEntry {
+                        binding: 0,
+                        resource: self.reduce_uniforms.as_entire_binding(),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 1,
+                        resource: self.partials.as_entire_binding(),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 2,
+                        resource: tv(&frame.view),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 3,
+                        resource: tv(&t.layer_views[0]),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 4,
+                        resource: tv(&t.ids_view),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 5,
+                        resource: self.triangles.as_entire_binding(),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 6,
+                        resource: self.jacobians.as_entire_binding(),
+                    },
                 ],
             });
             let fd = device.create_bind_group(&wgpu::BindGroupDescriptor {
                 label: Some("reduce_fd"),
                 layout: &self.pipelines.fd_bgl,
                 entries: &[
-                    wgpu::BindGroupEntry { binding: 0, resource: self.reduce_uniforms.as_entire_binding() },
-                    wgpu::BindGroupEntry { binding: 1, resource: self.partials.as_entire_binding() },
-                    wgpu::BindGroupEntry { binding: 2, resource: tv(&frame.view) },
-                    wgpu::BindGroupEntry { binding: 3, resource: tv(&t.colour_array_view) },
+                    wgpu::BindGroupEntry {
+                        binding: 0,
+                        resource: self.reduce_uniforms.as_entire_binding(),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 1,
+                        resource: self.partials.as_entire_binding(),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 2,
+                        resource: tv(&frame.view),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 3,
+                        resource: tv(&t.colour_array_view),
+                    },
                 ],
             });
             (analytic, fd)
@@ -46,18 +84,30 @@ impl GpuRenderer {
         Ok(())
     }
 
-    fn write_reduce_uniforms(&self, ctx: &GpuContext, vp: Viewport, robust: &RobustParams, inv_h: [f32; 12]) {
+    fn write_reduce_uniforms(
+        &self,
+        ctx: &GpuContext,
+        vp: Viewport,
+        robust: &RobustParams,
+        inv_h: [f32; 12],
+    ) {
         let u = ReduceUniforms {
             geom: [vp.width, vp.height, vp.x0, vp.y0],
             robust: [robust.sigma, 0.0, 0.0, 0.0],
             inv_h,
         };
-        ctx.queue.write_buffer(&self.reduce_uniforms, 0, bytemuck::bytes_of(&u));
+        ctx.queue
+            .write_buffer(&self.reduce_uniforms, 0, bytemuck::bytes_of(&u));
     }
 
     /// Encode the reduction (`fd` picks the pipeline), the fixed-order sum, the copy to the
     /// readback buffer; submit; read the 20 vec4 sums back.
-    fn run_reduction(&self, ctx: &GpuContext, mut encoder: wgpu::CommandEncoder, fd: bool) -> Result<Normal> {
+    fn run_reduction(
+        &self,
+        ctx: &GpuContext,
+        mut encoder: wgpu::CommandEncoder,
+        fd: bool,
+    ) -> Result<Normal> {
         let (analytic_bg, fd_bg) = self.reduce_bgs.as_ref().expect("bind groups made");
         {
             let mut pass = encoder.begin_compute_pass(&Default::default());
@@ -95,7 +145,11 @@ impl GpuRenderer {
     ) -> Result<Normal> {
         let (fw, fh) = self.frame_size().ok_or(RenderError::NoFrame)?;
         if jacobians.len() != self.num_vertices {
-            return Err(RenderError::invalid("jacobians", self.num_vertices, jacobians.len()));
+            return Err(RenderError::invalid(
+                "jacobians",
+                self.num_vertices,
+                jacobians.len(),
+            ));
         }
         let vp = Viewport::around(positions, fw, fh, DEFAULT_MARGIN);
         if vp.is_empty() {
@@ -105,7 +159,8 @@ impl GpuRenderer {
         self.reduce_bind_groups(ctx)?;
         self.write_draw(ctx, &[positions], weights, vp)?;
         let packed: Vec<GpuVertexJacobian> = jacobians.iter().map(GpuVertexJacobian::new).collect();
-        ctx.queue.write_buffer(&self.jacobians, 0, bytemuck::cast_slice(&packed));
+        ctx.queue
+            .write_buffer(&self.jacobians, 0, bytemuck::cast_slice(&packed));
         self.write_reduce_uniforms(ctx, vp, robust, [0.0; 12]);
         readback::scoped(&ctx.device, "reduce_analytic", false, || {
             let mut enc = ctx.device.create_command_encoder(&Default::default());
@@ -127,7 +182,11 @@ impl GpuRenderer {
     ) -> Result<Normal> {
         let (fw, fh) = self.frame_size().ok_or(RenderError::NoFrame)?;
         if sets.len() != FD_RENDERS {
-            return Err(RenderError::invalid("position sets", FD_RENDERS, sets.len()));
+            return Err(RenderError::invalid(
+                "position sets",
+                FD_RENDERS,
+                sets.len(),
+            ));
         }
         if let Some(h) = steps.iter().find(|h| !(h.is_finite() && **h != 0.0)) {
             return Err(RenderError::invalid("steps", "finite, non-zero", h));

@@ -40,6 +40,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     let tid = gid.x;
     let width = ru.geom.x;
     let total = ru.geom.x * ru.geom.y;
+    var acc: Acc;
     for (var k = tid; k < total; k += NTHREADS) {
         let x = i32(k % width);
         let y = i32(k / width);
@@ -51,26 +52,24 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         let gx = diff(c, rendered(x - 1, y), rendered(x + 1, y));
         let gy = diff(c, rendered(x, y - 1), rendered(x, y + 1));
         let r = c - frame_colour(x, y);
-        let w = add_residual(r);
+        let w = add_residual(&acc, r);
 
         let t = 3u * (ids.x - 1u);
         let b = bitcast<vec3<f32>>(ids.yzw);
         let o0 = 6u * triangles[t];
         let o1 = 6u * triangles[t + 1u];
         let o2 = 6u * triangles[t + 2u];
-        var dp: array<vec4<f32>, 6>;
-        for (var s = 0u; s < 6u; s++) {
-            dp[s] = b.x * vjac[o0 + s] + b.y * vjac[o1 + s] + b.z * vjac[o2 + s];
-        }
-        // Rows J_c = −(gx_c dx/dp + gy_c dy/dp).
-        for (var ch = 0u; ch < 3u; ch++) {
-            let ax = -gx[ch];
-            let ay = -gy[ch];
-            let a = ax * dp[0] + ay * dp[3];
-            let bb = ax * dp[1] + ay * dp[4];
-            let d = ax * dp[2].xy + ay * dp[5].xy;
-            add_row(a, bb, d, w, r[ch]);
-        }
+        // dP/dp interpolated: dx/dp = (x0, x1, x2.xy), dy/dp = (y0, y1, y2.xy).
+        let x0 = b.x * vjac[o0] + b.y * vjac[o1] + b.z * vjac[o2];
+        let x1 = b.x * vjac[o0 + 1u] + b.y * vjac[o1 + 1u] + b.z * vjac[o2 + 1u];
+        let x2 = b.x * vjac[o0 + 2u].xy + b.y * vjac[o1 + 2u].xy + b.z * vjac[o2 + 2u].xy;
+        let y0 = b.x * vjac[o0 + 3u] + b.y * vjac[o1 + 3u] + b.z * vjac[o2 + 3u];
+        let y1 = b.x * vjac[o0 + 4u] + b.y * vjac[o1 + 4u] + b.z * vjac[o2 + 4u];
+        let y2 = b.x * vjac[o0 + 5u].xy + b.y * vjac[o1 + 5u].xy + b.z * vjac[o2 + 5u].xy;
+        // Rows J_c = −(gx_c dx/dp + gy_c dy/dp), channels unrolled.
+        add_row(&acc, -(gx.x * x0 + gy.x * y0), -(gx.x * x1 + gy.x * y1), -(gx.x * x2 + gy.x * y2), w, r.x);
+        add_row(&acc, -(gx.y * x0 + gy.y * y0), -(gx.y * x1 + gy.y * y1), -(gx.y * x2 + gy.y * y2), w, r.y);
+        add_row(&acc, -(gx.z * x0 + gy.z * y0), -(gx.z * x1 + gy.z * y1), -(gx.z * x2 + gy.z * y2), w, r.z);
     }
-    write_partials(tid);
+    write_partials(tid, acc);
 }

@@ -1,6 +1,6 @@
 // Shared part of the photometric reductions (prepended to reduce_analytic.wgsl and
 // reduce_fd.wgsl). No float atomics, no shared memory: every thread keeps its own partial sums
-// in private vec4/mat4 accumulators over a fixed, strided set of pixels and writes one record;
+// in function-local vec4/mat4 accumulators (struct Acc) over a fixed, strided set of pixels and writes one record;
 // reduce_sum.wgsl then adds the records in fixed order, so results are deterministic.
 //
 // Per pixel: r = Î − I (RGB), e = |r|², ρ = e / (σ + e), w = (σ / (σ + e))².
@@ -19,17 +19,19 @@ override NTHREADS: u32 = 256u;
 @group(0) @binding(1) var<storage, read_write> partials: array<vec4<f32>>;
 @group(0) @binding(2) var frame_tex: texture_2d<f32>;
 
-var<private> h00: mat4x4<f32>;
-var<private> h01: mat4x4<f32>;
-var<private> h11: mat4x4<f32>;
-var<private> h02: mat2x4<f32>;
-var<private> h12: mat2x4<f32>;
-var<private> h22: mat2x2<f32>;
-var<private> g0: vec4<f32>;
-var<private> g1: vec4<f32>;
-var<private> g2: vec2<f32>;
-var<private> e_sum: f32;
-var<private> n_sum: f32;
+struct Acc {
+    h00: mat4x4<f32>,
+    h01: mat4x4<f32>,
+    h11: mat4x4<f32>,
+    h02: mat2x4<f32>,
+    h12: mat2x4<f32>,
+    h22: mat2x2<f32>,
+    g0: vec4<f32>,
+    g1: vec4<f32>,
+    g2: vec2<f32>,
+    e_sum: f32,
+    n_sum: f32,
+};
 
 fn outer44(a: vec4<f32>, b: vec4<f32>) -> mat4x4<f32> {
     return mat4x4<f32>(a * b.x, a * b.y, a * b.z, a * b.w);
@@ -40,27 +42,27 @@ fn outer42(a: vec4<f32>, b: vec2<f32>) -> mat2x4<f32> {
 }
 
 // Add w · J_cᵀ J_c and w · J_cᵀ r_c for one colour channel.
-fn add_row(a: vec4<f32>, b: vec4<f32>, d: vec2<f32>, w: f32, r: f32) {
+fn add_row(acc: ptr<function, Acc>, a: vec4<f32>, b: vec4<f32>, d: vec2<f32>, w: f32, r: f32) {
     let wa = w * a;
     let wb = w * b;
     let wd = w * d;
-    h00 += outer44(wa, a);
-    h01 += outer44(wa, b);
-    h11 += outer44(wb, b);
-    h02 += outer42(wa, d);
-    h12 += outer42(wb, d);
-    h22 += mat2x2<f32>(wd * d.x, wd * d.y);
-    g0 += wa * r;
-    g1 += wb * r;
-    g2 += wd * r;
+    (*acc).h00 += outer44(wa, a);
+    (*acc).h01 += outer44(wa, b);
+    (*acc).h11 += outer44(wb, b);
+    (*acc).h02 += outer42(wa, d);
+    (*acc).h12 += outer42(wb, d);
+    (*acc).h22 += mat2x2<f32>(wd * d.x, wd * d.y);
+    (*acc).g0 += wa * r;
+    (*acc).g1 += wb * r;
+    (*acc).g2 += wd * r;
 }
 
 // Robust cost and weight of residual r; adds ρ and 1 to the sums and returns w.
-fn add_residual(r: vec3<f32>) -> f32 {
+fn add_residual(acc: ptr<function, Acc>, r: vec3<f32>) -> f32 {
     let sigma = ru.robust.x;
     let e = dot(r, r);
-    e_sum += e / (sigma + e);
-    n_sum += 1.0;
+    (*acc).e_sum += e / (sigma + e);
+    (*acc).n_sum += 1.0;
     let q = sigma / (sigma + e);
     return q * q;
 }
@@ -69,26 +71,26 @@ fn frame_colour(x: i32, y: i32) -> vec3<f32> {
     return textureLoad(frame_tex, vec2<i32>(x + i32(ru.geom.z), y + i32(ru.geom.w)), 0).rgb;
 }
 
-fn write_partials(tid: u32) {
+fn write_partials(tid: u32, acc: Acc) {
     let o = tid * 20u;
-    partials[o + 0u] = h00[0];
-    partials[o + 1u] = h00[1];
-    partials[o + 2u] = h00[2];
-    partials[o + 3u] = h00[3];
-    partials[o + 4u] = h01[0];
-    partials[o + 5u] = h01[1];
-    partials[o + 6u] = h01[2];
-    partials[o + 7u] = h01[3];
-    partials[o + 8u] = h11[0];
-    partials[o + 9u] = h11[1];
-    partials[o + 10u] = h11[2];
-    partials[o + 11u] = h11[3];
-    partials[o + 12u] = h02[0];
-    partials[o + 13u] = h02[1];
-    partials[o + 14u] = h12[0];
-    partials[o + 15u] = h12[1];
-    partials[o + 16u] = vec4<f32>(h22[0], h22[1]);
-    partials[o + 17u] = g0;
-    partials[o + 18u] = g1;
-    partials[o + 19u] = vec4<f32>(g2, e_sum, n_sum);
+    partials[o + 0u] = acc.h00[0];
+    partials[o + 1u] = acc.h00[1];
+    partials[o + 2u] = acc.h00[2];
+    partials[o + 3u] = acc.h00[3];
+    partials[o + 4u] = acc.h01[0];
+    partials[o + 5u] = acc.h01[1];
+    partials[o + 6u] = acc.h01[2];
+    partials[o + 7u] = acc.h01[3];
+    partials[o + 8u] = acc.h11[0];
+    partials[o + 9u] = acc.h11[1];
+    partials[o + 10u] = acc.h11[2];
+    partials[o + 11u] = acc.h11[3];
+    partials[o + 12u] = acc.h02[0];
+    partials[o + 13u] = acc.h02[1];
+    partials[o + 14u] = acc.h12[0];
+    partials[o + 15u] = acc.h12[1];
+    partials[o + 16u] = vec4<f32>(acc.h22[0], acc.h22[1]);
+    partials[o + 17u] = acc.g0;
+    partials[o + 18u] = acc.g1;
+    partials[o + 19u] = vec4<f32>(acc.g2, acc.e_sum, acc.n_sum);
 }

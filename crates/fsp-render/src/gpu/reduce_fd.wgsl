@@ -20,6 +20,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     let tid = gid.x;
     let width = ru.geom.x;
     let total = ru.geom.x * ru.geom.y;
+    var acc: Acc;
     for (var k = tid; k < total; k += NTHREADS) {
         let x = i32(k % width);
         let y = i32(k / width);
@@ -29,7 +30,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         }
         let base = base4.rgb;
         let r = base - frame_colour(x, y);
-        let w = add_residual(r);
+        let w = add_residual(&acc, r);
         let c0 = column(x, y, 0u, base, ru.inv_h[0].x);
         let c1 = column(x, y, 1u, base, ru.inv_h[0].y);
         let c2 = column(x, y, 2u, base, ru.inv_h[0].z);
@@ -40,12 +41,9 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         let c7 = column(x, y, 7u, base, ru.inv_h[1].w);
         let c8 = column(x, y, 8u, base, ru.inv_h[2].x);
         let c9 = column(x, y, 9u, base, ru.inv_h[2].y);
-        for (var ch = 0u; ch < 3u; ch++) {
-            let a = vec4<f32>(c0[ch], c1[ch], c2[ch], c3[ch]);
-            let b = vec4<f32>(c4[ch], c5[ch], c6[ch], c7[ch]);
-            let d = vec2<f32>(c8[ch], c9[ch]);
-            add_row(a, b, d, w, r[ch]);
-        }
+        add_row(&acc, vec4<f32>(c0.x, c1.x, c2.x, c3.x), vec4<f32>(c4.x, c5.x, c6.x, c7.x), vec2<f32>(c8.x, c9.x), w, r.x);
+        add_row(&acc, vec4<f32>(c0.y, c1.y, c2.y, c3.y), vec4<f32>(c4.y, c5.y, c6.y, c7.y), vec2<f32>(c8.y, c9.y), w, r.y);
+        add_row(&acc, vec4<f32>(c0.z, c1.z, c2.z, c3.z), vec4<f32>(c4.z, c5.z, c6.z, c7.z), vec2<f32>(c8.z, c9.z), w, r.z);
     }
-    write_partials(tid);
+    write_partials(tid, acc);
 }

@@ -10,7 +10,11 @@ use crate::types::{RenderOutput, Viewport, DEFAULT_MARGIN, NO_TRIANGLE};
 impl GpuRenderer {
     pub(super) fn check_weights(&self, weights: &[f32]) -> Result<()> {
         if weights.len() != self.num_layers {
-            return Err(RenderError::invalid("weights", self.num_layers, weights.len()));
+            return Err(RenderError::invalid(
+                "weights",
+                self.num_layers,
+                weights.len(),
+            ));
         }
         Ok(())
     }
@@ -29,14 +33,20 @@ impl GpuRenderer {
         let (mut zmin, mut zmax) = (f32::INFINITY, 0.0f32);
         for set in sets {
             if set.len() != self.num_vertices {
-                return Err(RenderError::invalid("positions", self.num_vertices, set.len()));
+                return Err(RenderError::invalid(
+                    "positions",
+                    self.num_vertices,
+                    set.len(),
+                ));
             }
             for p in set.iter() {
                 if p[2] > 0.0 {
                     zmin = zmin.min(p[2]);
                     zmax = zmax.max(p[2]);
                 }
-                data.push(GpuVertex { pos: [p[0], p[1], p[2], 0.0] });
+                data.push(GpuVertex {
+                    pos: [p[0], p[1], p[2], 0.0],
+                });
             }
         }
         if zmin > zmax {
@@ -51,14 +61,25 @@ impl GpuRenderer {
             depth: [0.5 * zmin, 2.0 * zmax, 0.0, 0.0],
             counts: [self.num_vertices as u32, self.num_layers as u32, 0, 0],
         };
-        ctx.queue.write_buffer(&self.positions, 0, bytemuck::cast_slice(&data));
-        ctx.queue.write_buffer(&self.draw_uniforms, 0, bytemuck::bytes_of(&u));
+        ctx.queue
+            .write_buffer(&self.positions, 0, bytemuck::cast_slice(&data));
+        ctx.queue
+            .write_buffer(&self.draw_uniforms, 0, bytemuck::bytes_of(&u));
         Ok(())
     }
 
     /// Encode one render pass: position set `instance` into colour layer `layer` (+ ids, depth).
-    pub(super) fn encode_draw(&self, encoder: &mut wgpu::CommandEncoder, layer: usize, instance: u32, vp: Viewport) {
-        let t = self.targets.as_ref().expect("targets allocated before drawing");
+    pub(super) fn encode_draw(
+        &self,
+        encoder: &mut wgpu::CommandEncoder,
+        layer: usize,
+        instance: u32,
+        vp: Viewport,
+    ) {
+        let t = self
+            .targets
+            .as_ref()
+            .expect("targets allocated before drawing");
         let clear = |view| {
             Some(wgpu::RenderPassColorAttachment {
                 view,
@@ -121,42 +142,52 @@ impl GpuRenderer {
         let device = &ctx.device;
         let row = padded_bytes_per_row(vp.width, 16);
         let size = row as u64 * vp.height as u64;
-        let (colour_bytes, id_bytes) = readback::scoped(device, "render", false, || -> Result<_> {
-            let make = |label| {
-                device.create_buffer(&wgpu::BufferDescriptor {
-                    label: Some(label),
-                    size,
-                    usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-                    mapped_at_creation: false,
-                })
-            };
-            let (cbuf, ibuf) = (make("colour readback"), make("id readback"));
-            let mut enc = device.create_command_encoder(&Default::default());
-            self.encode_draw(&mut enc, 0, 0, vp);
-            let t = self.targets.as_ref().expect("targets");
-            let extent = wgpu::Extent3d { width: vp.width, height: vp.height, depth_or_array_layers: 1 };
-            for (tex, buf) in [(&t.colour, &cbuf), (&t.ids, &ibuf)] {
-                enc.copy_texture_to_buffer(
-                    tex.as_image_copy(),
-                    wgpu::TexelCopyBufferInfo {
-                        buffer: buf,
-                        layout: wgpu::TexelCopyBufferLayout {
-                            offset: 0,
-                            bytes_per_row: Some(row),
-                            rows_per_image: Some(vp.height),
+        let (colour_bytes, id_bytes) =
+            readback::scoped(device, "render", false, || -> Result<_> {
+                let make = |label| {
+                    device.create_buffer(&wgpu::BufferDescriptor {
+                        label: Some(label),
+                        size,
+                        usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+                        mapped_at_creation: false,
+                    })
+                };
+                let (cbuf, ibuf) = (make("colour readback"), make("id readback"));
+                let mut enc = device.create_command_encoder(&Default::default());
+                self.encode_draw(&mut enc, 0, 0, vp);
+                let t = self.targets.as_ref().expect("targets");
+                let extent = wgpu::Extent3d {
+                    width: vp.width,
+                    height: vp.height,
+                    depth_or_array_layers: 1,
+                };
+                for (tex, buf) in [(&t.colour, &cbuf), (&t.ids, &ibuf)] {
+                    enc.copy_texture_to_buffer(
+                        tex.as_image_copy(),
+                        wgpu::TexelCopyBufferInfo {
+                            buffer: buf,
+                            layout: wgpu::TexelCopyBufferLayout {
+                                offset: 0,
+                                bytes_per_row: Some(row),
+                                rows_per_image: Some(vp.height),
+                            },
                         },
-                    },
-                    extent,
-                );
-            }
-            ctx.queue.submit([enc.finish()]);
-            Ok((readback::read_buffer(device, &cbuf, size)?, readback::read_buffer(device, &ibuf, size)?))
-        })??;
+                        extent,
+                    );
+                }
+                ctx.queue.submit([enc.finish()]);
+                Ok((
+                    readback::read_buffer(device, &cbuf, size)?,
+                    readback::read_buffer(device, &ibuf, size)?,
+                ))
+            })??;
         let mut out = RenderOutput::empty(vp);
         let words = row as usize / 4;
         for y in 0..vp.height as usize {
-            let c: &[[f32; 4]] = bytemuck::cast_slice(&colour_bytes[y * words..][..vp.width as usize * 4]);
-            let ids: &[[u32; 4]] = bytemuck::cast_slice(&id_bytes[y * words..][..vp.width as usize * 4]);
+            let c: &[[f32; 4]] =
+                bytemuck::cast_slice(&colour_bytes[y * words..][..vp.width as usize * 4]);
+            let ids: &[[u32; 4]] =
+                bytemuck::cast_slice(&id_bytes[y * words..][..vp.width as usize * 4]);
             for x in 0..vp.width as usize {
                 let k = y * vp.width as usize + x;
                 out.colour[k] = [c[x][0], c[x][1], c[x][2]];

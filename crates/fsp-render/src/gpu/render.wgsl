@@ -34,16 +34,14 @@ struct VsOut {
     @builtin(position) clip: vec4<f32>,
     @location(0) bary: vec3<f32>,
     @location(1) @interpolate(flat) tri: u32,
-    @location(2) uv01: vec4<f32>,
-    @location(3) uv23: vec4<f32>,
-    @location(4) uv45: vec4<f32>,
 };
 
-fn layer_uv(layer: u32, v: u32) -> vec2<f32> {
-    if (layer < u.counts.y) {
-        return uvs[layer * u.counts.x + v];
-    }
-    return vec2<f32>(0.0);
+// uv of texture `layer` at barycentrics b of triangle `tri` (interpolated in the fragment
+// shader from the triangle's vertices: fewer varyings make lavapipe's triangle setup cheaper).
+fn layer_uv(layer: u32, tri: u32, b: vec3<f32>) -> vec2<f32> {
+    let o = layer * u.counts.x;
+    return b.x * uvs[o + triangles[3u * tri]] + b.y * uvs[o + triangles[3u * tri + 1u]]
+        + b.z * uvs[o + triangles[3u * tri + 2u]];
 }
 
 @vertex
@@ -60,9 +58,6 @@ fn vs_main(@builtin(vertex_index) vi: u32, @builtin(instance_index) inst: u32) -
     let corner = vi % 3u;
     out.bary = vec3<f32>(f32(corner == 0u), f32(corner == 1u), f32(corner == 2u));
     out.tri = vi / 3u;
-    out.uv01 = vec4<f32>(layer_uv(0u, v), layer_uv(1u, v));
-    out.uv23 = vec4<f32>(layer_uv(2u, v), layer_uv(3u, v));
-    out.uv45 = vec4<f32>(layer_uv(4u, v), layer_uv(5u, v));
     return out;
 }
 
@@ -76,12 +71,12 @@ struct FsOut {
 @fragment
 fn fs_main(in: VsOut) -> FsOut {
     var c = vec3<f32>(0.0);
-    if (u.weights0.x != 0.0) { c += u.weights0.x * textureSampleLevel(tex0, samp, in.uv01.xy, 0.0).rgb; }
-    if (u.weights0.y != 0.0) { c += u.weights0.y * textureSampleLevel(tex1, samp, in.uv01.zw, 0.0).rgb; }
-    if (u.weights0.z != 0.0) { c += u.weights0.z * textureSampleLevel(tex2, samp, in.uv23.xy, 0.0).rgb; }
-    if (u.weights0.w != 0.0) { c += u.weights0.w * textureSampleLevel(tex3, samp, in.uv23.zw, 0.0).rgb; }
-    if (u.weights1.x != 0.0) { c += u.weights1.x * textureSampleLevel(tex4, samp, in.uv45.xy, 0.0).rgb; }
-    if (u.weights1.y != 0.0) { c += u.weights1.y * textureSampleLevel(tex5, samp, in.uv45.zw, 0.0).rgb; }
+    if (u.weights0.x != 0.0) { c += u.weights0.x * textureSampleLevel(tex0, samp, layer_uv(0u, in.tri, in.bary), 0.0).rgb; }
+    if (u.weights0.y != 0.0) { c += u.weights0.y * textureSampleLevel(tex1, samp, layer_uv(1u, in.tri, in.bary), 0.0).rgb; }
+    if (u.weights0.z != 0.0) { c += u.weights0.z * textureSampleLevel(tex2, samp, layer_uv(2u, in.tri, in.bary), 0.0).rgb; }
+    if (u.weights0.w != 0.0) { c += u.weights0.w * textureSampleLevel(tex3, samp, layer_uv(3u, in.tri, in.bary), 0.0).rgb; }
+    if (u.weights1.x != 0.0) { c += u.weights1.x * textureSampleLevel(tex4, samp, layer_uv(4u, in.tri, in.bary), 0.0).rgb; }
+    if (u.weights1.y != 0.0) { c += u.weights1.y * textureSampleLevel(tex5, samp, layer_uv(5u, in.tri, in.bary), 0.0).rgb; }
     var out: FsOut;
     out.colour = vec4<f32>(c, 1.0);
     out.ids = vec4<u32>(in.tri + 1u, bitcast<u32>(in.bary.x), bitcast<u32>(in.bary.y), bitcast<u32>(in.bary.z));

@@ -27,7 +27,8 @@ impl Scene {
 
     /// A slightly turned pose with the face about `width_px` wide.
     pub fn pose(&self, width_px: f64) -> [f64; NPARAMS] {
-        let mut p = SyntheticFace::pose_at_depth(SyntheticFace::depth_for_width(&self.cam, width_px));
+        let mut p =
+            SyntheticFace::pose_at_depth(SyntheticFace::depth_for_width(&self.cam, width_px));
         p[0] = 0.05;
         p[1] = -0.08;
         p[3] = 4.0;
@@ -50,7 +51,12 @@ pub fn gpu() -> GpuContext {
 impl Scene {
     /// Two texture layers, each with its own uv array (the second slightly scaled and shifted).
     pub fn uvs(&self) -> [Vec<[f32; 2]>; 2] {
-        let second = self.face.uvs.iter().map(|uv| [0.05 + 0.9 * uv[0], 0.02 + 0.95 * uv[1]]).collect();
+        let second = self
+            .face
+            .uvs
+            .iter()
+            .map(|uv| [0.05 + 0.9 * uv[0], 0.02 + 0.95 * uv[1]])
+            .collect();
         [self.face.uvs.clone(), second]
     }
 }
@@ -65,9 +71,13 @@ pub fn rel(a: &[f64], b: &[f64]) -> f64 {
 /// g and H in parameter units scaled so that diag(H_ref) = 1 (parameters have different units).
 pub fn normalised(n: &fsp_render::Normal, reference: &fsp_render::Normal) -> (Vec<f64>, Vec<f64>) {
     let href = reference.h_full();
-    let s: Vec<f64> = (0..NPARAMS).map(|j| 1.0 / href[j][j].sqrt().max(1e-300)).collect();
+    let s: Vec<f64> = (0..NPARAMS)
+        .map(|j| 1.0 / href[j][j].sqrt().max(1e-300))
+        .collect();
     let h = n.h_full();
     let g = (0..NPARAMS).map(|j| n.g[j] * s[j]).collect();
-    let hh = (0..NPARAMS * NPARAMS).map(|k| h[k / NPARAMS][k % NPARAMS] * s[k / NPARAMS] * s[k % NPARAMS]).collect();
+    let hh = (0..NPARAMS * NPARAMS)
+        .map(|k| h[k / NPARAMS][k % NPARAMS] * s[k / NPARAMS] * s[k % NPARAMS])
+        .collect();
     (g, hh)
 }
