@@ -1,12 +1,61 @@
-//! The `fsp` command line.
+//! The `fsp` command line. `main` only calls [`run`]; everything else lives in the library
+//! crates (`fsp-core`, `fsp-render`, `fsp-track`) so that Python and Rust users get the same.
 use std::ffi::OsString;
 use std::process::ExitCode;
 
-/// Runs the CLI with the given arguments (the first is the program name).
-pub fn run<I, T>(_args: I) -> ExitCode
+use clap::{Parser, Subcommand};
+
+mod cmd_model;
+
+/// Facial Speech Parameters: jaw opening, lip rounding, lip closure and lip raising, measured
+/// from video (Reveret & Essa, 2001).
+#[derive(Debug, Parser)]
+#[command(name = "fsp", version, about, long_about = None)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// The subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Inspect or rebuild the speech model.
+    #[command(subcommand)]
+    Model(cmd_model::ModelCommand),
+}
+
+/// Runs the CLI with the given arguments (the first is the program name) and returns the exit
+/// code: 0 success, 1 failure, 2 usage error.
+pub fn run<I, T>(args: I) -> ExitCode
 where
     I: IntoIterator<Item = T>,
     T: Into<OsString> + Clone,
 {
-    ExitCode::SUCCESS
+    let cli = match Cli::try_parse_from(args) {
+        Ok(cli) => cli,
+        Err(e) => {
+            let code = e.exit_code();
+            let _ = e.print();
+            return ExitCode::from(code.clamp(0, 255) as u8);
+        }
+    };
+    let result = match cli.command {
+        Command::Model(c) => cmd_model::run(c),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::from(1)
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn clap_definition_is_valid() {
+        use clap::CommandFactory;
+        super::Cli::command().debug_assert();
+    }
 }

@@ -643,3 +643,60 @@ pub fn correlation(a: &[f64], b: &[f64]) -> f64 {
     let vb: f64 = b.iter().map(|y| (y - mb).powi(2)).sum();
     cov / (va * vb).sqrt()
 }
+
+impl Built {
+    /// Assembles the speech model: modes, f32 arrays, landmark tables (Multi-PIE from ICT's
+    /// landmark vertices; MediaPipe from the registered canonical mesh, when given).
+    pub fn into_model(
+        self,
+        mediapipe478: Option<Vec<Option<crate::model::SurfacePoint>>>,
+    ) -> crate::model::SpeechModel {
+        use crate::model::{Mode, SpeechModel, SurfacePoint};
+        let f32s = |v: &[[f64; 3]]| v.iter().map(|p| p.map(|c| c as f32)).collect::<Vec<_>>();
+        let modes = MODE_NAMES
+            .iter()
+            .enumerate()
+            .map(|(k, n)| Mode {
+                name: n.to_string(),
+                sigma: self.sigma[k] as f32,
+                variance_explained: self.variance_explained[k] as f32,
+            })
+            .collect();
+        // A Multi-PIE point is a vertex: the first triangle using it, with weight 1 on it.
+        let multipie = self
+            .multipie68
+            .iter()
+            .map(|&v| {
+                self.triangles.iter().enumerate().find_map(|(ti, t)| {
+                    t.iter().position(|&x| x == v).map(|k| {
+                        let mut bary = [0.0f32; 3];
+                        bary[k] = 1.0;
+                        SurfacePoint {
+                            triangle: ti as u32,
+                            bary,
+                        }
+                    })
+                })
+            })
+            .collect();
+        let mut landmarks = vec![("multipie68".to_string(), multipie)];
+        if let Some(mp) = mediapipe478 {
+            landmarks.push(("mediapipe478".to_string(), mp));
+        }
+        let mut m = SpeechModel {
+            id: String::new(),
+            modes,
+            mean: f32s(&self.mean),
+            basis: self.basis.iter().map(|b| f32s(b)).collect(),
+            rest: self.rest.iter().map(|&x| x as f32).collect(),
+            triangles: self.triangles,
+            landmarks,
+            kinds: self.kinds,
+            source_index: self.source_index,
+            lips: self.lips,
+            report: self.report,
+        };
+        m.id = crate::format::content_id(&m);
+        m
+    }
+}

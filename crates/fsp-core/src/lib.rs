@@ -6,5 +6,8 @@ pub use camera::{Camera, Pose};
 pub use model::{Mode, SpeechModel, SurfacePoint};
 pub mod builder;
 pub mod corpus;
+pub mod format;
 pub mod ict;
 pub mod lipgap;
+pub mod mediapipe;
+pub mod rbf;

@@ -11,7 +11,7 @@
 use serde::{Deserialize, Serialize};
 
 /// Which triangles form each lip and where the profiles are cut.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 pub struct LipGeometry {
     pub upper_triangles: Vec<[u32; 3]>,
     pub lower_triangles: Vec<[u32; 3]>,

@@ -3,28 +3,34 @@
 //! Units: millimetres. Model frame: x towards the image right when the head faces the camera,
 //! y down, z away from the camera (into the head), i.e. the OpenCV camera frame of a head seen
 //! frontally with an identity rotation. Parameters `a` are in σ units of each mode.
+use std::sync::OnceLock;
+
+use crate::builder::{BuildReport, VertexKind};
+use crate::format::{self, FormatError};
+use crate::lipgap::{LipGeometry, Measures};
 
 /// A point on the mesh surface: a triangle and barycentric coordinates (summing to 1).
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize, Default)]
 pub struct SurfacePoint {
     pub triangle: u32,
     pub bary: [f32; 3],
 }
 
 /// One articulatory mode of the model.
-#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize, Default)]
 pub struct Mode {
     /// `jaw_opening`, `lip_rounding`, `lip_closure`, `lip_raising`, `jaw_advance`, `residual`.
     pub name: String,
-    /// Standard deviation of the mode's score over the viseme corpus (score units: mm of the
-    /// mode's articulatory feature). `basis` is scaled so that one parameter unit is one σ.
+    /// Standard deviation of the mode's score over the viseme corpus (in the units of the mode's
+    /// articulatory feature: mm for the first five). `basis` is scaled so that one parameter unit
+    /// is one σ.
     pub sigma: f32,
     /// Fraction of the corpus variance this mode explains.
     pub variance_explained: f32,
 }
 
 /// The speech model. `basis[k][v]` is the displacement (mm) of vertex `v` for one σ of mode `k`.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Default)]
 pub struct SpeechModel {
     /// Content id: hex SHA-256 prefix of the model file's payload.
     pub id: String,
@@ -39,34 +45,84 @@ pub struct SpeechModel {
     /// Landmark correspondences: scheme name → one surface point per landmark (None when the
     /// landmark has no counterpart on the tracking mesh, e.g. MediaPipe's iris points).
     pub landmarks: Vec<(String, Vec<Option<SurfacePoint>>)>,
+    /// What each vertex is (skin, mouth interior, teeth).
+    pub kinds: Vec<VertexKind>,
+    /// ICT-FaceKit vertex index of each vertex (the mesh is cut from ICT's topology).
+    pub source_index: Vec<u32>,
+    /// Lip surfaces and measure points (lip gap, width, protrusion, jaw drop).
+    pub lips: LipGeometry,
+    /// What the builder measured on the corpus.
+    pub report: BuildReport,
 }
 
+/// The default model, built by `fsp model build` from ICT-FaceKit Light and committed.
+pub const DEFAULT_MODEL_BYTES: &[u8] = include_bytes!("../../../assets/fsp-model.bin");
+
 impl SpeechModel {
+    /// The built-in reference model (embedded in the library; parsed once).
+    pub fn builtin() -> &'static SpeechModel {
+        static M: OnceLock<SpeechModel> = OnceLock::new();
+        M.get_or_init(|| {
+            format::read(DEFAULT_MODEL_BYTES).expect("the embedded default model is valid (tested)")
+        })
+    }
+
+    /// Reads a model file.
+    pub fn load(path: &std::path::Path) -> Result<Self, FormatError> {
+        let bytes =
+            std::fs::read(path).map_err(|e| FormatError::Io(path.display().to_string(), e))?;
+        format::read(&bytes)
+    }
+
+    /// Writes the model file (atomically: a temporary file renamed into place).
+    pub fn save(&self, path: &std::path::Path) -> Result<(), FormatError> {
+        format::write_file(self, path)
+    }
+
     pub fn n_vertices(&self) -> usize {
         self.mean.len()
     }
     pub fn n_modes(&self) -> usize {
         self.modes.len()
     }
+    /// Names of the modes.
+    pub fn mode_names(&self) -> Vec<&str> {
+        self.modes.iter().map(|m| m.name.as_str()).collect()
+    }
 
     /// X(a) = μ + Φa. `a` may hold fewer values than there are modes: the rest are 0.
     pub fn shape(&self, a: &[f32]) -> Vec<[f32; 3]> {
-        let mut x = self.mean.clone();
+        shape_from(&self.mean, &self.basis, a)
+    }
+
+    /// X(a) with `mean` in place of μ (e.g. a subject's μ_new), in f64.
+    pub fn shape_with_mean_f64(&self, mean: &[[f32; 3]], a: &[f64]) -> Vec<[f64; 3]> {
+        let mut x: Vec<[f64; 3]> = mean.iter().map(|p| p.map(|c| c as f64)).collect();
         for (k, &ak) in a.iter().enumerate().take(self.basis.len()) {
             if ak == 0.0 {
                 continue;
             }
             for (xv, d) in x.iter_mut().zip(&self.basis[k]) {
-                xv[0] += ak * d[0];
-                xv[1] += ak * d[1];
-                xv[2] += ak * d[2];
+                for c in 0..3 {
+                    xv[c] += ak * d[c] as f64;
+                }
             }
         }
         x
     }
 
+    /// The rest shape X(a_rest).
+    pub fn rest_shape(&self) -> Vec<[f32; 3]> {
+        self.shape(&self.rest)
+    }
+
     /// The correspondence table of a landmark scheme, if the model has one.
     pub fn landmark_map(&self, scheme: &str) -> Option<&[Option<SurfacePoint>]> {
+        let scheme = if scheme == "mediapipe468" {
+            "mediapipe478"
+        } else {
+            scheme
+        };
         self.landmarks
             .iter()
             .find(|(s, _)| s == scheme)
@@ -84,4 +140,28 @@ impl SpeechModel {
         }
         out
     }
+
+    /// Articulatory measures (mm) of X(a) for a mean shape (μ or a subject's μ_new), protrusion
+    /// and jaw drop relative to that mean's rest shape.
+    pub fn measures(&self, mean: &[[f32; 3]], a: &[f64]) -> Measures {
+        let rest: Vec<f64> = self.rest.iter().map(|&x| x as f64).collect();
+        let x = self.shape_with_mean_f64(mean, a);
+        let r = self.shape_with_mean_f64(mean, &rest);
+        self.lips.measures(&x, Some(&r))
+    }
+}
+
+fn shape_from(mean: &[[f32; 3]], basis: &[Vec<[f32; 3]>], a: &[f32]) -> Vec<[f32; 3]> {
+    let mut x = mean.to_vec();
+    for (k, &ak) in a.iter().enumerate().take(basis.len()) {
+        if ak == 0.0 {
+            continue;
+        }
+        for (xv, d) in x.iter_mut().zip(&basis[k]) {
+            xv[0] += ak * d[0];
+            xv[1] += ak * d[1];
+            xv[2] += ak * d[2];
+        }
+    }
+    x
 }

@@ -1,0 +1,197 @@
+//! `fsp model info|build`.
+use std::path::PathBuf;
+
+use anyhow::{Context, Result};
+use clap::Subcommand;
+use fsp_core::builder::build;
+use fsp_core::ict::IctData;
+use fsp_core::mediapipe;
+use fsp_core::SpeechModel;
+use serde_json::json;
+
+#[derive(Debug, Subcommand)]
+pub enum ModelCommand {
+    /// Print the model's modes, variance explained, viseme reconstruction and landmark schemes.
+    Info {
+        /// Write JSON to standard output instead of a table.
+        #[arg(long)]
+        json: bool,
+        /// A model file to inspect instead of the built-in default.
+        #[arg(long, value_name = "FILE")]
+        model: Option<PathBuf>,
+    },
+    /// Rebuild the speech model from ICT-FaceKit Light (deterministic: same bytes each run).
+    Build {
+        /// The ICT-FaceKit Light folder.
+        #[arg(long, value_name = "DIR", default_value = "../shared/data/ict-facekit")]
+        ict: PathBuf,
+        /// MediaPipe's canonical_face_model.obj (default: ICT_DIR/../mediapipe/canonical_face_model.obj).
+        #[arg(long, value_name = "OBJ")]
+        mediapipe: Option<PathBuf>,
+        /// Output model file.
+        #[arg(long, value_name = "FILE", default_value = "assets/fsp-model.bin")]
+        out: PathBuf,
+    },
+}
+
+pub fn run(c: ModelCommand) -> Result<()> {
+    match c {
+        ModelCommand::Info { json, model } => {
+            let owned;
+            let m: &SpeechModel = match &model {
+                Some(p) => {
+                    owned =
+                        SpeechModel::load(p).with_context(|| format!("reading {}", p.display()))?;
+                    &owned
+                }
+                None => SpeechModel::builtin(),
+            };
+            if json {
+                println!("{}", serde_json::to_string_pretty(&info_json(m))?);
+            } else {
+                print!("{}", info_table(m));
+            }
+            Ok(())
+        }
+        ModelCommand::Build {
+            ict,
+            mediapipe: mp,
+            out,
+        } => {
+            eprintln!("reading ICT-FaceKit Light from {} …", ict.display());
+            let data = IctData::load(&ict)?;
+            eprintln!("building the viseme corpus and the guided decomposition …");
+            let built = build(&data)?;
+            let mp_path = mp.unwrap_or_else(|| ict.join("../mediapipe/canonical_face_model.obj"));
+            eprintln!(
+                "registering MediaPipe's canonical mesh {} …",
+                mp_path.display()
+            );
+            let canonical = mediapipe::load_canonical(&mp_path)?;
+            let neutral: Vec<[f64; 3]> = built
+                .source_index
+                .iter()
+                .map(|&i| data.neutral[i as usize])
+                .collect();
+            let table = mediapipe::register(
+                &canonical,
+                &neutral,
+                &built.triangles,
+                &built.kinds,
+                &built.multipie68,
+            )?;
+            let model = built.into_model(Some(table));
+            model.save(&out)?;
+            let size = std::fs::metadata(&out).map(|m| m.len()).unwrap_or(0);
+            eprintln!(
+                "wrote {} ({} bytes, model id {})",
+                out.display(),
+                size,
+                model.id
+            );
+            print!("{}", info_table(&model));
+            Ok(())
+        }
+    }
+}
+
+fn info_json(m: &SpeechModel) -> serde_json::Value {
+    let r = &m.report;
+    json!({
+        "id": m.id,
+        "units": "mm",
+        "modes": m.modes.iter().map(|md| json!({
+            "name": md.name, "sigma": md.sigma, "variance_explained": md.variance_explained,
+        })).collect::<Vec<_>>(),
+        "rest": m.rest,
+        "cumulative_variance": {"4": r.cumulative_variance_4, "all": r.cumulative_variance_all},
+        "jaw_weight_correlation": r.jaw_weight_correlation,
+        "rest_lip_gap_mm": r.rest_gap_mm,
+        "visemes": r.visemes.iter().map(|v| json!({
+            "name": v.name,
+            "max_error_mm": {"4": v.max_error_4_mm, "all": v.max_error_all_mm},
+            "midline_lip_gap_mm": {"corpus": v.gap_mm, "4": v.gap_4_mm, "all": v.gap_all_mm},
+            "code": v.code,
+        })).collect::<Vec<_>>(),
+        "vertices": m.n_vertices(),
+        "triangles": m.triangles.len(),
+        "landmark_schemes": m.landmarks.iter().map(|(s, t)| json!({
+            "scheme": s, "points": t.len(), "on_mesh": t.iter().filter(|p| p.is_some()).count(),
+        })).collect::<Vec<_>>(),
+    })
+}
+
+fn info_table(m: &SpeechModel) -> String {
+    use std::fmt::Write;
+    let r = &m.report;
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "fsp speech model {}  ({} vertices, {} triangles, units mm)",
+        m.id,
+        m.n_vertices(),
+        m.triangles.len()
+    );
+    let _ = writeln!(s, "\n  mode           sigma   variance   a_rest");
+    for (k, md) in m.modes.iter().enumerate() {
+        let _ = writeln!(
+            s,
+            "  {:<14} {:6.3}   {:6.2} %   {:+.2}",
+            md.name,
+            md.sigma,
+            100.0 * md.variance_explained,
+            m.rest.get(k).copied().unwrap_or(0.0)
+        );
+    }
+    let _ = writeln!(
+        s,
+        "  cumulative: 4 modes {:.2} %, all {} modes {:.2} %",
+        100.0 * r.cumulative_variance_4,
+        m.n_modes(),
+        100.0 * r.cumulative_variance_all
+    );
+    let _ = writeln!(
+        s,
+        "  |r|(jaw score, jawOpen weight) = {:.4}; rest midline lip gap {:.2} mm",
+        r.jaw_weight_correlation, r.rest_gap_mm
+    );
+    let _ = writeln!(
+        s,
+        "\n  viseme  max error 4 / {} modes (mm)   midline lip gap corpus / 4 / {} (mm)",
+        m.n_modes(),
+        m.n_modes()
+    );
+    for v in &r.visemes {
+        let _ = writeln!(
+            s,
+            "  {:<6}  {:5.2} / {:5.2}                  {:6.2} / {:6.2} / {:6.2}",
+            v.name, v.max_error_4_mm, v.max_error_all_mm, v.gap_mm, v.gap_4_mm, v.gap_all_mm
+        );
+    }
+    let worst4 = r
+        .visemes
+        .iter()
+        .max_by(|a, b| a.max_error_4_mm.total_cmp(&b.max_error_4_mm));
+    let worst6 = r
+        .visemes
+        .iter()
+        .max_by(|a, b| a.max_error_all_mm.total_cmp(&b.max_error_all_mm));
+    if let (Some(a), Some(b)) = (worst4, worst6) {
+        let _ = writeln!(
+            s,
+            "  worst: {} {:.2} mm with 4 modes, {} {:.2} mm with all",
+            a.name, a.max_error_4_mm, b.name, b.max_error_all_mm
+        );
+    }
+    let _ = writeln!(s, "\n  landmark scheme   points   on the mesh");
+    for (name, t) in &m.landmarks {
+        let _ = writeln!(
+            s,
+            "  {:<16} {:6}   {:6}",
+            name,
+            t.len(),
+            t.iter().filter(|p| p.is_some()).count()
+        );
+    }
+    s
+}
