@@ -1,5 +1,7 @@
 //! fsp-track: Levenberg–Marquardt (paper eqs. 12–14), landmark fitting (§3.2) and photometric
 //! tracking (§4).
 
+pub mod landmark_fit;
+pub mod lm;
 pub mod output;
 pub mod video;
