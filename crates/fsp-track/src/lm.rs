@@ -148,8 +148,9 @@ impl Bounds {
             });
         }
         for (index, (&lo, &up)) in lower.iter().zip(upper.iter()).enumerate() {
-            // `!(lo <= up)` also rejects NaN.
-            if !(lo <= up) || lo == f64::INFINITY || up == f64::NEG_INFINITY {
+            // False for NaN too.
+            let ordered = lo <= up && lo < f64::INFINITY && up > f64::NEG_INFINITY;
+            if !ordered {
                 return Err(LmError::BoundsOrder {
                     index,
                     lower: lo,

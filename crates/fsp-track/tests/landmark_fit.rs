@@ -58,7 +58,7 @@ fn synthetic_model() -> SpeechModel {
             2 => [0.0, -0.3 * (x[1] - MOUTH_Y) * gauss(x, m, 15.0), 0.0],
             _ => {
                 let g = gauss(x, upper_lip, 15.0);
-                [0.0, -4.0 * g, -1.0 * g]
+                [0.0, -4.0 * g, -g]
             }
         }
     };
