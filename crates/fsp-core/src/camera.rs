@@ -144,17 +144,20 @@ pub fn rotation_and_derivatives(rotation: [f64; 3]) -> (Mat3, [Mat3; 3]) {
 pub struct ProjectionJacobian {
     camera: Camera,
     r: Mat3,
-    dr: [Mat3; 3],
+    /// `w_i` with `∂R/∂r_i = [w_i]× R`: `Rz Ry e_x`, `Rz e_y`, `e_z`.
+    axes: [[f64; 3]; 3],
     t: [f64; 3],
 }
 
 impl ProjectionJacobian {
     pub fn new(camera: &Camera, pose: &Pose) -> ProjectionJacobian {
-        let (r, dr) = rotation_and_derivatives(pose.rotation);
+        let r = pose.rotation_matrix();
+        let (sy, cy) = pose.rotation[1].sin_cos();
+        let (sz, cz) = pose.rotation[2].sin_cos();
         ProjectionJacobian {
             camera: *camera,
             r,
-            dr,
+            axes: [[cz * cy, sz * cy, -sy], [-sz, cz, 0.0], [0.0, 0.0, 1.0]],
             t: pose.translation,
         }
     }
@@ -170,10 +173,12 @@ impl ProjectionJacobian {
     ///
     /// With `Y = R X + t` and `π(Y) = (fx Y_x/Y_z + cx, fy Y_y/Y_z + cy)`:
     /// `∂π/∂Y = [[fx/Y_z, 0, −fx Y_x/Y_z²], [0, fy/Y_z, −fy Y_y/Y_z²]]`,
-    /// `∂Y/∂r_i = (∂R/∂r_i) X`, `∂Y/∂t = 1`, `∂Y/∂a_k = R Φ_k`.
+    /// `∂Y/∂r_i = (∂R/∂r_i) X = w_i × (R X)` (for `R = Rz Ry Rx`, `∂R/∂rx = Rz Ry [e_x]× Rx =
+    /// [Rz Ry e_x]× R` and so on), `∂Y/∂t = 1`, `∂Y/∂a_k = R Φ_k`.
     #[inline]
     pub fn point(&self, x: [f64; 3], phi: &[[f64; 3]; 4]) -> ([f64; 2], [[f64; N_PARAMS]; 2]) {
-        let y = self.camera_point(x);
+        let rx = mat_vec(&self.r, x);
+        let y = add(rx, self.t);
         let iz = 1.0 / y[2];
         let (fx, fy) = (self.camera.fx * iz, self.camera.fy * iz);
         let (xz, yz) = (y[0] * iz, y[1] * iz);
@@ -182,7 +187,7 @@ impl ProjectionJacobian {
         let row = |d: [f64; 3]| [fx * (d[0] - xz * d[2]), fy * (d[1] - yz * d[2])];
         let mut j = [[0.0; N_PARAMS]; 2];
         for i in 0..3 {
-            let e = row(mat_vec(&self.dr[i], x));
+            let e = row(cross(self.axes[i], rx));
             j[0][i] = e[0];
             j[1][i] = e[1];
         }
@@ -238,15 +243,17 @@ pub fn projection_jacobians(
         );
     }
     let pj = ProjectionJacobian::new(camera, pose);
-    let f = |p: [f32; 3]| [f64::from(p[0]), f64::from(p[1]), f64::from(p[2])];
-    for (v, o) in out.iter_mut().enumerate() {
-        let phi = [
-            f(modes[0][v]),
-            f(modes[1][v]),
-            f(modes[2][v]),
-            f(modes[3][v]),
-        ];
-        let (_, j) = pj.point(f(shape[v]), &phi);
+    let f = |p: &[f32; 3]| [f64::from(p[0]), f64::from(p[1]), f64::from(p[2])];
+    let [m0, m1, m2, m3] = modes;
+    let rows = shape
+        .iter()
+        .zip(m0)
+        .zip(m1)
+        .zip(m2)
+        .zip(m3)
+        .zip(out.iter_mut());
+    for (((((x, p0), p1), p2), p3), o) in rows {
+        let (_, j) = pj.point(f(x), &[f(p0), f(p1), f(p2), f(p3)]);
         for r in 0..2 {
             for c in 0..N_PARAMS {
                 o[r][c] = j[r][c] as f32;
@@ -279,6 +286,15 @@ fn mat_vec(m: &Mat3, x: [f64; 3]) -> [f64; 3] {
         m[0][0] * x[0] + m[0][1] * x[1] + m[0][2] * x[2],
         m[1][0] * x[0] + m[1][1] * x[1] + m[1][2] * x[2],
         m[2][0] * x[0] + m[2][1] * x[1] + m[2][2] * x[2],
+    ]
+}
+
+#[inline]
+fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
     ]
 }
 
