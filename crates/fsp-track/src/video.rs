@@ -90,6 +90,14 @@ pub struct VideoInfo {
     pub duration: Option<f64>,
 }
 
+impl VideoInfo {
+    /// `n_frames`, else duration × fps rounded (MPEG-PS files list no frame count).
+    pub fn estimated_frames(&self) -> Option<u64> {
+        self.n_frames
+            .or_else(|| self.duration.map(|d| (d * self.fps).round() as u64))
+    }
+}
+
 /// One decoded frame.
 #[derive(Debug, Clone)]
 pub struct Frame {

@@ -25,6 +25,7 @@ fn decodes_a_grid_clip() {
     assert_eq!((info.width, info.height), (360, 288));
     assert_eq!(info.fps, 25.0);
     assert!((info.duration.unwrap() - 3.0).abs() < 0.05);
+    assert_eq!(info.estimated_frames(), Some(75));
     let mut count = 0;
     let mut last_time = -1.0;
     for (i, frame) in source.frames(FrameRange::all()).unwrap().enumerate() {
