@@ -4,6 +4,7 @@ pub mod landmarks;
 pub mod model;
 pub use camera::{Camera, Pose};
 pub use model::{Mode, SpeechModel, SurfacePoint};
+pub mod adapt;
 pub mod builder;
 pub mod corpus;
 pub mod format;

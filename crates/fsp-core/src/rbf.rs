@@ -53,7 +53,9 @@ impl Rbf {
             for j in 0..n {
                 a[(i, j)] = dist(&centres[i], &centres[j]);
             }
-            a[(i, i)] += smoothing;
+            // φ(r) = r is conditionally negative definite: smoothing enters with a minus sign
+            // (it is +λ for the equivalent kernel −r).
+            a[(i, i)] -= smoothing;
             for k in 0..3 {
                 a[(i, n + k)] = centres[i][k];
                 a[(n + k, i)] = centres[i][k];

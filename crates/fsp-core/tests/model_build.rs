@@ -127,3 +127,56 @@ fn modes_mean_what_their_names_say() {
     assert!(close.iter().all(|n| is_bilabial(n)), "{close:?}");
     assert!(raise.iter().all(|n| is_labiodental(n)), "{raise:?}");
 }
+
+#[test]
+fn building_twice_gives_identical_bytes_equal_to_the_committed_asset() {
+    let ict = IctData::load(&ict_dir()).unwrap();
+    let canonical = fsp_core::mediapipe::load_canonical(
+        &ict_dir().join("../mediapipe/canonical_face_model.obj"),
+    )
+    .unwrap();
+    let make = || {
+        let b = build(&ict).unwrap();
+        let neutral: Vec<[f64; 3]> = b
+            .source_index
+            .iter()
+            .map(|&i| ict.neutral[i as usize])
+            .collect();
+        let t = fsp_core::mediapipe::register(
+            &canonical,
+            &neutral,
+            &b.triangles,
+            &b.kinds,
+            &b.multipie68,
+        )
+        .unwrap();
+        fsp_core::format::to_bytes(&b.into_model(Some(t)))
+    };
+    let (a, b) = (make(), make());
+    assert!(a == b, "two builds differ");
+    assert!(
+        a == fsp_core::model::DEFAULT_MODEL_BYTES,
+        "assets/fsp-model.bin is stale: regenerate with `fsp model build --ict ../shared/data/ict-facekit --out assets/fsp-model.bin`"
+    );
+}
+
+#[test]
+fn mediapipe_registration_lands_named_features_near_their_multipie_vertices() {
+    // The named features shared by both schemes must register within a few mm of each other.
+    let m = fsp_core::SpeechModel::builtin();
+    let rest = m.rest_shape();
+    let mp = m.landmark_map("mediapipe478").unwrap();
+    let mpie = m.landmark_map("multipie68").unwrap();
+    for (k, name) in fsp_core::landmarks::FEATURE_NAMES.iter().enumerate() {
+        let a = m.surface_point(
+            &rest,
+            &mp[fsp_core::landmarks::MEDIAPIPE468_INDEX[k]].unwrap(),
+        );
+        let b = m.surface_point(
+            &rest,
+            &mpie[fsp_core::landmarks::MULTIPIE68_INDEX[k]].unwrap(),
+        );
+        let d = ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt();
+        assert!(d < 3.0, "{name}: {d:.2} mm apart in the image plane");
+    }
+}

@@ -1,0 +1,94 @@
+//! The model file format: round trip, content id, refusal of other versions and broken files.
+use fsp_core::format::{self, FormatError, FORMAT_VERSION};
+use fsp_core::model::DEFAULT_MODEL_BYTES;
+use fsp_core::SpeechModel;
+
+#[test]
+fn builtin_model_round_trips_byte_for_byte() {
+    let m = SpeechModel::builtin();
+    assert_eq!(m.n_modes(), 6);
+    assert_eq!(
+        m.mode_names()[..4],
+        ["jaw_opening", "lip_rounding", "lip_closure", "lip_raising"]
+    );
+    assert_eq!(m.id.len(), 16);
+    assert_eq!(format::to_bytes(m), DEFAULT_MODEL_BYTES);
+    assert_eq!(format::content_id(m), m.id);
+}
+
+#[test]
+fn other_version_is_refused() {
+    let mut b = DEFAULT_MODEL_BYTES.to_vec();
+    b[8..12].copy_from_slice(&(FORMAT_VERSION + 1).to_le_bytes());
+    let e = format::read(&b).unwrap_err();
+    assert!(matches!(e, FormatError::Version { .. }), "{e}");
+    assert!(e.to_string().contains("fsp model build"), "{e}");
+}
+
+#[test]
+fn truncated_file_is_refused() {
+    for len in [0, 10, 19, 1000, DEFAULT_MODEL_BYTES.len() - 1] {
+        let e = format::read(&DEFAULT_MODEL_BYTES[..len]).unwrap_err();
+        assert!(matches!(e, FormatError::Truncated { .. }), "len {len}: {e}");
+        assert!(e.to_string().contains("truncated"), "{e}");
+    }
+}
+
+#[test]
+fn corrupt_or_foreign_file_is_refused() {
+    let mut b = DEFAULT_MODEL_BYTES.to_vec();
+    let mid = b.len() / 2;
+    b[mid] ^= 0x55;
+    assert!(matches!(
+        format::read(&b).unwrap_err(),
+        FormatError::Checksum
+    ));
+    let e = format::read(b"P6\n360 288\n255\n......................").unwrap_err();
+    assert!(matches!(e, FormatError::Magic), "{e}");
+}
+
+#[test]
+fn save_and_load_through_a_file() {
+    let dir = std::env::temp_dir().join(format!("fsp-model-test-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let p = dir.join("m.bin");
+    SpeechModel::builtin().save(&p).unwrap();
+    let m = SpeechModel::load(&p).unwrap();
+    assert_eq!(&m, SpeechModel::builtin());
+    let e = SpeechModel::load(&dir.join("missing.bin")).unwrap_err();
+    assert!(e.to_string().contains("missing.bin"), "{e}");
+    let e = SpeechModel::builtin()
+        .save(&dir.join("no/such/dir/m.bin"))
+        .unwrap_err();
+    assert!(e.to_string().contains("cannot write"), "{e}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn rest_configuration_closes_the_lips() {
+    let m = SpeechModel::builtin();
+    let rest: Vec<[f64; 3]> = m.rest_shape().iter().map(|p| p.map(|c| c as f64)).collect();
+    let gap = m.lips.midline_gap(&rest);
+    assert!((0.0..=0.5).contains(&gap), "rest midline gap {gap} mm");
+    // And the jaw opened by 2σ opens them by several mm: the measure is not constant.
+    let mut a = m.rest.clone();
+    a[0] += 2.0;
+    let open: Vec<[f64; 3]> = m.shape(&a).iter().map(|p| p.map(|c| c as f64)).collect();
+    assert!(m.lips.midline_gap(&open) > 5.0);
+}
+
+#[test]
+fn every_landmark_table_points_at_real_triangles() {
+    let m = SpeechModel::builtin();
+    let mp = m.landmark_map("mediapipe478").unwrap();
+    assert_eq!(mp.len(), 478);
+    assert_eq!(mp.iter().filter(|p| p.is_some()).count(), 468);
+    assert_eq!(m.landmark_map("multipie68").unwrap().len(), 68);
+    for (_, t) in &m.landmarks {
+        for p in t.iter().flatten() {
+            assert!((p.triangle as usize) < m.triangles.len());
+            let s: f32 = p.bary.iter().sum();
+            assert!((s - 1.0).abs() < 1e-4 && p.bary.iter().all(|&b| b >= -1e-5));
+        }
+    }
+}
