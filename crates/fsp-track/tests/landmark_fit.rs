@@ -420,3 +420,48 @@ fn landmark_fit_rejects_invalid_input() {
         Err(FitError::Length { .. })
     ));
 }
+
+#[test]
+fn landmark_fit_initialises_far_from_frontal() {
+    // Beyond the tracking range: 35° yaw, −20° pitch, off-axis and farther away; the
+    // scaled-orthographic start must still land in the right basin.
+    let model = synthetic_model();
+    let d = f64::to_radians;
+    let pose = Pose {
+        rotation: [d(-20.0), d(35.0), d(10.0)],
+        translation: [80.0, -60.0, 750.0],
+    };
+    let a = [1.0, -1.5, 0.5, 1.0];
+    let points = project(&model, None, &pose, a);
+    let fit = fit_landmarks(
+        &model,
+        None,
+        &camera(),
+        SCHEME,
+        &points,
+        &Default::default(),
+    )
+    .unwrap();
+    assert!(fit.report.termination.converged(), "{:?}", fit.report);
+    assert!(rotation_error_deg(&fit.pose, &pose) < 0.1);
+    assert!(
+        (0..4).all(|k| (fit.fsp[k] - a[k]).abs() < 0.03),
+        "{:?}",
+        fit.fsp
+    );
+    // Starting from a given pose skips the initialisation.
+    let options = LandmarkFitOptions {
+        initial_pose: Some(fit.pose),
+        initial_fsp: Some(fit.fsp),
+        ..Default::default()
+    };
+    let again = fit_landmarks(&model, None, &camera(), SCHEME, &points, &options).unwrap();
+    // Already at the optimum: the pose-only and full stages find nothing to improve.
+    assert!(again.report.termination.converged(), "{:?}", again.report);
+    assert!(
+        again.pose_report.accepted + again.report.accepted <= 1,
+        "{:?}",
+        again.report
+    );
+    assert!((0..4).all(|k| (again.fsp[k] - fit.fsp[k]).abs() < 1e-6));
+}
