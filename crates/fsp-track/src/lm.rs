@@ -416,14 +416,9 @@ pub fn minimize<P: Problem + ?Sized>(
     while report.iterations < config.max_iterations {
         if new_point {
             new_point = false;
-            let mut gmax = 0.0f64;
-            for i in 0..n {
-                held[i] = bounds.is_held(i, p[i], cur.g[i]);
-                if !held[i] {
-                    gmax = gmax.max(cur.g[i].abs() * scales[i]);
-                }
-            }
-            if gmax <= config.gradient_tolerance {
+            if projected_gradient(&bounds, &p, &cur.g, &scales, &mut held)
+                <= config.gradient_tolerance
+            {
                 report.termination = Termination::GradientTolerance;
                 break;
             }
@@ -481,10 +476,35 @@ pub fn minimize<P: Problem + ?Sized>(
             }
         }
     }
+    // The cap can fall right after a step that reached a minimum: say so.
+    if report.termination == Termination::MaxIterations
+        && new_point
+        && projected_gradient(&bounds, &p, &cur.g, &scales, &mut held) <= config.gradient_tolerance
+    {
+        report.termination = Termination::GradientTolerance;
+    }
     report.final_cost = cur.cost;
     report.lambda = lambda;
     report.params = p;
     Ok(report)
+}
+
+/// `max_i |g_i| s_i` over the parameters not held at a bound; marks the held ones in `held`.
+fn projected_gradient(
+    bounds: &Bounds,
+    p: &DVector<f64>,
+    g: &DVector<f64>,
+    scales: &DVector<f64>,
+    held: &mut [bool],
+) -> f64 {
+    let mut gmax = 0.0f64;
+    for i in 0..p.len() {
+        held[i] = bounds.is_held(i, p[i], g[i]);
+        if !held[i] {
+            gmax = gmax.max(g[i].abs() * scales[i]);
+        }
+    }
+    gmax
 }
 
 /// Updates the diagonal scaling `D` for the current `H` (see [`Damping`]).
