@@ -435,3 +435,59 @@ fn scaled_orthographic_pose(
         .all(|v| v.is_finite())
         .then(|| Pose::from_matrix(&r, t))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The gradient of the landmark cost (reprojection + prior) against central differences.
+    #[test]
+    fn landmark_cost_gradient_matches_central_differences() {
+        let camera = Camera::default_for(640, 480);
+        let features: Vec<Feature> = (0..12)
+            .map(|i| {
+                let s = i as f64;
+                Feature {
+                    mu: [
+                        40.0 * (s * 0.9).sin(),
+                        50.0 * (s * 0.5).cos(),
+                        -60.0 + 5.0 * s.sin(),
+                    ],
+                    phi: [
+                        [0.0, 3.0, 1.0],
+                        [-0.5 * s.cos(), 0.0, -3.0],
+                        [0.0, -(s - 6.0) * 0.3, 0.0],
+                        [0.2, -2.0, -1.0],
+                    ],
+                    target: [300.0 + 10.0 * s, 200.0 + 7.0 * (s * 1.7).sin()],
+                    sqrt_w: 0.5 + 0.1 * s,
+                }
+            })
+            .collect();
+        let mut problem = LandmarkProblem {
+            camera: &camera,
+            features: &features,
+            prior_weight: 0.7,
+        };
+        let p = DVector::from_vec(vec![
+            0.1, -0.2, 0.05, 12.0, -8.0, 480.0, 0.5, -1.0, 1.5, 0.3,
+        ]);
+        let normal = problem.evaluate(&p);
+        for c in 0..N_PARAMS {
+            let h = if c < 3 { 1e-6 } else { 1e-4 };
+            let (mut pa, mut pb) = (p.clone(), p.clone());
+            pa[c] += h;
+            pb[c] -= h;
+            let fd = (problem.evaluate(&pa).cost - problem.evaluate(&pb).cost) / (2.0 * h);
+            let tol = 1e-5 * (1.0 + fd.abs());
+            assert!(
+                (fd - normal.g[c]).abs() < tol,
+                "g[{c}]: {fd} vs {}",
+                normal.g[c]
+            );
+        }
+        // H is symmetric and positive definite (the prior makes the FSP block definite).
+        assert!((&normal.h - normal.h.transpose()).abs().max() < 1e-9);
+        assert!(normal.h.clone().cholesky().is_some());
+    }
+}
