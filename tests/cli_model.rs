@@ -1,0 +1,133 @@
+//! End-to-end: the real `fsp` binary's model commands.
+use assert_cmd::Command;
+
+fn fsp() -> Command {
+    Command::cargo_bin("fsp").unwrap()
+}
+
+#[test]
+fn model_info_json_has_the_documented_fields() {
+    let out = fsp().args(["model", "info", "--json"]).output().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let names: Vec<&str> = v["modes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|m| m["name"].as_str().unwrap())
+        .collect();
+    assert_eq!(
+        names,
+        [
+            "jaw_opening",
+            "lip_rounding",
+            "lip_closure",
+            "lip_raising",
+            "jaw_advance",
+            "residual"
+        ]
+    );
+    for m in v["modes"].as_array().unwrap() {
+        assert!(m["sigma"].as_f64().unwrap() > 0.0);
+        assert!(m["variance_explained"].as_f64().unwrap() > 0.0);
+    }
+    assert!(v["cumulative_variance"]["4"].as_f64().unwrap() >= 0.95);
+    assert!(v["cumulative_variance"]["all"].as_f64().unwrap() >= 0.99);
+    assert_eq!(v["visemes"].as_array().unwrap().len(), 34);
+    assert!(
+        v["visemes"][0]["max_error_mm"]["4"].is_number()
+            && v["visemes"][0]["max_error_mm"]["all"].is_number()
+    );
+    assert_eq!(
+        v["id"].as_str().unwrap(),
+        fsp_core::SpeechModel::builtin().id
+    );
+    assert!(v["vertices"].as_u64().unwrap() > 5000 && v["triangles"].as_u64().unwrap() > 5000);
+    let schemes: Vec<(String, u64)> = v["landmark_schemes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| {
+            (
+                s["scheme"].as_str().unwrap().to_string(),
+                s["points"].as_u64().unwrap(),
+            )
+        })
+        .collect();
+    assert!(
+        schemes.contains(&("multipie68".into(), 68))
+            && schemes.contains(&("mediapipe478".into(), 478))
+    );
+}
+
+#[test]
+fn model_info_table_prints_modes_and_worst_visemes() {
+    let out = fsp().args(["model", "info"]).output().unwrap();
+    assert!(out.status.success());
+    let s = String::from_utf8(out.stdout).unwrap();
+    assert!(
+        s.contains("jaw_opening") && s.contains("cumulative: 4 modes") && s.contains("worst:"),
+        "{s}"
+    );
+}
+
+#[test]
+fn bad_model_file_is_a_clear_error_with_exit_1() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("bad.bin");
+    std::fs::write(&p, b"FSPMODEL\x07\x00\x00\x00").unwrap();
+    let out = fsp()
+        .args(["model", "info", "--model"])
+        .arg(&p)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        e.contains("bad.bin") && e.contains("fsp model build"),
+        "{e}"
+    );
+    let out = fsp()
+        .args(["model", "info", "--model"])
+        .arg(dir.path().join("none.bin"))
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("none.bin"));
+}
+
+#[test]
+fn usage_errors_exit_2() {
+    let out = fsp().args(["model", "frobnicate"]).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+}
+
+#[test]
+fn model_figure_writes_a_png_and_refuses_unwritable_paths() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("fig1.png");
+    let out = fsp()
+        .args(["model", "figure", "--out"])
+        .arg(&p)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let img = image::open(&p).unwrap();
+    assert_eq!((img.width(), img.height()), (960, 1120));
+    let bad = dir.path().join("no/such/dir/fig.png");
+    let out = fsp()
+        .args(["model", "figure", "--out"])
+        .arg(&bad)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    assert!(!bad.exists());
+}
