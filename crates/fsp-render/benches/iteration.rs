@@ -1,9 +1,11 @@
 //! One tracker iteration on the GPU, median of many runs; prints a markdown table.
 //! `cargo bench -p fsp-render --bench iteration` (not a timed test).
 //!
-//! Analytic iteration = upload positions + per-vertex Jacobians, render, per-pixel Jacobian
-//! reduction, fixed-order sum, readback of the 320-byte result. FD iteration = 11 renders +
-//! finite-difference reduction + the same sum and readback.
+//! Analytic iteration = upload positions + per-vertex Jacobians, id-only render, resolve
+//! (barycentrics + colour), per-pixel Jacobian reduction, fixed-order sum, readback of the
+//! 320-byte result. FD iteration = 11 renders + resolves + finite-difference reduction + the same
+//! sum and readback. Besides wall-clock medians the table gives the process CPU time per
+//! iteration (all lavapipe threads, from /proc/self/stat), which a busy machine inflates less.
 
 use std::time::Instant;
 
@@ -12,10 +14,20 @@ use fsp_render::{
     GpuContext, GpuRenderer, RobustParams, TextureLayer, Viewport, DEFAULT_MARGIN, FD_RENDERS,
 };
 
-fn median_ms(runs: usize, mut f: impl FnMut()) -> f64 {
+/// User + system CPU time of this process in ms (Linux; `None` elsewhere).
+fn cpu_ms() -> Option<f64> {
+    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
+    let fields: Vec<&str> = stat.rsplit(')').next()?.split_whitespace().collect();
+    let ticks: f64 = fields.get(11)?.parse::<f64>().ok()? + fields.get(12)?.parse::<f64>().ok()?;
+    Some(ticks * 10.0) // USER_HZ = 100
+}
+
+/// (median wall ms, CPU ms per run).
+fn median_ms(runs: usize, mut f: impl FnMut()) -> (f64, Option<f64>) {
     for _ in 0..5 {
         f();
     }
+    let c0 = cpu_ms();
     let mut t: Vec<f64> = (0..runs)
         .map(|_| {
             let s = Instant::now();
@@ -23,8 +35,13 @@ fn median_ms(runs: usize, mut f: impl FnMut()) -> f64 {
             s.elapsed().as_secs_f64() * 1e3
         })
         .collect();
+    let cpu = c0.zip(cpu_ms()).map(|(a, b)| (b - a) / runs as f64);
     t.sort_by(|a, b| a.partial_cmp(b).unwrap());
-    t[runs / 2]
+    (t[runs / 2], cpu)
+}
+
+fn fmt_cpu(c: Option<f64>) -> String {
+    c.map_or("–".into(), |c| format!("{c:.2}"))
 }
 
 fn main() {
@@ -38,8 +55,8 @@ fn main() {
         face.rest.len(),
         face.triangles.len()
     );
-    println!("| face crop | viewport (px) | covered px | analytic median (ms) | FD (11 renders) median (ms) | FD / analytic |");
-    println!("| --- | --- | --- | --- | --- | --- |");
+    println!("| face crop | viewport (px) | covered px | analytic median (ms) | analytic CPU (ms) | FD (11 renders) median (ms) | FD CPU (ms) | FD / analytic |");
+    println!("| --- | --- | --- | --- | --- | --- | --- | --- |");
     for size in [96.0, 160.0, 256.0] {
         let cam = Camera::centred(800.0, 384, 384);
         let mut p = SyntheticFace::pose_at_depth(SyntheticFace::depth_for_width(&cam, size));
@@ -55,7 +72,7 @@ fn main() {
         r.set_frame(&ctx, &frame).unwrap();
         let vp = Viewport::around(&pos, 384, 384, DEFAULT_MARGIN);
         let mut count = 0;
-        let analytic = median_ms(101, || {
+        let (analytic, analytic_cpu) = median_ms(101, || {
             count = r
                 .reduce_analytic(&ctx, &pos, &[1.0], &jac, &robust)
                 .unwrap()
@@ -79,13 +96,19 @@ fn main() {
         } else {
             None
         };
-        let (fd_s, ratio) = match fd {
-            Some(f) => (format!("{f:.2}"), format!("{:.1}x", f / analytic)),
-            None => ("–".into(), "–".into()),
+        let (fd_s, fd_cpu, ratio) = match fd {
+            Some((f, c)) => (
+                format!("{f:.2}"),
+                fmt_cpu(c),
+                format!("{:.1}x", f / analytic),
+            ),
+            None => ("–".into(), "–".into(), "–".into()),
         };
         println!(
-            "| {size}² | {}×{} | {count} | {analytic:.2} | {fd_s} | {ratio} |",
-            vp.width, vp.height
+            "| {size}² | {}×{} | {count} | {analytic:.2} | {} | {fd_s} | {fd_cpu} | {ratio} |",
+            vp.width,
+            vp.height,
+            fmt_cpu(analytic_cpu)
         );
     }
 }

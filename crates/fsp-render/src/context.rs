@@ -81,7 +81,8 @@ impl GpuContext {
         let (device, queue) = adapter
             .request_device(&wgpu::DeviceDescriptor {
                 label: Some("fsp-render"),
-                required_features: wgpu::Features::empty(),
+                // The id-only draw reads the triangle from the rasteriser where it can.
+                required_features: adapter.features() & wgpu::Features::PRIMITIVE_INDEX,
                 required_limits: adapter.limits(),
                 ..Default::default()
             })

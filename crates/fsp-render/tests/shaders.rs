@@ -17,6 +17,11 @@ fn validate(name: &str, src: &str) {
 fn every_wgsl_file_parses_and_validates() {
     let modules = [
         ("render.wgsl", sources::RENDER.to_string()),
+        (
+            "render_primitive.wgsl + render.wgsl",
+            sources::render_primitive(),
+        ),
+        ("resolve.wgsl", sources::RESOLVE.to_string()),
         ("reduce_common.wgsl", sources::REDUCE_COMMON.to_string()),
         (
             "reduce_common.wgsl + reduce_analytic.wgsl",

@@ -11,7 +11,7 @@ use image::RgbaImage;
 use wgpu::util::DeviceExt;
 
 pub use pipelines::sources;
-use pipelines::{Pipelines, COLOUR_FORMAT, DEPTH_FORMAT, ID_FORMAT};
+use pipelines::{Pipelines, DEPTH_FORMAT, ID_FORMAT};
 
 use crate::context::GpuContext;
 use crate::error::{RenderError, Result};
@@ -21,17 +21,19 @@ use crate::types::{TextureLayer, Viewport, MAX_TEXTURES, NPARAMS};
 /// Renders in the finite-difference path: the base and one per parameter.
 pub const FD_RENDERS: usize = NPARAMS + 1;
 
-/// Offscreen targets sized to (at least) the current viewport.
+/// Offscreen targets sized to (at least) the current viewport: one id layer per position set,
+/// a depth buffer, and the resolved per-pixel buffers (row stride = the viewport's width).
 #[derive(Debug)]
 struct Targets {
     width: u32,
     height: u32,
-    colour: wgpu::Texture,
-    layer_views: Vec<wgpu::TextureView>,
-    colour_array_view: wgpu::TextureView,
-    ids: wgpu::Texture,
-    ids_view: wgpu::TextureView,
+    id_layer_views: Vec<wgpu::TextureView>,
     depth_view: wgpu::TextureView,
+    /// `FD_RENDERS × W·H` × (Î rgb, coverage).
+    shaded: wgpu::Buffer,
+    /// `W·H` × (bits of b0, b1, b2, triangle + 1) of position set 0.
+    bary: wgpu::Buffer,
+    resolve_bg: wgpu::BindGroup,
 }
 
 #[derive(Debug)]
@@ -54,6 +56,9 @@ pub struct GpuRenderer {
     pipelines: Pipelines,
     render_bg: wgpu::BindGroup,
     sum_bg: wgpu::BindGroup,
+    uvs: wgpu::Buffer,
+    sampler: wgpu::Sampler,
+    texture_views: Vec<wgpu::TextureView>,
     draw_uniforms: wgpu::Buffer,
     reduce_uniforms: wgpu::Buffer,
     positions: wgpu::Buffer,
@@ -267,7 +272,7 @@ impl GpuRenderer {
             min_filter: wgpu::FilterMode::Linear,
             ..Default::default()
         });
-        let mut entries = vec![
+        let entries = [
             wgpu::BindGroupEntry {
                 binding: 0,
                 resource: draw_uniforms.as_entire_binding(),
@@ -280,21 +285,7 @@ impl GpuRenderer {
                 binding: 2,
                 resource: tri_buf.as_entire_binding(),
             },
-            wgpu::BindGroupEntry {
-                binding: 3,
-                resource: uv_buf.as_entire_binding(),
-            },
-            wgpu::BindGroupEntry {
-                binding: 4,
-                resource: wgpu::BindingResource::Sampler(&sampler),
-            },
         ];
-        for (k, v) in views.iter().enumerate() {
-            entries.push(wgpu::BindGroupEntry {
-                binding: 5 + k as u32,
-                resource: wgpu::BindingResource::TextureView(v),
-            });
-        }
         let (render_bg, sum_bg) = readback::scoped(device, "bind groups", false, || {
             let render_bg = device.create_bind_group(&wgpu::BindGroupDescriptor {
                 label: Some("render"),
@@ -324,6 +315,9 @@ impl GpuRenderer {
             pipelines,
             render_bg,
             sum_bg,
+            uvs: uv_buf,
+            sampler,
+            texture_views: views,
             draw_uniforms,
             reduce_uniforms,
             positions,
@@ -414,20 +408,21 @@ impl GpuRenderer {
                 view_formats: &[],
             })
         };
-        let usage = wgpu::TextureUsages::RENDER_ATTACHMENT
-            | wgpu::TextureUsages::TEXTURE_BINDING
-            | wgpu::TextureUsages::COPY_SRC;
-        let colour = make("colour", COLOUR_FORMAT, FD_RENDERS as u32, usage);
-        let ids = make("ids", ID_FORMAT, 1, usage);
+        let ids = make(
+            "ids",
+            ID_FORMAT,
+            FD_RENDERS as u32,
+            wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING,
+        );
         let depth = make(
             "depth",
             DEPTH_FORMAT,
             1,
             wgpu::TextureUsages::RENDER_ATTACHMENT,
         );
-        let layer_views = (0..FD_RENDERS as u32)
+        let id_layer_views = (0..FD_RENDERS as u32)
             .map(|layer| {
-                colour.create_view(&wgpu::TextureViewDescriptor {
+                ids.create_view(&wgpu::TextureViewDescriptor {
                     dimension: Some(wgpu::TextureViewDimension::D2),
                     base_array_layer: layer,
                     array_layer_count: Some(1),
@@ -435,19 +430,76 @@ impl GpuRenderer {
                 })
             })
             .collect();
-        let colour_array_view = colour.create_view(&wgpu::TextureViewDescriptor {
+        let ids_array_view = ids.create_view(&wgpu::TextureViewDescriptor {
             dimension: Some(wgpu::TextureViewDimension::D2Array),
             ..Default::default()
+        });
+        let pixels = w as u64 * h as u64;
+        let buffer = |label, size| {
+            device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(label),
+                size,
+                usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
+                mapped_at_creation: false,
+            })
+        };
+        let shaded = buffer("shaded", FD_RENDERS as u64 * pixels * 16);
+        let bary = buffer("bary", pixels * 16);
+        let mut entries = vec![
+            wgpu::BindGroupEntry {
+                binding: 0,
+                resource: self.draw_uniforms.as_entire_binding(),
+            },
+            wgpu::BindGroupEntry {
+                binding: 1,
+                resource: self.positions.as_entire_binding(),
+            },
+            wgpu::BindGroupEntry {
+                binding: 2,
+                resource: self.triangles.as_entire_binding(),
+            },
+            wgpu::BindGroupEntry {
+                binding: 3,
+                resource: self.uvs.as_entire_binding(),
+            },
+            wgpu::BindGroupEntry {
+                binding: 4,
+                resource: wgpu::BindingResource::Sampler(&self.sampler),
+            },
+        ];
+        for (k, v) in self.texture_views.iter().enumerate() {
+            entries.push(wgpu::BindGroupEntry {
+                binding: 5 + k as u32,
+                resource: wgpu::BindingResource::TextureView(v),
+            });
+        }
+        entries.extend([
+            wgpu::BindGroupEntry {
+                binding: 11,
+                resource: wgpu::BindingResource::TextureView(&ids_array_view),
+            },
+            wgpu::BindGroupEntry {
+                binding: 12,
+                resource: shaded.as_entire_binding(),
+            },
+            wgpu::BindGroupEntry {
+                binding: 13,
+                resource: bary.as_entire_binding(),
+            },
+        ]);
+        let resolve_bg = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("resolve"),
+            layout: &self.pipelines.resolve_bgl,
+            entries: &entries,
         });
         self.targets = Some(Targets {
             width: w,
             height: h,
-            ids_view: ids.create_view(&Default::default()),
+            id_layer_views,
             depth_view: depth.create_view(&Default::default()),
-            colour,
-            layer_views,
-            colour_array_view,
-            ids,
+            shaded,
+            bary,
+            resolve_bg,
         });
         self.reduce_bgs = None;
     }

@@ -4,17 +4,21 @@ use crate::error::Result;
 use crate::gpu::readback::scoped;
 use crate::pod::REDUCE_THREADS;
 
-/// Colour target: RGB = Î, A = coverage.
-pub(crate) const COLOUR_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba32Float;
-/// Id target: (triangle + 1, bits of b0, b1, b2).
-pub(crate) const ID_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba32Uint;
+/// Id target: triangle + 1, 0 = uncovered (colour and barycentrics come from resolve.wgsl).
+pub(crate) const ID_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::R32Uint;
+/// Workgroup size (x and y) of resolve.wgsl.
+pub(crate) const RESOLVE_TILE: u32 = 8;
 /// Depth target.
 pub(crate) const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
 
 /// WGSL sources. The reductions are `reduce_common.wgsl` followed by their own file.
 pub mod sources {
-    /// Rendering.
+    /// Rendering (id-only draw).
     pub const RENDER: &str = include_str!("render.wgsl");
+    /// Prefix of render.wgsl when the device has `Features::PRIMITIVE_INDEX`.
+    pub const RENDER_PRIMITIVE: &str = include_str!("render_primitive.wgsl");
+    /// Per-pixel barycentrics and colour from the id target.
+    pub const RESOLVE: &str = include_str!("resolve.wgsl");
     /// Shared reduction code.
     pub const REDUCE_COMMON: &str = include_str!("reduce_common.wgsl");
     /// Analytic reduction body.
@@ -23,6 +27,11 @@ pub mod sources {
     pub const REDUCE_FD: &str = include_str!("reduce_fd.wgsl");
     /// Second pass adding partial sums.
     pub const REDUCE_SUM: &str = include_str!("reduce_sum.wgsl");
+
+    /// The draw module using `@builtin(primitive_index)`.
+    pub fn render_primitive() -> String {
+        format!("{RENDER_PRIMITIVE}\n{RENDER}")
+    }
 
     /// The complete analytic reduction module.
     pub fn analytic() -> String {
@@ -82,6 +91,8 @@ const D2: wgpu::TextureViewDimension = wgpu::TextureViewDimension::D2;
 pub(crate) struct Pipelines {
     pub render_bgl: wgpu::BindGroupLayout,
     pub render: wgpu::RenderPipeline,
+    pub resolve_bgl: wgpu::BindGroupLayout,
+    pub resolve: wgpu::ComputePipeline,
     pub analytic_bgl: wgpu::BindGroupLayout,
     pub analytic: wgpu::ComputePipeline,
     pub fd_bgl: wgpu::BindGroupLayout,
@@ -94,26 +105,39 @@ impl Pipelines {
     pub fn new(device: &wgpu::Device) -> Result<Self> {
         let vf = wgpu::ShaderStages::VERTEX_FRAGMENT;
         let cs = wgpu::ShaderStages::COMPUTE;
-        let mut render_entries = vec![
+        let render_entries = [
             buffer_entry(0, vf, wgpu::BufferBindingType::Uniform),
             storage(1, wgpu::ShaderStages::VERTEX, true),
-            storage(2, vf, true),
-            storage(3, wgpu::ShaderStages::FRAGMENT, true),
+            storage(2, wgpu::ShaderStages::VERTEX, true),
+        ];
+        let mut resolve_entries = vec![
+            buffer_entry(0, cs, wgpu::BufferBindingType::Uniform),
+            storage(1, cs, true),
+            storage(2, cs, true),
+            storage(3, cs, true),
             wgpu::BindGroupLayoutEntry {
                 binding: 4,
-                visibility: wgpu::ShaderStages::FRAGMENT,
+                visibility: cs,
                 ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
                 count: None,
             },
         ];
         for k in 0..6 {
-            render_entries.push(texture(
+            resolve_entries.push(texture(
                 5 + k,
-                wgpu::ShaderStages::FRAGMENT,
+                cs,
                 wgpu::TextureSampleType::Float { filterable: true },
                 D2,
             ));
         }
+        resolve_entries.push(texture(
+            11,
+            cs,
+            wgpu::TextureSampleType::Uint,
+            wgpu::TextureViewDimension::D2Array,
+        ));
+        resolve_entries.push(storage(12, cs, false));
+        resolve_entries.push(storage(13, cs, false));
         let bgl = |label, entries: &[wgpu::BindGroupLayoutEntry]| {
             device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
                 label: Some(label),
@@ -129,7 +153,7 @@ impl Pipelines {
             v.extend(extra);
             v
         };
-        let constants = [("NTHREADS", REDUCE_THREADS as f64)];
+        let nthreads = [("NTHREADS", REDUCE_THREADS as f64)];
         let compile = |label: &'static str, src: String| {
             scoped(device, label, true, || {
                 device.create_shader_module(wgpu::ShaderModuleDescriptor {
@@ -138,30 +162,47 @@ impl Pipelines {
                 })
             })
         };
-        let compute =
-            |label: &'static str, module: &wgpu::ShaderModule, layout: &wgpu::BindGroupLayout| {
-                let pl = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+        let compute = |label: &'static str,
+                       module: &wgpu::ShaderModule,
+                       layout: &wgpu::BindGroupLayout,
+                       constants: &[(&str, f64)]| {
+            let pl = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+                label: Some(label),
+                bind_group_layouts: &[Some(layout)],
+                immediate_size: 0,
+            });
+            scoped(device, label, true, || {
+                device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
                     label: Some(label),
-                    bind_group_layouts: &[Some(layout)],
-                    immediate_size: 0,
-                });
-                scoped(device, label, true, || {
-                    device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-                        label: Some(label),
-                        layout: Some(&pl),
-                        module,
-                        entry_point: Some("main"),
-                        compilation_options: wgpu::PipelineCompilationOptions {
-                            constants: &constants,
-                            ..Default::default()
-                        },
-                        cache: None,
-                    })
+                    layout: Some(&pl),
+                    module,
+                    entry_point: Some("main"),
+                    compilation_options: wgpu::PipelineCompilationOptions {
+                        constants,
+                        ..Default::default()
+                    },
+                    cache: None,
                 })
-            };
+            })
+        };
 
         let render_bgl = bgl("render", &render_entries);
-        let render_module = compile("render.wgsl", sources::RENDER.to_string())?;
+        // The triangle id from the rasteriser where the device can, else from a flat varying
+        // (one more interpolant per triangle: slower on lavapipe, same pixels).
+        let primitive = device.features().contains(wgpu::Features::PRIMITIVE_INDEX);
+        let (render_module, vs, fs) = if primitive {
+            (
+                compile("render.wgsl", sources::render_primitive())?,
+                "vs_main",
+                "fs_primitive",
+            )
+        } else {
+            (
+                compile("render.wgsl", sources::RENDER.to_string())?,
+                "vs_flat",
+                "fs_flat",
+            )
+        };
         let render_pl = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some("render"),
             bind_group_layouts: &[Some(&render_bgl)],
@@ -173,7 +214,7 @@ impl Pipelines {
                 layout: Some(&render_pl),
                 vertex: wgpu::VertexState {
                     module: &render_module,
-                    entry_point: Some("vs_main"),
+                    entry_point: Some(vs),
                     compilation_options: Default::default(),
                     buffers: &[],
                 },
@@ -192,46 +233,49 @@ impl Pipelines {
                 multisample: Default::default(),
                 fragment: Some(wgpu::FragmentState {
                     module: &render_module,
-                    entry_point: Some("fs_main"),
+                    entry_point: Some(fs),
                     compilation_options: Default::default(),
-                    targets: &[Some(COLOUR_FORMAT.into()), Some(ID_FORMAT.into())],
+                    targets: &[Some(ID_FORMAT.into())],
                 }),
                 multiview_mask: None,
                 cache: None,
             })
         })?;
 
+        let resolve_bgl = bgl("resolve", &resolve_entries);
+        let resolve_module = compile("resolve.wgsl", sources::RESOLVE.to_string())?;
+        let resolve = compute("resolve", &resolve_module, &resolve_bgl, &[])?;
+
         let analytic_bgl = bgl(
             "reduce_analytic",
             &common(vec![
-                texture(3, cs, UNFILTERABLE, D2),
-                texture(4, cs, wgpu::TextureSampleType::Uint, D2),
+                storage(3, cs, true),
+                storage(4, cs, true),
                 storage(5, cs, true),
                 storage(6, cs, true),
             ]),
         );
         let analytic_module = compile("reduce_analytic.wgsl", sources::analytic())?;
-        let analytic = compute("reduce_analytic", &analytic_module, &analytic_bgl)?;
+        let analytic = compute(
+            "reduce_analytic",
+            &analytic_module,
+            &analytic_bgl,
+            &nthreads,
+        )?;
 
-        let fd_bgl = bgl(
-            "reduce_fd",
-            &common(vec![texture(
-                3,
-                cs,
-                UNFILTERABLE,
-                wgpu::TextureViewDimension::D2Array,
-            )]),
-        );
+        let fd_bgl = bgl("reduce_fd", &common(vec![storage(3, cs, true)]));
         let fd_module = compile("reduce_fd.wgsl", sources::fd())?;
-        let fd = compute("reduce_fd", &fd_module, &fd_bgl)?;
+        let fd = compute("reduce_fd", &fd_module, &fd_bgl, &nthreads)?;
 
         let sum_bgl = bgl("reduce_sum", &[storage(0, cs, true), storage(1, cs, false)]);
         let sum_module = compile("reduce_sum.wgsl", sources::REDUCE_SUM.to_string())?;
-        let sum = compute("reduce_sum", &sum_module, &sum_bgl)?;
+        let sum = compute("reduce_sum", &sum_module, &sum_bgl, &nthreads)?;
 
         Ok(Self {
             render_bgl,
             render,
+            resolve_bgl,
+            resolve,
             analytic_bgl,
             analytic,
             fd_bgl,

@@ -40,11 +40,11 @@ impl GpuRenderer {
                     },
                     wgpu::BindGroupEntry {
                         binding: 3,
-                        resource: tv(&t.layer_views[0]),
+                        resource: t.shaded.as_entire_binding(),
                     },
                     wgpu::BindGroupEntry {
                         binding: 4,
-                        resource: tv(&t.ids_view),
+                        resource: t.bary.as_entire_binding(),
                     },
                     wgpu::BindGroupEntry {
                         binding: 5,
@@ -74,7 +74,7 @@ impl GpuRenderer {
                     },
                     wgpu::BindGroupEntry {
                         binding: 3,
-                        resource: tv(&t.colour_array_view),
+                        resource: t.shaded.as_entire_binding(),
                     },
                 ],
             });
@@ -100,17 +100,20 @@ impl GpuRenderer {
             .write_buffer(&self.reduce_uniforms, 0, bytemuck::bytes_of(&u));
     }
 
-    /// Encode the reduction (`fd` picks the pipeline), the fixed-order sum, the copy to the
-    /// readback buffer; submit; read the 20 vec4 sums back.
+    /// Encode the resolve of `sets` renders, the reduction (`fd` picks the pipeline), the
+    /// fixed-order sum, the copy to the readback buffer; submit; read the 20 vec4 sums back.
     fn run_reduction(
         &self,
         ctx: &GpuContext,
         mut encoder: wgpu::CommandEncoder,
+        sets: u32,
+        vp: Viewport,
         fd: bool,
     ) -> Result<Normal> {
         let (analytic_bg, fd_bg) = self.reduce_bgs.as_ref().expect("bind groups made");
         {
             let mut pass = encoder.begin_compute_pass(&Default::default());
+            self.encode_resolve(&mut pass, sets, vp);
             if fd {
                 pass.set_pipeline(&self.pipelines.fd);
                 pass.set_bind_group(0, fd_bg, &[]);
@@ -165,7 +168,7 @@ impl GpuRenderer {
         readback::scoped(&ctx.device, "reduce_analytic", false, || {
             let mut enc = ctx.device.create_command_encoder(&Default::default());
             self.encode_draw(&mut enc, 0, 0, vp);
-            self.run_reduction(ctx, enc, false)
+            self.run_reduction(ctx, enc, 1, vp, false)
         })?
     }
 
@@ -208,7 +211,7 @@ impl GpuRenderer {
             for j in 0..FD_RENDERS {
                 self.encode_draw(&mut enc, j, j as u32, vp);
             }
-            self.run_reduction(ctx, enc, true)
+            self.run_reduction(ctx, enc, FD_RENDERS as u32, vp, true)
         })?
     }
 }

@@ -1,10 +1,12 @@
-//! Drawing: upload positions + uniforms, encode one depth-tested render pass per position set,
-//! and the full per-pixel readback used by [`GpuRenderer::render`].
+//! Drawing: upload positions + uniforms, encode one depth-tested id-only render pass per
+//! position set and the resolve pass (barycentrics + colour per pixel), and the full per-pixel
+//! readback used by [`GpuRenderer::render`].
 
+use super::pipelines::RESOLVE_TILE;
 use super::{readback, GpuRenderer, FD_RENDERS};
 use crate::context::GpuContext;
 use crate::error::{RenderError, Result};
-use crate::pod::{padded_bytes_per_row, DrawUniforms, GpuVertex};
+use crate::pod::{DrawUniforms, GpuVertex};
 use crate::types::{RenderOutput, Viewport, DEFAULT_MARGIN, NO_TRIANGLE};
 
 impl GpuRenderer {
@@ -68,7 +70,7 @@ impl GpuRenderer {
         Ok(())
     }
 
-    /// Encode one render pass: position set `instance` into colour layer `layer` (+ ids, depth).
+    /// Encode one render pass: position set `instance` into id layer `layer` (+ depth).
     pub(super) fn encode_draw(
         &self,
         encoder: &mut wgpu::CommandEncoder,
@@ -87,13 +89,14 @@ impl GpuRenderer {
                 resolve_target: None,
                 ops: wgpu::Operations {
                     load: wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT),
+                    // The ids are read by the resolve pass.
                     store: wgpu::StoreOp::Store,
                 },
             })
         };
         let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
             label: Some("draw mesh"),
-            color_attachments: &[clear(&t.layer_views[layer]), clear(&t.ids_view)],
+            color_attachments: &[clear(&t.id_layer_views[layer])],
             depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
                 view: &t.depth_view,
                 depth_ops: Some(wgpu::Operations {
@@ -111,6 +114,22 @@ impl GpuRenderer {
         pass.set_pipeline(&self.pipelines.render);
         pass.set_bind_group(0, &self.render_bg, &[]);
         pass.draw(0..3 * self.num_triangles as u32, instance..instance + 1);
+    }
+
+    /// Encode the resolve of position sets `0..sets` (drawn into id layers `0..sets`) into the
+    /// `shaded` and `bary` buffers, in `pass`.
+    pub(super) fn encode_resolve(&self, pass: &mut wgpu::ComputePass<'_>, sets: u32, vp: Viewport) {
+        let t = self
+            .targets
+            .as_ref()
+            .expect("targets allocated before resolving");
+        pass.set_pipeline(&self.pipelines.resolve);
+        pass.set_bind_group(0, &t.resolve_bg, &[]);
+        pass.dispatch_workgroups(
+            vp.width.div_ceil(RESOLVE_TILE),
+            vp.height.div_ceil(RESOLVE_TILE),
+            sets,
+        );
     }
 
     /// Render `positions` with texture `weights` into the viewport around the mesh (margin
@@ -140,68 +159,47 @@ impl GpuRenderer {
         self.ensure_targets(ctx, vp);
         self.write_draw(ctx, &[positions], weights, vp)?;
         let device = &ctx.device;
-        let row = padded_bytes_per_row(vp.width, 16);
-        let size = row as u64 * vp.height as u64;
-        let (colour_bytes, id_bytes) =
-            readback::scoped(device, "render", false, || -> Result<_> {
-                let make = |label| {
-                    device.create_buffer(&wgpu::BufferDescriptor {
-                        label: Some(label),
-                        size,
-                        usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-                        mapped_at_creation: false,
-                    })
-                };
-                let (cbuf, ibuf) = (make("colour readback"), make("id readback"));
-                let mut enc = device.create_command_encoder(&Default::default());
-                self.encode_draw(&mut enc, 0, 0, vp);
-                let t = self.targets.as_ref().expect("targets");
-                let extent = wgpu::Extent3d {
-                    width: vp.width,
-                    height: vp.height,
-                    depth_or_array_layers: 1,
-                };
-                for (tex, buf) in [(&t.colour, &cbuf), (&t.ids, &ibuf)] {
-                    enc.copy_texture_to_buffer(
-                        tex.as_image_copy(),
-                        wgpu::TexelCopyBufferInfo {
-                            buffer: buf,
-                            layout: wgpu::TexelCopyBufferLayout {
-                                offset: 0,
-                                bytes_per_row: Some(row),
-                                rows_per_image: Some(vp.height),
-                            },
-                        },
-                        extent,
-                    );
-                }
-                ctx.queue.submit([enc.finish()]);
-                Ok((
-                    readback::read_buffer(device, &cbuf, size)?,
-                    readback::read_buffer(device, &ibuf, size)?,
-                ))
-            })??;
+        let size = vp.width as u64 * vp.height as u64 * 16;
+        let (shaded, bary) = readback::scoped(device, "render", false, || -> Result<_> {
+            let make = |label| {
+                device.create_buffer(&wgpu::BufferDescriptor {
+                    label: Some(label),
+                    size,
+                    usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+                    mapped_at_creation: false,
+                })
+            };
+            let (cbuf, bbuf) = (make("colour readback"), make("bary readback"));
+            let mut enc = device.create_command_encoder(&Default::default());
+            self.encode_draw(&mut enc, 0, 0, vp);
+            {
+                let mut pass = enc.begin_compute_pass(&Default::default());
+                self.encode_resolve(&mut pass, 1, vp);
+            }
+            let t = self.targets.as_ref().expect("targets");
+            enc.copy_buffer_to_buffer(&t.shaded, 0, &cbuf, 0, size);
+            enc.copy_buffer_to_buffer(&t.bary, 0, &bbuf, 0, size);
+            ctx.queue.submit([enc.finish()]);
+            Ok((
+                readback::read_buffer(device, &cbuf, size)?,
+                readback::read_buffer(device, &bbuf, size)?,
+            ))
+        })??;
         let mut out = RenderOutput::empty(vp);
-        let words = row as usize / 4;
-        for y in 0..vp.height as usize {
-            let c: &[[f32; 4]] =
-                bytemuck::cast_slice(&colour_bytes[y * words..][..vp.width as usize * 4]);
-            let ids: &[[u32; 4]] =
-                bytemuck::cast_slice(&id_bytes[y * words..][..vp.width as usize * 4]);
-            for x in 0..vp.width as usize {
-                let k = y * vp.width as usize + x;
-                out.colour[k] = [c[x][0], c[x][1], c[x][2]];
-                out.coverage[k] = c[x][3];
-                if ids[x][0] != 0 {
-                    out.triangle[k] = ids[x][0] - 1;
-                    out.bary[k] = [
-                        f32::from_bits(ids[x][1]),
-                        f32::from_bits(ids[x][2]),
-                        f32::from_bits(ids[x][3]),
-                    ];
-                } else {
-                    out.triangle[k] = NO_TRIANGLE;
-                }
+        let c: &[[f32; 4]] = bytemuck::cast_slice(&shaded);
+        let b: &[[u32; 4]] = bytemuck::cast_slice(&bary);
+        for k in 0..out.colour.len() {
+            out.colour[k] = [c[k][0], c[k][1], c[k][2]];
+            out.coverage[k] = c[k][3];
+            if b[k][3] != 0 {
+                out.triangle[k] = b[k][3] - 1;
+                out.bary[k] = [
+                    f32::from_bits(b[k][0]),
+                    f32::from_bits(b[k][1]),
+                    f32::from_bits(b[k][2]),
+                ];
+            } else {
+                out.triangle[k] = NO_TRIANGLE;
             }
         }
         Ok(out)
