@@ -134,7 +134,7 @@ pub fn fit_similarity(pts: &[[f64; 3]], obs: &[[f64; 2]], cam: &Camera) -> ([f64
         let r0 = residuals(&p, pts, obs, cam);
         let mut jac = nalgebra::DMatrix::<f64>::zeros(r0.len(), 7);
         for k in 0..7 {
-            let h = if k >= 3 && k < 6 { 1e-3 } else { 1e-6 };
+            let h = if (3..6).contains(&k) { 1e-3 } else { 1e-6 };
             let mut q = p;
             q[k] += h;
             let r1 = residuals(&q, pts, obs, cam);

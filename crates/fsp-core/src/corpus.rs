@@ -69,15 +69,14 @@ impl Corpus {
     /// Parses and checks a corpus; `known` says whether an expression name exists.
     pub fn parse(text: &str, known: impl Fn(&str) -> bool) -> Result<Self, CorpusError> {
         let c: Corpus = toml::from_str(text)?;
+        let rest_name = "rest".to_string();
         let all = c
             .visemes
             .iter()
             .map(|v| (&v.name, &v.weights))
-            .chain(std::iter::once((&"rest".to_string(), &c.rest.weights)).map(|(n, w)| (n, w)))
-            .map(|(n, w)| (n.clone(), w.clone()))
-            .collect::<Vec<_>>();
+            .chain(std::iter::once((&rest_name, &c.rest.weights)));
         for (name, weights) in all {
-            for (e, &w) in &weights {
+            for (e, &w) in weights {
                 if !known(e) {
                     return Err(CorpusError::UnknownExpression {
                         viseme: name.clone(),
