@@ -5,3 +5,5 @@ pub mod landmark_fit;
 pub mod lm;
 pub mod output;
 pub mod video;
+pub mod photometric;
+pub mod tracker;

@@ -1,0 +1,428 @@
+//! The photometric problem of the tracker (paper §4, eqs. 6–14).
+//!
+//! Parameters `p = [rx, ry, rz, tx, ty, tz, a0, a1, a2, a3]` (radians, mm, σ units; `R = Rz Ry Rx`).
+//! The shape is `X(a) = μ_new + Φ₄ a` (the subject's adapted mean and the first four modes), each
+//! vertex is projected by the pinhole camera of the current pyramid level to `[x_px, y_px, z_cam]`,
+//! the textured mesh is rendered and compared with the frame:
+//!
+//! `E(p) = (1/N) Σ_x ρ(|Î(x; p) − I(x)|², σ)`, `ρ(e, σ) = e / (σ + e)` (Geman–McClure, eqs. 8–9),
+//!
+//! over the N covered pixels. With the renderer's sums `g = Σ w Jᵀr`, `H = Σ w JᵀJ` (w the IRLS
+//! weight, `J = ∂r/∂p`) the gradient is `∇E = (2/σ)/N · g` and the Gauss–Newton Hessian
+//! `(2/σ)/N · H` (eqs. 13–14; the change of N with p is ignored).
+//!
+//! `J` comes either from the per-vertex projection Jacobians and the rendered image's gradient
+//! ([`JacobianMode::Analytic`], one render) or, as in the paper, from 11 renders at `p` and
+//! `p + h_j e_j` ([`JacobianMode::FiniteDifference`], steps [`FD_STEPS`]).
+//!
+//! A single texture serves skin, mouth interior and teeth: [`TexturedFace::new`] pads the
+//! adaptation image below with two uniform patches ([`MOUTH_INTERIOR_RGB`], [`TEETH_RGB`]) and
+//! points the uvs of the mouth-interior and teeth vertices at them.
+
+use fsp_core::adapt::Subject;
+use fsp_core::builder::VertexKind;
+use fsp_core::camera::{projection_jacobians, Camera, Pose, N_PARAMS};
+use fsp_core::SpeechModel;
+use fsp_render::cpu::{self, CpuRenderOptions, Shading};
+use fsp_render::{
+    GpuContext, GpuRenderer, Normal as RNormal, RenderError, RobustParams, TextureLayer,
+    VertexJacobian,
+};
+use image::{Rgba, RgbaImage};
+use nalgebra::{DMatrix, DVector};
+
+use crate::lm::{Normal, Problem};
+
+/// FSPs tracked (the first four modes).
+pub const N_FSP: usize = 4;
+/// Colour of the mouth-interior patch of the texture.
+pub const MOUTH_INTERIOR_RGB: [u8; 3] = [40, 20, 20];
+/// Colour of the teeth patch of the texture.
+pub const TEETH_RGB: [u8; 3] = [200, 195, 185];
+/// Paper's finite-difference steps: 0.002 rad, 0.5 mm, 0.05 σ.
+pub const FD_STEPS: [f32; N_PARAMS] = [0.002, 0.002, 0.002, 0.5, 0.5, 0.5, 0.05, 0.05, 0.05, 0.05];
+/// Typical changes of the parameters between frames, used as LM scales: 0.01 rad, 1 mm, 0.1 σ.
+pub const PARAM_SCALES: [f64; N_PARAMS] = [0.01, 0.01, 0.01, 1.0, 1.0, 1.0, 0.1, 0.1, 0.1, 0.1];
+/// Points closer to the camera than this (mm) make a parameter vector infeasible.
+pub const MIN_DEPTH_MM: f64 = 1.0;
+
+/// How `J = ∂r/∂p` is obtained.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum JacobianMode {
+    /// Image gradient × per-vertex projection Jacobians; one render per evaluation.
+    #[default]
+    Analytic,
+    /// The paper's: forward differences of 11 renders with steps [`FD_STEPS`].
+    FiniteDifference,
+}
+
+/// The pose part of a parameter vector.
+pub fn pose_of(p: &[f64]) -> Pose {
+    Pose {
+        rotation: [p[0], p[1], p[2]],
+        translation: [p[3], p[4], p[5]],
+    }
+}
+
+/// The parameter vector of a pose and FSPs.
+pub fn params_of(pose: &Pose, fsp: &[f64; N_FSP]) -> [f64; N_PARAMS] {
+    let mut p = [0.0; N_PARAMS];
+    p[..3].copy_from_slice(&pose.rotation);
+    p[3..6].copy_from_slice(&pose.translation);
+    p[6..].copy_from_slice(fsp);
+    p
+}
+
+/// The subject's mesh with its (padded) texture: everything the renderer needs.
+#[derive(Debug, Clone)]
+pub struct TexturedFace {
+    /// μ_new (mm, model frame).
+    pub mean: Vec<[f32; 3]>,
+    /// Φ_k, k < 4 (mm per σ).
+    pub modes: [Vec<[f32; 3]>; N_FSP],
+    pub triangles: Vec<[u32; 3]>,
+    /// The adaptation image with the mouth-interior and teeth patches below it.
+    pub texture: RgbaImage,
+    /// Per-vertex uvs into `texture`.
+    pub uvs: Vec<[f32; 2]>,
+}
+
+impl TexturedFace {
+    /// The subject's mesh textured with `image` (the frame it was adapted on, `subject.uv`).
+    pub fn new(model: &SpeechModel, subject: &Subject, image: &RgbaImage) -> TexturedFace {
+        let (texture, uvs) = pad_texture(image, &subject.uv, &model.kinds);
+        TexturedFace {
+            mean: subject.mean.clone(),
+            modes: std::array::from_fn(|k| model.basis[k].clone()),
+            triangles: model.triangles.clone(),
+            texture,
+            uvs,
+        }
+    }
+
+    /// `X(a) = μ_new + Φ₄ a`.
+    pub fn shape(&self, a: &[f64]) -> Vec<[f32; 3]> {
+        let mut x = self.mean.clone();
+        for (k, &ak) in a.iter().enumerate().take(N_FSP) {
+            let ak = ak as f32;
+            for (xv, d) in x.iter_mut().zip(&self.modes[k]) {
+                for c in 0..3 {
+                    xv[c] += ak * d[c];
+                }
+            }
+        }
+        x
+    }
+
+    /// Screen positions `[x_px, y_px, z_cam]` of every vertex at `p`, or `None` when a parameter
+    /// is not finite or a vertex is closer than [`MIN_DEPTH_MM`].
+    pub fn screen_positions(&self, camera: &Camera, p: &[f64]) -> Option<Vec<[f32; 3]>> {
+        if p.iter().any(|v| !v.is_finite()) {
+            return None;
+        }
+        let pose = pose_of(p);
+        let shape = self.shape(&p[6..]);
+        screen(camera, &pose, &shape)
+    }
+
+    fn layer(&self) -> TextureLayer<'_> {
+        TextureLayer {
+            image: &self.texture,
+            uvs: &self.uvs,
+        }
+    }
+}
+
+fn screen(camera: &Camera, pose: &Pose, shape: &[[f32; 3]]) -> Option<Vec<[f32; 3]>> {
+    let r = pose.rotation_matrix();
+    let t = pose.translation;
+    let mut out = Vec::with_capacity(shape.len());
+    for x in shape {
+        let x = x.map(f64::from);
+        let y: [f64; 3] =
+            std::array::from_fn(|i| r[i][0] * x[0] + r[i][1] * x[1] + r[i][2] * x[2] + t[i]);
+        if !(y[2] > MIN_DEPTH_MM) {
+            return None;
+        }
+        let uv = camera.project_camera_point(y);
+        out.push([uv[0] as f32, uv[1] as f32, y[2] as f32]);
+    }
+    Some(out)
+}
+
+/// The adaptation image padded below with the mouth-interior (left) and teeth (right) patches;
+/// skin uvs rescaled in v, mouth-interior and teeth uvs at the centres of their patches.
+pub fn pad_texture(
+    image: &RgbaImage,
+    uv: &[[f32; 2]],
+    kinds: &[VertexKind],
+) -> (RgbaImage, Vec<[f32; 2]>) {
+    let (w, h) = image.dimensions();
+    let pad = (h / 16).max(8);
+    let total = h + pad;
+    let mut tex = RgbaImage::new(w, total);
+    for (x, y, px) in tex.enumerate_pixels_mut() {
+        *px = if y < h {
+            *image.get_pixel(x, y)
+        } else {
+            let c = if x < w / 2 {
+                MOUTH_INTERIOR_RGB
+            } else {
+                TEETH_RGB
+            };
+            Rgba([c[0], c[1], c[2], 255])
+        };
+    }
+    let sv = h as f32 / total as f32;
+    let v_patch = (h as f32 + pad as f32 / 2.0) / total as f32;
+    let uvs = uv
+        .iter()
+        .enumerate()
+        .map(|(i, t)| match kinds.get(i).copied().unwrap_or_default() {
+            VertexKind::Skin => [t[0], t[1] * sv],
+            VertexKind::MouthInterior => [0.25, v_patch],
+            VertexKind::Teeth => [0.75, v_patch],
+        })
+        .collect();
+    (tex, uvs)
+}
+
+/// Where the renders and reductions run.
+#[derive(Debug)]
+pub enum Backend {
+    /// The wgpu renderer (one context, the face's mesh and texture uploaded once).
+    Gpu {
+        ctx: Box<GpuContext>,
+        renderer: Box<GpuRenderer>,
+        frame_size: Option<(u32, u32)>,
+    },
+    /// The plain-CPU reference renderer and reducer (`fsp_render::cpu`).
+    Cpu { frame: Option<RgbaImage> },
+}
+
+impl Backend {
+    /// A GPU backend for `face` on `ctx`.
+    pub fn gpu(ctx: GpuContext, face: &TexturedFace) -> Result<Backend, RenderError> {
+        let renderer = GpuRenderer::new(&ctx, face.mean.len(), &face.triangles, &[face.layer()])?;
+        Ok(Backend::Gpu {
+            ctx: Box::new(ctx),
+            renderer: Box::new(renderer),
+            frame_size: None,
+        })
+    }
+
+    /// The CPU reference backend.
+    pub fn cpu() -> Backend {
+        Backend::Cpu { frame: None }
+    }
+
+    /// Short name for reports ("gpu: <adapter>" or "cpu").
+    pub fn describe(&self) -> String {
+        match self {
+            Backend::Gpu { ctx, .. } => format!("gpu: {}", ctx.describe()),
+            Backend::Cpu { .. } => "cpu".into(),
+        }
+    }
+
+    /// The frame I the reductions compare against.
+    pub fn set_frame(&mut self, frame: &RgbaImage) -> Result<(), RenderError> {
+        match self {
+            Backend::Gpu {
+                ctx,
+                renderer,
+                frame_size,
+            } => {
+                renderer.set_frame(ctx, frame)?;
+                *frame_size = Some(frame.dimensions());
+            }
+            Backend::Cpu { frame: f } => *f = Some(frame.clone()),
+        }
+        Ok(())
+    }
+
+    fn analytic(
+        &mut self,
+        face: &TexturedFace,
+        positions: &[[f32; 3]],
+        jacobians: &[VertexJacobian],
+        robust: &RobustParams,
+    ) -> Result<RNormal, RenderError> {
+        match self {
+            Backend::Gpu { ctx, renderer, .. } => {
+                renderer.reduce_analytic(ctx, positions, &[1.0], jacobians, robust)
+            }
+            Backend::Cpu { frame } => {
+                let frame = frame.as_ref().ok_or(RenderError::NoFrame)?;
+                let layers = [face.layer()];
+                let shading = Shading::Textured {
+                    layers: &layers,
+                    weights: &[1.0],
+                };
+                let opts = CpuRenderOptions::new(frame.width(), frame.height());
+                let out = cpu::render(positions, &face.triangles, &shading, &opts)?;
+                if out.viewport.is_empty() {
+                    return Ok(RNormal::default());
+                }
+                cpu::reduce_analytic(&out, &face.triangles, jacobians, frame, robust)
+            }
+        }
+    }
+
+    fn fd(
+        &mut self,
+        face: &TexturedFace,
+        sets: &[Vec<[f32; 3]>],
+        robust: &RobustParams,
+    ) -> Result<RNormal, RenderError> {
+        match self {
+            Backend::Gpu { ctx, renderer, .. } => {
+                let refs: Vec<&[[f32; 3]]> = sets.iter().map(|s| s.as_slice()).collect();
+                renderer.reduce_fd(ctx, &refs, &FD_STEPS, &[1.0], robust)
+            }
+            Backend::Cpu { frame } => {
+                let frame = frame.as_ref().ok_or(RenderError::NoFrame)?;
+                let layers = [face.layer()];
+                let shading = Shading::Textured {
+                    layers: &layers,
+                    weights: &[1.0],
+                };
+                let mut opts = CpuRenderOptions::new(frame.width(), frame.height());
+                let base = cpu::render(&sets[0], &face.triangles, &shading, &opts)?;
+                if base.viewport.is_empty() {
+                    return Ok(RNormal::default());
+                }
+                opts.viewport = Some(base.viewport);
+                let mut renders = vec![base];
+                for s in &sets[1..] {
+                    renders.push(cpu::render(s, &face.triangles, &shading, &opts)?);
+                }
+                cpu::reduce_fd(&renders, &FD_STEPS, frame, robust)
+            }
+        }
+    }
+}
+
+/// What the last evaluations saw (for the tracker's loss tests).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct EvaluationStats {
+    /// Calls of [`Problem::evaluate`].
+    pub evaluations: usize,
+    /// Lowest finite cost evaluated (the LM's final point) and its covered-pixel count.
+    pub best_cost: Option<f64>,
+    pub best_pixels: u64,
+    /// Evaluations that were infeasible (behind the camera, nothing covered, render error).
+    pub infeasible: usize,
+    /// The last render error, if any.
+    pub last_error: Option<String>,
+}
+
+/// `E(p)` of eq. 9 and its normal equations for [`crate::lm::minimize`], at one pyramid level.
+#[derive(Debug)]
+pub struct PhotometricProblem<'a> {
+    face: &'a TexturedFace,
+    camera: Camera,
+    backend: &'a mut Backend,
+    mode: JacobianMode,
+    robust: RobustParams,
+    /// Statistics since construction (or [`PhotometricProblem::reset_stats`]).
+    pub stats: EvaluationStats,
+}
+
+impl<'a> PhotometricProblem<'a> {
+    /// The problem for the frame last given to `backend.set_frame`, seen by `camera` (the
+    /// camera of that frame's resolution).
+    pub fn new(
+        face: &'a TexturedFace,
+        camera: Camera,
+        backend: &'a mut Backend,
+        mode: JacobianMode,
+        robust: RobustParams,
+    ) -> PhotometricProblem<'a> {
+        PhotometricProblem {
+            face,
+            camera,
+            backend,
+            mode,
+            robust,
+            stats: EvaluationStats::default(),
+        }
+    }
+
+    pub fn reset_stats(&mut self) {
+        self.stats = EvaluationStats::default();
+    }
+
+    /// The renderer's raw sums (Σρ, Σ w Jᵀr, Σ w JᵀJ, N) at `p`; `None` when infeasible.
+    pub fn reduce(&mut self, p: &[f64]) -> Result<Option<RNormal>, RenderError> {
+        let Some(base) = self.face.screen_positions(&self.camera, p) else {
+            return Ok(None);
+        };
+        let n = match self.mode {
+            JacobianMode::Analytic => {
+                let pose = pose_of(p);
+                let shape = self.face.shape(&p[6..]);
+                let m = &self.face.modes;
+                let mut jac = vec![[[0.0f32; N_PARAMS]; 2]; shape.len()];
+                projection_jacobians(
+                    &self.camera,
+                    &pose,
+                    &shape,
+                    [&m[0], &m[1], &m[2], &m[3]],
+                    &mut jac,
+                );
+                self.backend
+                    .analytic(self.face, &base, &jac, &self.robust)?
+            }
+            JacobianMode::FiniteDifference => {
+                let mut sets = Vec::with_capacity(N_PARAMS + 1);
+                sets.push(base);
+                for (j, h) in FD_STEPS.iter().enumerate() {
+                    let mut q = p.to_vec();
+                    q[j] += f64::from(*h);
+                    match self.face.screen_positions(&self.camera, &q) {
+                        Some(s) => sets.push(s),
+                        None => return Ok(None),
+                    }
+                }
+                self.backend.fd(self.face, &sets, &self.robust)?
+            }
+        };
+        Ok((n.count > 0).then_some(n))
+    }
+}
+
+impl Problem for PhotometricProblem<'_> {
+    fn n_params(&self) -> usize {
+        N_PARAMS
+    }
+
+    fn evaluate(&mut self, p: &DVector<f64>) -> Normal {
+        self.stats.evaluations += 1;
+        let n = match self.reduce(p.as_slice()) {
+            Ok(Some(n)) => n,
+            Ok(None) => {
+                self.stats.infeasible += 1;
+                return Normal::infeasible(N_PARAMS);
+            }
+            Err(e) => {
+                self.stats.infeasible += 1;
+                self.stats.last_error = Some(e.to_string());
+                return Normal::infeasible(N_PARAMS);
+            }
+        };
+        let count = n.count as f64;
+        let k = 2.0 / f64::from(self.robust.sigma) / count;
+        let cost = n.e_sum / count;
+        let h = n.h_full();
+        let out = Normal {
+            cost,
+            g: DVector::from_iterator(N_PARAMS, n.g.iter().map(|v| k * v)),
+            h: DMatrix::from_fn(N_PARAMS, N_PARAMS, |i, j| k * h[i][j]),
+        };
+        if cost.is_finite() && self.stats.best_cost.is_none_or(|b| cost < b) {
+            self.stats.best_cost = Some(cost);
+            self.stats.best_pixels = n.count;
+        }
+        out
+    }
+}

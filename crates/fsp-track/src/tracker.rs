@@ -1,0 +1,386 @@
+//! The per-frame tracking loop (paper §4): coarse-to-fine LM on the photometric problem, starting
+//! from the previous frame's solution, with loss detection and restart from the last good one.
+//!
+//! Pyramid: level 0 is the coarsest; level `l` of `L` is the frame box-filtered by
+//! `k = 2^(L−1−l)` (k × k blocks, the remainder cropped), seen by the camera with `fx, fy, cx, cy`
+//! divided by k (pixel centres at `i + 0.5` map exactly). The default `L = 2` is half and full
+//! resolution.
+//!
+//! A frame is marked lost ([`FrameResult::lost`]) when, at full resolution:
+//! * the cost is not finite or the final point is infeasible;
+//! * the model covers fewer than `min_pixel_fraction` (30 %) of the pixels it covered on the
+//!   first tracked frame;
+//! * an FSP is pinned at its ±3σ bound;
+//! * more than `max_outside_fraction` (20 %) of the projected vertices lie outside the image;
+//! * the cost (mean Geman–McClure ρ ∈ [0, 1)) exceeds `max_cost` (default 0.6: most covered
+//!   pixels are then outliers, residuals beyond √σ).
+//!
+//! The next frame then starts from the last good solution ([`Tracker::reinit`] sets it from a
+//! landmark fit).
+
+use fsp_core::adapt::{adapt, AdaptError, Subject};
+use fsp_core::camera::{Camera, Pose, N_PARAMS};
+use fsp_core::SpeechModel;
+use fsp_render::{GpuContext, RenderError, RobustParams};
+use image::{RgbImage, RgbaImage};
+use nalgebra::DVector;
+
+use crate::lm::{minimize, Bounds, LmConfig, LmError};
+use crate::output::FrameRecord;
+use crate::photometric::{
+    params_of, pose_of, Backend, JacobianMode, PhotometricProblem, TexturedFace, N_FSP,
+    PARAM_SCALES,
+};
+
+/// FSP bound (σ units).
+pub const FSP_BOUND: f64 = 3.0;
+
+/// Which backend a tracker renders with.
+#[derive(Debug)]
+pub enum BackendChoice {
+    Gpu(GpuContext),
+    Cpu,
+}
+
+/// Tracker settings.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrackerOptions {
+    pub jacobian: JacobianMode,
+    /// Pyramid levels (≥ 1); 2 = half and full resolution.
+    pub levels: usize,
+    /// LM iterations per level.
+    pub max_iterations: usize,
+    /// Geman–McClure σ (squared colour units).
+    pub robust_sigma: f32,
+    /// Loss: cost above this.
+    pub max_cost: f64,
+    /// Loss: covered pixels below this fraction of the first frame's.
+    pub min_pixel_fraction: f64,
+    /// Loss: more than this fraction of the vertices projected outside the image.
+    pub max_outside_fraction: f64,
+}
+
+impl Default for TrackerOptions {
+    fn default() -> Self {
+        TrackerOptions {
+            jacobian: JacobianMode::Analytic,
+            levels: 2,
+            max_iterations: 10,
+            robust_sigma: 0.01,
+            max_cost: 0.6,
+            min_pixel_fraction: 0.3,
+            max_outside_fraction: 0.2,
+        }
+    }
+}
+
+/// Errors of the tracker (losing the face is not one: see [`FrameResult::lost`]).
+#[derive(Debug, thiserror::Error)]
+pub enum TrackError {
+    #[error("render: {0}")]
+    Render(#[from] RenderError),
+    #[error("solver: {0}")]
+    Lm(#[from] LmError),
+    #[error("frame is {got:?}, the camera expects {expected:?}")]
+    FrameSize {
+        got: (u32, u32),
+        expected: (u32, u32),
+    },
+    #[error("invalid option {0}")]
+    Option(&'static str),
+}
+
+/// Outcome of one frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FrameResult {
+    pub fsp: [f64; N_FSP],
+    pub pose: Pose,
+    /// E at full resolution (eq. 9).
+    pub cost: f64,
+    /// LM iterations over all levels.
+    pub iterations: usize,
+    /// Covered pixels at full resolution.
+    pub pixels: u64,
+    /// The LM met a convergence test at the last level.
+    pub converged: bool,
+    pub lost: bool,
+}
+
+impl FrameResult {
+    /// The CSV row: rotations in degrees, measures from `model.measures(mean, fsp)`; a lost
+    /// frame is [`FrameRecord::lost`].
+    pub fn to_record(
+        &self,
+        model: &SpeechModel,
+        mean: &[[f32; 3]],
+        frame: usize,
+        time_s: f64,
+    ) -> FrameRecord {
+        if self.lost {
+            return FrameRecord::lost(frame, time_s);
+        }
+        let m = model.measures(mean, &self.fsp);
+        let [rx, ry, rz] = self.pose.rotation.map(f64::to_degrees);
+        let [tx, ty, tz] = self.pose.translation;
+        FrameRecord {
+            frame,
+            time_s,
+            jaw_opening: self.fsp[0],
+            lip_rounding: self.fsp[1],
+            lip_closure: self.fsp[2],
+            lip_raising: self.fsp[3],
+            rot_x_deg: rx,
+            rot_y_deg: ry,
+            rot_z_deg: rz,
+            tx,
+            ty,
+            tz,
+            cost: self.cost,
+            iterations: self.iterations as u32,
+            pixels: self.pixels,
+            converged: self.converged,
+            lip_aperture_mm: m.lip_aperture_mm,
+            lip_width_mm: m.lip_width_mm,
+            lip_protrusion_mm: m.lip_protrusion_mm,
+            jaw_drop_mm: m.jaw_drop_mm,
+        }
+    }
+}
+
+/// Box-filter downsampling by `k` (k × k blocks, remainder cropped); `k = 1` copies.
+pub fn downsample(img: &RgbaImage, k: u32) -> RgbaImage {
+    if k <= 1 {
+        return img.clone();
+    }
+    let (w, h) = (img.width() / k, img.height() / k);
+    let n = (k * k) as u32;
+    RgbaImage::from_fn(w, h, |x, y| {
+        let mut s = [0u32; 4];
+        for dy in 0..k {
+            for dx in 0..k {
+                let p = img.get_pixel(x * k + dx, y * k + dy).0;
+                for c in 0..4 {
+                    s[c] += u32::from(p[c]);
+                }
+            }
+        }
+        image::Rgba(s.map(|v| ((v + n / 2) / n) as u8))
+    })
+}
+
+/// The camera of a frame downsampled by `k`.
+pub fn scaled_camera(camera: &Camera, k: u32) -> Camera {
+    let s = f64::from(k);
+    Camera {
+        fx: camera.fx / s,
+        fy: camera.fy / s,
+        cx: camera.cx / s,
+        cy: camera.cy / s,
+        width: camera.width / k,
+        height: camera.height / k,
+    }
+}
+
+/// Adapts `model` to landmarks synthesised by projecting its mediapipe points (rest shape) at
+/// `pose`: a subject for synthetic tests and benchmarks.
+pub fn synthetic_subject(
+    model: &SpeechModel,
+    camera: &Camera,
+    pose: &Pose,
+) -> Result<Subject, AdaptError> {
+    let map = model
+        .landmark_map("mediapipe468")
+        .ok_or_else(|| AdaptError::UnknownScheme("mediapipe468".into()))?;
+    let rest = model.rest_shape();
+    let pts: Vec<[f64; 2]> = map[..468]
+        .iter()
+        .map(|sp| match sp {
+            Some(sp) => pose.project(camera, model.surface_point(&rest, sp).map(f64::from)),
+            None => [f64::NAN; 2],
+        })
+        .collect();
+    // Unmapped points are ignored by adapt only if mapped ones are finite; replace NaN by 0.
+    let pts: Vec<[f64; 2]> = pts
+        .into_iter()
+        .map(|q| if q[0].is_finite() { q } else { [0.0, 0.0] })
+        .collect();
+    adapt(model, "mediapipe468", &pts, camera)
+}
+
+/// The photometric tracker of one subject.
+#[derive(Debug)]
+pub struct Tracker {
+    face: TexturedFace,
+    camera: Camera,
+    backend: Backend,
+    options: TrackerOptions,
+    config: Vec<LmConfig>,
+    /// Start of the next frame.
+    current: [f64; N_PARAMS],
+    /// Last good solution.
+    good: [f64; N_PARAMS],
+    first_pixels: Option<u64>,
+}
+
+impl Tracker {
+    /// A tracker for `subject` (adapted from `model` on `texture`) in a video seen by `camera`,
+    /// starting from the subject's pose and `a_rest`.
+    pub fn new(
+        model: &SpeechModel,
+        subject: &Subject,
+        texture: &RgbImage,
+        camera: Camera,
+        backend: BackendChoice,
+        options: TrackerOptions,
+    ) -> Result<Tracker, TrackError> {
+        if options.levels == 0 || options.levels > 6 {
+            return Err(TrackError::Option("levels (1..=6)"));
+        }
+        if !(options.robust_sigma > 0.0 && options.robust_sigma.is_finite()) {
+            return Err(TrackError::Option("robust_sigma (> 0)"));
+        }
+        let tex = image::DynamicImage::ImageRgb8(texture.clone()).to_rgba8();
+        let face = TexturedFace::new(model, subject, &tex);
+        let backend = match backend {
+            BackendChoice::Gpu(ctx) => Backend::gpu(ctx, &face)?,
+            BackendChoice::Cpu => Backend::cpu(),
+        };
+        let mut lo = DVector::from_element(N_PARAMS, f64::NEG_INFINITY);
+        let mut hi = DVector::from_element(N_PARAMS, f64::INFINITY);
+        for i in 6..N_PARAMS {
+            lo[i] = -FSP_BOUND;
+            hi[i] = FSP_BOUND;
+        }
+        let lm = LmConfig::default()
+            .with_max_iterations(options.max_iterations.max(1))?
+            .with_scales(DVector::from_row_slice(&PARAM_SCALES))?
+            .with_gradient_tolerance(1e-7)?
+            .with_step_tolerance(1e-3)?
+            .with_cost_tolerance(1e-6)?
+            .with_bounds(Bounds::new(lo, hi)?);
+        let mut fsp = [0.0; N_FSP];
+        for (f, r) in fsp.iter_mut().zip(&model.rest) {
+            *f = f64::from(*r);
+        }
+        let start = params_of(&subject.pose, &fsp);
+        Ok(Tracker {
+            face,
+            camera,
+            backend,
+            config: vec![lm; options.levels],
+            options,
+            current: start,
+            good: start,
+            first_pixels: None,
+        })
+    }
+
+    /// The textured mesh (μ_new, modes, padded texture).
+    pub fn face(&self) -> &TexturedFace {
+        &self.face
+    }
+
+    pub fn backend(&self) -> &Backend {
+        &self.backend
+    }
+
+    pub fn options(&self) -> &TrackerOptions {
+        &self.options
+    }
+
+    /// Parameters the next frame starts from.
+    pub fn params(&self) -> [f64; N_PARAMS] {
+        self.current
+    }
+
+    /// Restart from `pose` and `fsp` (e.g. a landmark fit), which become the last good solution.
+    pub fn reinit(&mut self, pose: Pose, fsp: [f64; N_FSP]) {
+        self.current = params_of(&pose, &fsp);
+        self.good = self.current;
+    }
+
+    /// Track one frame (the camera's size) from the previous solution.
+    pub fn step(&mut self, frame: &RgbImage) -> Result<FrameResult, TrackError> {
+        let expected = (self.camera.width, self.camera.height);
+        if frame.dimensions() != expected {
+            return Err(TrackError::FrameSize {
+                got: frame.dimensions(),
+                expected,
+            });
+        }
+        let full = image::DynamicImage::ImageRgb8(frame.clone()).to_rgba8();
+        let robust = RobustParams {
+            sigma: self.options.robust_sigma,
+        };
+        let mut p = DVector::from_row_slice(&self.current);
+        let mut iterations = 0;
+        let mut converged = false;
+        let mut cost = f64::NAN;
+        let mut pixels = 0;
+        let mut infeasible = false;
+        let levels = self.options.levels;
+        for level in 0..levels {
+            let k = 1u32 << (levels - 1 - level);
+            let img = downsample(&full, k);
+            let cam = scaled_camera(&self.camera, k);
+            self.backend.set_frame(&img)?;
+            let mut problem = PhotometricProblem::new(
+                &self.face,
+                cam,
+                &mut self.backend,
+                self.options.jacobian,
+                robust,
+            );
+            let report = minimize(&mut problem, &p, &self.config[level])?;
+            iterations += report.iterations;
+            p = report.params.clone();
+            if level + 1 == levels {
+                converged = report.termination.converged();
+                cost = report.final_cost;
+                pixels = problem.stats.best_pixels;
+                infeasible = problem.stats.best_cost.is_none();
+            }
+        }
+        let ps: [f64; N_PARAMS] = std::array::from_fn(|i| p[i]);
+        let lost = infeasible || !cost.is_finite() || self.is_lost(&ps, pixels, cost);
+        if lost {
+            self.current = self.good;
+        } else {
+            self.first_pixels.get_or_insert(pixels);
+            self.current = ps;
+            self.good = ps;
+        }
+        Ok(FrameResult {
+            fsp: std::array::from_fn(|i| ps[6 + i]),
+            pose: pose_of(&ps),
+            cost,
+            iterations,
+            pixels,
+            converged,
+            lost,
+        })
+    }
+
+    fn is_lost(&self, p: &[f64; N_PARAMS], pixels: u64, cost: f64) -> bool {
+        if let Some(first) = self.first_pixels {
+            if (pixels as f64) < self.options.min_pixel_fraction * first as f64 {
+                return true;
+            }
+        }
+        if p[6..].iter().any(|a| a.abs() >= FSP_BOUND - 1e-6) {
+            return true;
+        }
+        if cost > self.options.max_cost {
+            return true;
+        }
+        let Some(pos) = self.face.screen_positions(&self.camera, p) else {
+            return true;
+        };
+        let (w, h) = (self.camera.width as f32, self.camera.height as f32);
+        let outside = pos
+            .iter()
+            .filter(|q| !(q[0] >= 0.0 && q[0] < w && q[1] >= 0.0 && q[1] < h))
+            .count();
+        outside as f64 > self.options.max_outside_fraction * pos.len() as f64
+    }
+}

@@ -1,0 +1,269 @@
+//! The photometric problem (paper eqs. 6–14) and the tracking loop (§4) on synthetic frames: the
+//! builtin model adapted (from synthesised landmarks) onto `assets/astronaut.png` at 360×288 and
+//! re-rendered at known parameters by the CPU reference renderer.
+use fsp_core::camera::{Camera, Pose, N_PARAMS};
+use fsp_core::SpeechModel;
+use fsp_render::{GpuContext, RobustParams, TextureLayer};
+use fsp_track::lm::Problem;
+use fsp_track::photometric::{
+    params_of, Backend, JacobianMode, PhotometricProblem, TexturedFace, PARAM_SCALES,
+};
+use fsp_track::tracker::{synthetic_subject, BackendChoice, Tracker, TrackerOptions};
+use image::{RgbImage, RgbaImage};
+use nalgebra::DVector;
+
+const W: u32 = 360;
+const H: u32 = 288;
+
+struct Scene {
+    model: &'static SpeechModel,
+    camera: Camera,
+    subject: fsp_core::adapt::Subject,
+    image: RgbImage,
+    face: TexturedFace,
+    /// The truth p*.
+    truth: [f64; N_PARAMS],
+}
+
+fn scene() -> Scene {
+    let model = SpeechModel::builtin();
+    let camera = Camera::default_for(W, H);
+    let pose = Pose {
+        rotation: [0.05, -0.08, 0.02],
+        translation: [0.0, 5.0, 550.0],
+    };
+    let subject = synthetic_subject(model, &camera, &pose).unwrap();
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../assets/astronaut.png");
+    let image = image::open(path).unwrap().to_rgb8();
+    let image = image::imageops::resize(&image, W, H, image::imageops::FilterType::Triangle);
+    let rgba = image::DynamicImage::ImageRgb8(image.clone()).to_rgba8();
+    let face = TexturedFace::new(model, &subject, &rgba);
+    let truth_pose = Pose {
+        rotation: [0.07, -0.05, 0.0],
+        translation: [4.0, 2.0, 545.0],
+    };
+    let rest: Vec<f64> = model.rest.iter().map(|&r| f64::from(r)).collect();
+    let fsp = [rest[0] + 0.6, rest[1] - 0.3, rest[2] + 0.2, rest[3] + 0.2];
+    let truth = params_of(&truth_pose, &fsp);
+    Scene {
+        model,
+        camera,
+        subject,
+        image,
+        face,
+        truth,
+    }
+}
+
+/// The textured face rendered at `p` over a plain background (not the adaptation image: that
+/// holds the face at the adaptation pose, which the tracker would happily lock onto).
+fn render(s: &Scene, p: &[f64; N_PARAMS]) -> RgbImage {
+    let pos = s.face.screen_positions(&s.camera, p).unwrap();
+    let bg = RgbaImage::from_fn(W, H, |x, y| {
+        image::Rgba([90 + (x / 3) as u8, 100, 110 + (y / 4) as u8, 255])
+    });
+    let layer = TextureLayer {
+        image: &s.face.texture,
+        uvs: &s.face.uvs,
+    };
+    let out: RgbaImage =
+        fsp_render::images::textured_cpu(&pos, &s.face.triangles, &[layer], &[1.0], &bg, 1)
+            .unwrap();
+    image::DynamicImage::ImageRgba8(out).to_rgb8()
+}
+
+fn offset(p: &[f64; N_PARAMS], d: [f64; N_PARAMS]) -> [f64; N_PARAMS] {
+    std::array::from_fn(|i| p[i] + d[i])
+}
+
+/// A few degrees, a few mm, 0.5σ.
+const START_OFFSET: [f64; N_PARAMS] = [0.04, -0.035, 0.03, 3.0, -3.0, 6.0, 0.5, -0.5, 0.5, 0.5];
+
+fn gpu_context() -> GpuContext {
+    match GpuContext::new_for_tests() {
+        Ok(c) => c,
+        Err(e) => panic!(
+            "no GPU adapter ({e}); install a Vulkan driver, e.g. \
+             `apt-get install mesa-vulkan-drivers libvulkan1`, and set WGPU_BACKEND=vulkan"
+        ),
+    }
+}
+
+#[test]
+fn analytic_gradient_matches_central_differences_of_the_cost() {
+    let s = scene();
+    let frame = render(&s, &s.truth);
+    let frame = image::DynamicImage::ImageRgb8(frame).to_rgba8();
+    let mut backend = Backend::cpu();
+    backend.set_frame(&frame).unwrap();
+    let mut prob = PhotometricProblem::new(
+        &s.face,
+        s.camera,
+        &mut backend,
+        JacobianMode::Analytic,
+        RobustParams::default(),
+    );
+    let d = [0.015, -0.01, 0.01, 1.5, -1.5, 4.0, 0.25, -0.25, 0.25, 0.25];
+    let p = DVector::from_row_slice(&offset(&s.truth, d));
+    let n = prob.evaluate(&p);
+    assert!(n.cost.is_finite() && n.cost > 0.0, "cost {}", n.cost);
+    // Gradients in scaled units (per 0.01 rad, 1 mm, 0.1σ).
+    let ga: Vec<f64> = (0..N_PARAMS).map(|i| n.g[i] * PARAM_SCALES[i]).collect();
+    let gn: Vec<f64> = (0..N_PARAMS)
+        .map(|i| {
+            let h = 0.3 * PARAM_SCALES[i];
+            let mut q = p.clone();
+            q[i] += h;
+            let cp = prob.evaluate(&q).cost;
+            q[i] -= 2.0 * h;
+            let cm = prob.evaluate(&q).cost;
+            (cp - cm) / (2.0 * h) * PARAM_SCALES[i]
+        })
+        .collect();
+    let dot: f64 = ga.iter().zip(&gn).map(|(a, b)| a * b).sum();
+    let na = ga.iter().map(|a| a * a).sum::<f64>().sqrt();
+    let nn = gn.iter().map(|a| a * a).sum::<f64>().sqrt();
+    let cos = dot / (na * nn);
+    eprintln!(
+        "cost {:.4}\nanalytic {ga:.5?}\ncentral  {gn:.5?}\ncos {cos:.4} |ga|/|gn| {:.3}",
+        n.cost,
+        na / nn
+    );
+    assert!(cos > 0.99, "gradient direction: cos = {cos}");
+    assert!(
+        (na / nn - 1.0).abs() < 0.15,
+        "gradient size: ratio {}",
+        na / nn
+    );
+    for i in 0..N_PARAMS {
+        if gn[i].abs() > 0.2 * nn {
+            let rel = (ga[i] - gn[i]).abs() / gn[i].abs();
+            assert!(
+                rel < 0.3,
+                "component {i}: analytic {} central {}",
+                ga[i],
+                gn[i]
+            );
+        }
+    }
+}
+
+fn recover(backend: BackendChoice, jacobian: JacobianMode) {
+    let s = scene();
+    let frame = render(&s, &s.truth);
+    let options = TrackerOptions {
+        jacobian,
+        max_iterations: match jacobian {
+            JacobianMode::Analytic => 15,
+            JacobianMode::FiniteDifference => 30,
+        },
+        ..TrackerOptions::default()
+    };
+    let mut t = Tracker::new(s.model, &s.subject, &s.image, s.camera, backend, options).unwrap();
+    let start = offset(&s.truth, START_OFFSET);
+    let pose = fsp_track::photometric::pose_of(&start);
+    t.reinit(pose, [start[6], start[7], start[8], start[9]]);
+    let t0 = std::time::Instant::now();
+    let mut r = t.step(&frame).unwrap();
+    // A second pass on the same frame (as the next frame of a still video would be).
+    let r2 = t.step(&frame).unwrap();
+    let ms = t0.elapsed().as_secs_f64() * 1e3 / 2.0;
+    r.iterations += r2.iterations;
+    let r = fsp_track::tracker::FrameResult {
+        iterations: r.iterations,
+        ..r2
+    };
+    let p = params_of(&r.pose, &r.fsp);
+    let err: Vec<f64> = (0..N_PARAMS).map(|i| p[i] - s.truth[i]).collect();
+    eprintln!(
+        "{} {jacobian:?}: {ms:.0} ms/frame, cost {:.5}, iterations {}, pixels {}, lost {}\n  error rot(deg) {:.3?} t(mm) {:.3?} fsp(σ) {:.3?}",
+        t.backend().describe(),
+        r.cost,
+        r.iterations,
+        r.pixels,
+        r.lost,
+        err[..3].iter().map(|e| e.to_degrees()).collect::<Vec<_>>(),
+        &err[3..6],
+        &err[6..]
+    );
+    assert!(!r.lost, "lost: {r:?}");
+    for i in 0..3 {
+        assert!(
+            err[i].to_degrees().abs() < 0.5,
+            "rotation {i} error {} deg",
+            err[i].to_degrees()
+        );
+    }
+    for i in 6..N_PARAMS {
+        assert!(err[i].abs() < 0.1, "fsp {} error {} σ", i - 6, err[i]);
+    }
+    // Translation: within a few mm (depth is the weakest direction at this focal length).
+    for i in 3..6 {
+        assert!(
+            err[i].abs() < 3.0,
+            "translation {} error {} mm",
+            i - 3,
+            err[i]
+        );
+    }
+}
+
+#[test]
+fn recovers_known_perturbation_cpu_analytic() {
+    recover(BackendChoice::Cpu, JacobianMode::Analytic);
+}
+
+#[test]
+fn recovers_known_perturbation_cpu_finite_difference() {
+    recover(BackendChoice::Cpu, JacobianMode::FiniteDifference);
+}
+
+#[test]
+fn recovers_known_perturbation_gpu_analytic() {
+    recover(BackendChoice::Gpu(gpu_context()), JacobianMode::Analytic);
+}
+
+#[test]
+fn recovers_known_perturbation_gpu_finite_difference() {
+    recover(
+        BackendChoice::Gpu(gpu_context()),
+        JacobianMode::FiniteDifference,
+    );
+}
+
+#[test]
+fn face_leaving_the_image_is_flagged_lost() {
+    let s = scene();
+    let options = TrackerOptions {
+        max_iterations: 8,
+        ..TrackerOptions::default()
+    };
+    let mut t = Tracker::new(
+        s.model,
+        &s.subject,
+        &s.image,
+        s.camera,
+        BackendChoice::Cpu,
+        options,
+    )
+    .unwrap();
+    let pose = fsp_track::photometric::pose_of(&s.truth);
+    t.reinit(pose, [s.truth[6], s.truth[7], s.truth[8], s.truth[9]]);
+    let mut lost = Vec::new();
+    // The face slides right by ~20 px a frame until its centre is past the right edge.
+    for k in 0..7 {
+        let mut p = s.truth;
+        p[3] += 30.0 * k as f64;
+        let r = t.step(&render(&s, &p)).unwrap();
+        eprintln!(
+            "frame {k}: tx {:.1} (truth {:.1}) cost {:.3} pixels {} lost {}",
+            r.pose.translation[0], p[3], r.cost, r.pixels, r.lost
+        );
+        lost.push(r.lost);
+    }
+    assert!(!lost[0], "first frame lost");
+    assert!(lost[6], "face out of the image not flagged lost: {lost:?}");
+    // After a lost frame the tracker restarts from the last good solution.
+    let good = t.params();
+    assert!(good.iter().all(|v| v.is_finite()));
+}
