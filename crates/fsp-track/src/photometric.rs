@@ -141,7 +141,7 @@ fn screen(camera: &Camera, pose: &Pose, shape: &[[f32; 3]]) -> Option<Vec<[f32; 
         let x = x.map(f64::from);
         let y: [f64; 3] =
             std::array::from_fn(|i| r[i][0] * x[0] + r[i][1] * x[1] + r[i][2] * x[2] + t[i]);
-        if !(y[2] > MIN_DEPTH_MM) {
+        if y[2].is_nan() || y[2] <= MIN_DEPTH_MM {
             return None;
         }
         let uv = camera.project_camera_point(y);

@@ -38,7 +38,7 @@ pub const FSP_BOUND: f64 = 3.0;
 /// Which backend a tracker renders with.
 #[derive(Debug)]
 pub enum BackendChoice {
-    Gpu(GpuContext),
+    Gpu(Box<GpuContext>),
     Cpu,
 }
 
@@ -153,7 +153,7 @@ pub fn downsample(img: &RgbaImage, k: u32) -> RgbaImage {
         return img.clone();
     }
     let (w, h) = (img.width() / k, img.height() / k);
-    let n = (k * k) as u32;
+    let n = k * k;
     RgbaImage::from_fn(w, h, |x, y| {
         let mut s = [0u32; 4];
         for dy in 0..k {
@@ -242,7 +242,7 @@ impl Tracker {
         let tex = image::DynamicImage::ImageRgb8(texture.clone()).to_rgba8();
         let face = TexturedFace::new(model, subject, &tex);
         let backend = match backend {
-            BackendChoice::Gpu(ctx) => Backend::gpu(ctx, &face)?,
+            BackendChoice::Gpu(ctx) => Backend::gpu(*ctx, &face)?,
             BackendChoice::Cpu => Backend::cpu(),
         };
         let mut lo = DVector::from_element(N_PARAMS, f64::NEG_INFINITY);

@@ -220,13 +220,16 @@ fn recovers_known_perturbation_cpu_finite_difference() {
 
 #[test]
 fn recovers_known_perturbation_gpu_analytic() {
-    recover(BackendChoice::Gpu(gpu_context()), JacobianMode::Analytic);
+    recover(
+        BackendChoice::Gpu(Box::new(gpu_context())),
+        JacobianMode::Analytic,
+    );
 }
 
 #[test]
 fn recovers_known_perturbation_gpu_finite_difference() {
     recover(
-        BackendChoice::Gpu(gpu_context()),
+        BackendChoice::Gpu(Box::new(gpu_context())),
         JacobianMode::FiniteDifference,
     );
 }
@@ -238,32 +241,44 @@ fn face_leaving_the_image_is_flagged_lost() {
         max_iterations: 8,
         ..TrackerOptions::default()
     };
-    let mut t = Tracker::new(
-        s.model,
-        &s.subject,
-        &s.image,
-        s.camera,
-        BackendChoice::Cpu,
-        options,
-    )
-    .unwrap();
-    let pose = fsp_track::photometric::pose_of(&s.truth);
-    t.reinit(pose, [s.truth[6], s.truth[7], s.truth[8], s.truth[9]]);
+    let backend = BackendChoice::Cpu;
+    let mut t = Tracker::new(s.model, &s.subject, &s.image, s.camera, backend, options).unwrap();
+    // Start near the right edge; the face then slides right by ~8 px a frame, out of the image.
+    let mut start = s.truth;
+    start[3] += 130.0;
+    let pose = fsp_track::photometric::pose_of(&start);
+    t.reinit(pose, [start[6], start[7], start[8], start[9]]);
     let mut lost = Vec::new();
-    // The face slides right by ~20 px a frame until its centre is past the right edge.
-    for k in 0..7 {
-        let mut p = s.truth;
-        p[3] += 30.0 * k as f64;
+    let mut last_good = None;
+    for k in 0..9 {
+        let mut p = start;
+        p[3] += 12.0 * k as f64;
+        let pos = s.face.screen_positions(&s.camera, &p).unwrap();
+        let outside = pos.iter().filter(|q| q[0] >= W as f32).count() as f64 / pos.len() as f64;
         let r = t.step(&render(&s, &p)).unwrap();
         eprintln!(
-            "frame {k}: tx {:.1} (truth {:.1}) cost {:.3} pixels {} lost {}",
-            r.pose.translation[0], p[3], r.cost, r.pixels, r.lost
+            "frame {k}: tx {:.1} (truth {:.1}), {:.0}% of the vertices outside, cost {:.3}, \
+             pixels {}, lost {}",
+            r.pose.translation[0],
+            p[3],
+            100.0 * outside,
+            r.cost,
+            r.pixels,
+            r.lost
         );
+        if outside < 0.05 {
+            assert!(!r.lost, "frame {k} lost with the face inside the image");
+            assert!(
+                (r.pose.translation[0] - p[3]).abs() < 3.0,
+                "frame {k} not tracked"
+            );
+        }
         lost.push(r.lost);
+        if !r.lost {
+            last_good = Some(params_of(&r.pose, &r.fsp));
+        }
     }
-    assert!(!lost[0], "first frame lost");
-    assert!(lost[6], "face out of the image not flagged lost: {lost:?}");
-    // After a lost frame the tracker restarts from the last good solution.
-    let good = t.params();
-    assert!(good.iter().all(|v| v.is_finite()));
+    assert!(lost[8], "face out of the image not flagged lost: {lost:?}");
+    // A lost frame restarts the next from the last good solution.
+    assert_eq!(Some(t.params()), last_good, "restart point");
 }
