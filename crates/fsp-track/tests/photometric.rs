@@ -187,6 +187,16 @@ fn recover(backend: BackendChoice, jacobian: JacobianMode) {
         &err[6..]
     );
     assert!(!r.lost, "lost: {r:?}");
+    let rec = r.to_record(s.model, &s.subject.mean, 3, 0.12);
+    assert_eq!(
+        (rec.frame, rec.time_s, rec.jaw_opening),
+        (3, 0.12, r.fsp[0])
+    );
+    assert!((rec.rot_y_deg - r.pose.rotation[1].to_degrees()).abs() < 1e-12);
+    assert!(
+        rec.lip_width_mm > 10.0 && rec.jaw_drop_mm.is_finite(),
+        "{rec:?}"
+    );
     for i in 0..3 {
         assert!(
             err[i].to_degrees().abs() < 0.5,
@@ -279,6 +289,11 @@ fn face_leaving_the_image_is_flagged_lost() {
         }
     }
     assert!(lost[8], "face out of the image not flagged lost: {lost:?}");
+    let last = t.step(&render(&s, &start)).unwrap();
+    let lost_record = fsp_track::tracker::FrameResult { lost: true, ..last };
+    assert!(lost_record
+        .to_record(s.model, &s.subject.mean, 9, 0.3)
+        .is_lost());
     // A lost frame restarts the next from the last good solution.
     assert_eq!(Some(t.params()), last_good, "restart point");
 }
