@@ -4,6 +4,7 @@
 pub mod landmark_fit;
 pub mod lm;
 pub mod output;
-pub mod video;
 pub mod photometric;
+pub mod synth;
 pub mod tracker;
+pub mod video;
