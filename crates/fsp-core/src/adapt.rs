@@ -191,6 +191,35 @@ pub fn adapt(
         "mediapipe468" => 468,
         _ => map.len(),
     };
+    adapt_with_map(model, scheme, &map[..expected.min(map.len())], expected, points, camera)
+}
+
+/// As [`adapt`] for the `named` scheme: `names[i]` is the feature of `points[i]`
+/// ([`crate::landmarks::FEATURE_NAMES`]); a subset of the features is enough (at least 6).
+pub fn adapt_named(
+    model: &SpeechModel,
+    names: &[String],
+    points: &[[f64; 2]],
+    camera: &Camera,
+) -> Result<Subject, AdaptError> {
+    if let Some(bad) = names
+        .iter()
+        .find(|n| crate::landmarks::feature_index(n).is_none())
+    {
+        return Err(AdaptError::UnknownScheme(format!("named feature {bad}")));
+    }
+    let map = model.named_map(names);
+    adapt_with_map(model, "named", &map, names.len(), points, camera)
+}
+
+fn adapt_with_map(
+    model: &SpeechModel,
+    scheme: &str,
+    map: &[Option<SurfacePoint>],
+    expected: usize,
+    points: &[[f64; 2]],
+    camera: &Camera,
+) -> Result<Subject, AdaptError> {
     if points.len() != expected {
         return Err(AdaptError::Count {
             scheme: scheme.into(),

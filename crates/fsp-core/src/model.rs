@@ -30,7 +30,8 @@ pub struct Mode {
 }
 
 /// The speech model. `basis[k][v]` is the displacement (mm) of vertex `v` for one σ of mode `k`.
-#[derive(Debug, Clone, PartialEq, Default)]
+/// `SpeechModel::default()` is the built-in reference model (embedded, no file needed).
+#[derive(Debug, Clone, PartialEq)]
 pub struct SpeechModel {
     /// Content id: hex SHA-256 prefix of the model file's payload.
     pub id: String,
@@ -57,6 +58,12 @@ pub struct SpeechModel {
 
 /// The default model, built by `fsp model build` from ICT-FaceKit Light and committed.
 pub const DEFAULT_MODEL_BYTES: &[u8] = include_bytes!("../../../assets/fsp-model.bin");
+
+impl Default for SpeechModel {
+    fn default() -> Self {
+        Self::builtin().clone()
+    }
+}
 
 impl SpeechModel {
     /// The built-in reference model (embedded in the library; parsed once).
@@ -127,6 +134,20 @@ impl SpeechModel {
             .iter()
             .find(|(s, _)| s == scheme)
             .map(|(_, v)| v.as_slice())
+    }
+
+    /// Surface points of landmarks given by feature name (the `named` scheme): each name of
+    /// [`crate::landmarks::FEATURE_NAMES`] is taken at its MediaPipe landmark's place; unknown
+    /// names give `None`.
+    pub fn named_map(&self, names: &[String]) -> Vec<Option<SurfacePoint>> {
+        let mp = self.landmark_map("mediapipe478");
+        names
+            .iter()
+            .map(|n| {
+                let k = crate::landmarks::feature_index(n)?;
+                *mp?.get(crate::landmarks::MEDIAPIPE468_INDEX[k])?
+            })
+            .collect()
     }
 
     /// Evaluates a surface point on a shape (e.g. one returned by [`SpeechModel::shape`]).

@@ -144,3 +144,29 @@ fn wrong_landmarks_are_refused_clearly() {
     let e = adapt(m, "dlib5", &pts, &cam).unwrap_err();
     assert!(e.to_string().contains("dlib5"), "{e}");
 }
+
+#[test]
+fn adaptation_from_a_subset_of_named_features() {
+    let m = SpeechModel::builtin();
+    let cam = Camera::default_for(640, 480);
+    let rest = m.rest_shape();
+    let pose = Pose {
+        rotation: [0.0, 0.1, 0.0],
+        translation: [0.0, 0.0, 600.0],
+    };
+    let names: Vec<String> = fsp_core::landmarks::FEATURE_NAMES[..12]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    let map = m.named_map(&names);
+    let pts: Vec<[f64; 2]> = map
+        .iter()
+        .map(|sp| pose.project(&cam, m.surface_point(&rest, &sp.unwrap()).map(|c| c as f64)))
+        .collect();
+    let s = fsp_core::adapt::adapt_named(m, &names, &pts, &cam).unwrap();
+    assert!(s.rms_px < 0.5, "{}", s.rms_px);
+    assert!((s.pose.rotation[1] - 0.1).abs() < 0.03, "{:?}", s.pose);
+    let e =
+        fsp_core::adapt::adapt_named(m, &["nose_tipp".to_string()], &pts[..1], &cam).unwrap_err();
+    assert!(e.to_string().contains("nose_tipp"), "{e}");
+}

@@ -92,3 +92,41 @@ fn every_landmark_table_points_at_real_triangles() {
         }
     }
 }
+
+#[test]
+fn no_skin_triangle_crosses_the_mouth_opening() {
+    // With the jaw wide open, a skin triangle joining the upper and the lower lip would be
+    // stretched across the opening; the lip surfaces' triangles must stay short.
+    let m = SpeechModel::builtin();
+    let mut a = m.rest.clone();
+    a[0] = 3.0;
+    let open = m.shape(&a);
+    let mut longest = 0.0f32;
+    for (t, k) in m
+        .triangles
+        .iter()
+        .map(|t| (t, t.map(|v| m.kinds[v as usize])))
+    {
+        if k.iter().any(|k| *k != fsp_core::builder::VertexKind::Skin) {
+            continue;
+        }
+        for i in 0..3 {
+            let (p, q) = (open[t[i] as usize], open[t[(i + 1) % 3] as usize]);
+            let d = ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2)).sqrt();
+            longest = longest.max(d);
+        }
+    }
+    let gap = m
+        .lips
+        .midline_gap(&open.iter().map(|p| p.map(|c| c as f64)).collect::<Vec<_>>());
+    assert!(gap > 10.0, "the jaw should open the lips: gap {gap}");
+    assert!(
+        (longest as f64) < gap,
+        "a skin edge of {longest} mm spans a {gap} mm opening"
+    );
+}
+
+#[test]
+fn default_is_the_builtin_model() {
+    assert_eq!(&SpeechModel::default(), SpeechModel::builtin());
+}

@@ -112,7 +112,10 @@ fn synthetic_model() -> SpeechModel {
         triangles,
         landmarks: vec![(SCHEME.into(), landmarks)],
         // Vertex kinds, lip geometry, build report: not used by the landmark fit.
-        ..Default::default()
+        kinds: Vec::new(),
+        source_index: Vec::new(),
+        lips: Default::default(),
+        report: Default::default(),
     }
 }
 
