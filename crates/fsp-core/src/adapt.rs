@@ -191,7 +191,14 @@ pub fn adapt(
         "mediapipe468" => 468,
         _ => map.len(),
     };
-    adapt_with_map(model, scheme, &map[..expected.min(map.len())], expected, points, camera)
+    adapt_with_map(
+        model,
+        scheme,
+        &map[..expected.min(map.len())],
+        expected,
+        points,
+        camera,
+    )
 }
 
 /// As [`adapt`] for the `named` scheme: `names[i]` is the feature of `points[i]`
