@@ -51,24 +51,18 @@ where
     }
 }
 
-/// Writes a PNG atomically (temporary file in the same folder, renamed at the end).
+/// Writes a PNG atomically (through `fsp_track::output::write_atomic`).
 pub(crate) fn save_png_atomic(
     img: &image::RgbaImage,
     path: &std::path::Path,
 ) -> anyhow::Result<()> {
-    use anyhow::Context;
-    let dir = path
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(std::path::Path::new("."));
-    let tmp = dir.join(format!(
-        ".{}.tmp{}",
-        path.file_name().and_then(|n| n.to_str()).unwrap_or("out"),
-        std::process::id()
-    ));
-    img.save_with_format(&tmp, image::ImageFormat::Png)
-        .with_context(|| format!("cannot write {} (is the folder writable?)", path.display()))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("cannot write {}", path.display()))
+    let mut bytes = Vec::new();
+    img.write_to(
+        &mut std::io::Cursor::new(&mut bytes),
+        image::ImageFormat::Png,
+    )?;
+    fsp_track::output::write_atomic(path, &bytes)?;
+    Ok(())
 }
 
 #[cfg(test)]
