@@ -45,18 +45,21 @@ pub enum ModelCommand {
     },
 }
 
+/// The model in `path`, or the built-in one.
+fn load_model(path: Option<&std::path::Path>) -> Result<std::borrow::Cow<'static, SpeechModel>> {
+    Ok(match path {
+        Some(p) => std::borrow::Cow::Owned(
+            SpeechModel::load(p).with_context(|| format!("reading {}", p.display()))?,
+        ),
+        None => std::borrow::Cow::Borrowed(SpeechModel::builtin()),
+    })
+}
+
 pub fn run(c: ModelCommand) -> Result<()> {
     match c {
         ModelCommand::Info { json, model } => {
-            let owned;
-            let m: &SpeechModel = match &model {
-                Some(p) => {
-                    owned =
-                        SpeechModel::load(p).with_context(|| format!("reading {}", p.display()))?;
-                    &owned
-                }
-                None => SpeechModel::builtin(),
-            };
+            let m = load_model(model.as_deref())?;
+            let m: &SpeechModel = &m;
             if json {
                 println!("{}", serde_json::to_string_pretty(&info_json(m))?);
             } else {
@@ -65,15 +68,8 @@ pub fn run(c: ModelCommand) -> Result<()> {
             Ok(())
         }
         ModelCommand::Figure { out, model } => {
-            let owned;
-            let m: &SpeechModel = match &model {
-                Some(p) => {
-                    owned =
-                        SpeechModel::load(p).with_context(|| format!("reading {}", p.display()))?;
-                    &owned
-                }
-                None => SpeechModel::builtin(),
-            };
+            let m = load_model(model.as_deref())?;
+            let m: &SpeechModel = &m;
             let img = figure(m)?;
             crate::save_png_atomic(&img, &out)?;
             eprintln!("wrote {}", out.display());

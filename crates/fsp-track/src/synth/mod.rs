@@ -27,7 +27,7 @@ use fsp_core::landmarks::{Landmarks, LandmarksError};
 use fsp_core::{Camera, Pose, SpeechModel};
 use image::RgbImage;
 
-use crate::output::{write_atomic, OutputError};
+use crate::output::{write_atomic, OutputError, CSV_COLUMNS};
 use crate::video::{VideoError, VideoWriter, VideoWriterOptions};
 
 pub use head::{
@@ -173,21 +173,8 @@ impl SynthTruth {
     }
 }
 
-/// Columns of `truth.csv`.
-pub const TRUTH_COLUMNS: [&str; 12] = [
-    "frame",
-    "time_s",
-    "jaw_opening",
-    "lip_rounding",
-    "lip_closure",
-    "lip_raising",
-    "rot_x_deg",
-    "rot_y_deg",
-    "rot_z_deg",
-    "tx",
-    "ty",
-    "tz",
-];
+/// Columns of `truth.csv`: the first 12 columns of the tracker's CSV (frame … tz).
+pub const TRUTH_COLUMNS: &[&str] = CSV_COLUMNS.split_at(12).0;
 
 /// The CSV text of truth records (header [`TRUTH_COLUMNS`]).
 pub fn truth_csv(truth: &[SynthTruth]) -> String {
@@ -212,7 +199,7 @@ pub fn truth_csv(truth: &[SynthTruth]) -> String {
 pub fn parse_truth_csv(text: &str) -> Result<Vec<SynthTruth>, SynthError> {
     let mut lines = text.lines();
     let header = lines.next().unwrap_or_default();
-    if header.split(',').collect::<Vec<_>>() != TRUTH_COLUMNS {
+    if header.split(',').collect::<Vec<_>>().as_slice() != TRUTH_COLUMNS {
         return Err(SynthError::Options(format!(
             "truth CSV header is {header:?}, expected {}",
             TRUTH_COLUMNS.join(",")
