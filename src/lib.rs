@@ -6,6 +6,8 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 mod cmd_model;
+mod cmd_synth;
+mod cmd_track;
 
 /// Facial Speech Parameters: jaw opening, lip rounding, lip closure and lip raising, measured
 /// from video (Reveret & Essa, 2001).
@@ -19,6 +21,17 @@ pub struct Cli {
 /// The subcommands.
 #[derive(Debug, Subcommand)]
 pub enum Command {
+    /// Track a video: one row of FSP, head pose and lip measures per frame (CSV, JSON).
+    Track(cmd_track::TrackArgs),
+    /// Adapt the model to a speaker on one image or video frame and save the subject, to reuse
+    /// across clips of that speaker (their FSP are then comparable).
+    Adapt(cmd_track::AdaptArgs),
+    /// FSP and head pose of one still image from its landmarks (paper §3.2).
+    Fit(cmd_track::FitArgs),
+    /// Render a synthetic talking-face video with known FSP and pose (the accuracy yardstick).
+    Synth(cmd_synth::SynthArgs),
+    /// Synthesise a short talking-face video, track it and compare with the truth.
+    Demo(cmd_synth::DemoArgs),
     /// Inspect or rebuild the speech model.
     #[command(subcommand)]
     Model(cmd_model::ModelCommand),
@@ -41,6 +54,11 @@ where
     };
     let result = match cli.command {
         Command::Model(c) => cmd_model::run(c),
+        Command::Track(a) => cmd_track::run_track(a),
+        Command::Adapt(a) => cmd_track::run_adapt(a),
+        Command::Fit(a) => cmd_track::run_fit(a),
+        Command::Synth(a) => cmd_synth::run_synth(a),
+        Command::Demo(a) => cmd_synth::run_demo(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

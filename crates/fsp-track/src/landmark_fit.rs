@@ -297,6 +297,12 @@ fn resolve_features(
     let map = model
         .landmark_map(scheme)
         .ok_or_else(|| FitError::UnknownScheme(scheme.to_owned()))?;
+    // MediaPipe's 468 points are the first 468 of its 478 (the rest are the irises).
+    let map = if scheme == "mediapipe468" {
+        &map[..468.min(map.len())]
+    } else {
+        map
+    };
     let length = |what, expected: usize, actual: usize| {
         if expected == actual {
             Ok(())

@@ -125,7 +125,8 @@ impl TexturedFace {
         screen(camera, &pose, &shape)
     }
 
-    fn layer(&self) -> TextureLayer<'_> {
+    /// The texture layer the renderers take.
+    pub fn layer(&self) -> TextureLayer<'_> {
         TextureLayer {
             image: &self.texture,
             uvs: &self.uvs,
@@ -324,6 +325,9 @@ pub struct PhotometricProblem<'a> {
     backend: &'a mut Backend,
     mode: JacobianMode,
     robust: RobustParams,
+    /// Weight β of the FSP prior β Σ (a_k − c_k)² added to E (0 = none), and its centre c.
+    prior: f64,
+    prior_centre: [f64; N_FSP],
     /// Statistics since construction (or [`PhotometricProblem::reset_stats`]).
     pub stats: EvaluationStats,
 }
@@ -344,8 +348,19 @@ impl<'a> PhotometricProblem<'a> {
             backend,
             mode,
             robust,
+            prior: 0.0,
+            prior_centre: [0.0; N_FSP],
             stats: EvaluationStats::default(),
         }
+    }
+
+    /// Adds the Gaussian prior `β Σ_k (a_k − c_k)²` (σ units) to E: it keeps weakly observed FSP
+    /// (lip raising, σ ≈ 1 mm) from drifting to their bounds. The tracker centres it on the
+    /// model's rest FSP `a_rest`.
+    pub fn with_prior(mut self, beta: f64, centre: [f64; N_FSP]) -> Self {
+        self.prior = beta;
+        self.prior_centre = centre;
+        self
     }
 
     pub fn reset_stats(&mut self) {
@@ -414,11 +429,20 @@ impl Problem for PhotometricProblem<'_> {
         let k = 2.0 / f64::from(self.robust.sigma) / count;
         let cost = n.e_sum / count;
         let h = n.h_full();
-        let out = Normal {
+        let mut out = Normal {
             cost,
             g: DVector::from_iterator(N_PARAMS, n.g.iter().map(|v| k * v)),
             h: DMatrix::from_fn(N_PARAMS, N_PARAMS, |i, j| k * h[i][j]),
         };
+        if self.prior > 0.0 {
+            for i in 6..N_PARAMS {
+                let a = p[i] - self.prior_centre[i - 6];
+                out.cost += self.prior * a * a;
+                out.g[i] += 2.0 * self.prior * a;
+                out.h[(i, i)] += 2.0 * self.prior;
+            }
+        }
+        let cost = out.cost;
         if cost.is_finite() && self.stats.best_cost.is_none_or(|b| cost < b) {
             self.stats.best_cost = Some(cost);
             self.stats.best_pixels = n.count;

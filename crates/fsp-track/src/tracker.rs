@@ -25,6 +25,7 @@ use fsp_render::{GpuContext, RenderError, RobustParams};
 use image::{RgbImage, RgbaImage};
 use nalgebra::DVector;
 
+use crate::illumination::fit_gain;
 use crate::lm::{minimize, Bounds, LmConfig, LmError};
 use crate::output::FrameRecord;
 use crate::photometric::{
@@ -58,6 +59,10 @@ pub struct TrackerOptions {
     pub min_pixel_fraction: f64,
     /// Loss: more than this fraction of the vertices projected outside the image.
     pub max_outside_fraction: f64,
+    /// Weight of the FSP prior β Σ (a − a_rest)² added to the cost (mean Geman–McClure ρ per pixel).
+    pub fsp_prior: f64,
+    /// Compensate global lighting changes before each level ([`crate::illumination`]).
+    pub illumination: bool,
 }
 
 impl Default for TrackerOptions {
@@ -70,6 +75,8 @@ impl Default for TrackerOptions {
             max_cost: 0.6,
             min_pixel_fraction: 0.3,
             max_outside_fraction: 0.2,
+            illumination: true,
+            fsp_prior: 0.002,
         }
     }
 }
@@ -220,6 +227,8 @@ pub struct Tracker {
     /// Last good solution.
     good: [f64; N_PARAMS],
     first_pixels: Option<u64>,
+    /// The model's rest FSP (centre of the prior).
+    rest: [f64; N_FSP],
 }
 
 impl Tracker {
@@ -272,6 +281,7 @@ impl Tracker {
             current: start,
             good: start,
             first_pixels: None,
+            rest: fsp,
         })
     }
 
@@ -321,8 +331,14 @@ impl Tracker {
         let levels = self.options.levels;
         for level in 0..levels {
             let k = 1u32 << (levels - 1 - level);
-            let img = downsample(&full, k);
+            let mut img = downsample(&full, k);
             let cam = scaled_camera(&self.camera, k);
+            if self.options.illumination {
+                let sigma = f64::from(self.options.robust_sigma);
+                if let Some(g) = fit_gain(&self.face, &cam, p.as_slice(), &img, sigma) {
+                    img = g.apply_inverse(&img);
+                }
+            }
             self.backend.set_frame(&img)?;
             let mut problem = PhotometricProblem::new(
                 &self.face,
@@ -330,7 +346,8 @@ impl Tracker {
                 &mut self.backend,
                 self.options.jacobian,
                 robust,
-            );
+            )
+            .with_prior(self.options.fsp_prior, self.rest);
             let report = minimize(&mut problem, &p, &self.config[level])?;
             iterations += report.iterations;
             p = report.params.clone();

@@ -15,6 +15,7 @@
 //! `source_index`), X_rest = neutral + identity + mouthPress 0.15, kept within ±[`FSP_LIMIT`] σ;
 //! pose = the pose used to render (model frame → camera frame, as the tracker's `Pose`).
 
+mod eval;
 mod head;
 mod motion;
 mod plan;
@@ -30,6 +31,7 @@ use image::RgbImage;
 use crate::output::{write_atomic, OutputError, CSV_COLUMNS};
 use crate::video::{VideoError, VideoWriter, VideoWriterOptions};
 
+pub use eval::{compare_with_truth, TruthErrors};
 pub use head::{
     astronaut, atlas, builtin_atlas, part_of, surface_point_on_head, write_builtin_head,
     Expression, Part, SynthHead, ASTRONAUT_LANDMARKS_JSON, ASTRONAUT_PNG, DEFAULT_HEAD_BYTES,
@@ -75,6 +77,9 @@ pub struct SynthOptions {
     pub fps: f64,
     /// The head; None = [`SynthHead::builtin`] (identity 0, astronaut texture).
     pub head: Option<Arc<SynthHead>>,
+    /// The texture atlas the head's uvs point into ([`atlas`] of its photo); None = the
+    /// astronaut's ([`builtin_atlas`]).
+    pub atlas: Option<Arc<image::RgbaImage>>,
     /// σ of the Gaussian pixel noise in [0, 1] units (default 2/255).
     pub noise: f64,
     pub seed: u64,
@@ -86,6 +91,8 @@ pub struct SynthOptions {
     pub face_fraction: f64,
     /// Scale of the expression motion (1 = default, 0 = the rest shape throughout).
     pub motion: f64,
+    /// Scale of the smile and sideways mouth motion, outside the model's subspace (1 = default).
+    pub off_subspace: f64,
     /// Scale of the head motion (1 = up to ±15° and a few cm, 0 = still at the frontal pose).
     pub head_motion: f64,
 }
@@ -98,6 +105,7 @@ impl Default for SynthOptions {
             height: 288,
             fps: 25.0,
             head: None,
+            atlas: None,
             noise: 2.0 / 255.0,
             seed: 1,
             lighting_change: true,
@@ -105,6 +113,7 @@ impl Default for SynthOptions {
             face_fraction: 0.4,
             motion: 1.0,
             head_motion: 1.0,
+            off_subspace: 1.0,
         }
     }
 }
@@ -140,7 +149,7 @@ impl SynthOptions {
                 self.face_fraction
             ));
         }
-        if !(self.motion >= 0.0 && self.head_motion >= 0.0) {
+        if !(self.motion >= 0.0 && self.head_motion >= 0.0 && self.off_subspace >= 0.0) {
             return bad("motion scales must be ≥ 0".into());
         }
         Ok(())
@@ -272,10 +281,13 @@ pub fn synthesize_with_model(
     let plan = SynthPlan::new(head, model, opts)?;
     let landmarks0 = plan.landmarks(head, model, 0)?;
     let bg = background(opts.width, opts.height, opts.seed);
-    let atlas_img = builtin_atlas();
+    let atlas_img: &image::RgbaImage = match &opts.atlas {
+        Some(a) => a,
+        None => builtin_atlas(),
+    };
     if atlas_img.dimensions() != head.atlas_size {
         return Err(SynthError::Head(format!(
-            "the head's uvs are for a {:?} atlas, the astronaut's is {:?}: rebuild the head",
+            "the head's uvs are for a {:?} atlas, the texture's is {:?}: make head and atlas from the same photo",
             head.atlas_size,
             atlas_img.dimensions()
         )));

@@ -68,7 +68,7 @@ pub fn rest_weights() -> [f32; EXPRESSIONS.len()] {
 }
 
 /// Generates a trajectory of `frames` frames at `fps`. `motion` scales the expression motion,
-/// `head_motion` the pose motion (1 = the defaults: up to ±15° rotation, a few cm translation).
+/// `off_subspace` the smile and sideways motion, `head_motion` the pose motion (1 = the defaults: up to ±15° rotation, a few cm translation).
 /// Frame 0 is the rest shape at the frontal pose; motion fades in over the first half second.
 pub fn trajectory(
     seed: u64,
@@ -76,6 +76,7 @@ pub fn trajectory(
     fps: f64,
     motion: f64,
     head_motion: f64,
+    off_subspace: f64,
     lighting_change: bool,
 ) -> Trajectory {
     let mut rng = Pcg64::seed_from_u64(seed ^ 0x5157_4e54_4845_5349);
@@ -124,10 +125,10 @@ pub fn trajectory(
         w[9] = 0.33 * s;
         w[10] = 0.5 * j * (1.0 - c);
         w[11] = 0.45 * j * (1.0 - c);
-        w[12] = sl;
-        w[13] = sr;
-        w[14] = 0.08 * sd.max(0.0);
-        w[15] = 0.08 * (-sd).max(0.0);
+        w[12] = off_subspace * sl;
+        w[13] = off_subspace * sr;
+        w[14] = off_subspace * 0.08 * sd.max(0.0);
+        w[15] = off_subspace * 0.08 * (-sd).max(0.0);
         let mut wf = rest;
         for e in 0..16 {
             wf[e] = (w[e] * env) as f32;

@@ -128,6 +128,7 @@ impl SynthPlan {
             opts.fps,
             opts.motion,
             opts.head_motion,
+            opts.off_subspace,
             opts.lighting_change,
         );
         let proj = FspProjector::new(model)?;

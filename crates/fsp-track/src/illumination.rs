@@ -1,0 +1,144 @@
+//! Global illumination compensation between the adaptation frame (the texture) and a new frame.
+//!
+//! The texture holds the face as lit in the adaptation frame; when the light's intensity or
+//! direction drifts, every residual of eq. 9 shifts and the fit drags the parameters along. Before
+//! each pyramid level the tracker renders the model at its current parameters and fits a smooth
+//! gain field, shared by the three channels,
+//!
+//! `I(x) ≈ g(x) · Î(x)`, `g(x) = g₀ + g₁ u + g₂ v`,
+//!
+//! (u, v the pixel's position relative to the rendered face's box, in units of its half-size) by
+//! iteratively reweighted least squares with Geman–McClure weights over the covered pixels, then
+//! divides the frame by `g`. A linear field absorbs an intensity change and, to first order, the
+//! shading change of a light that swings across the face.
+
+use fsp_core::camera::Camera;
+use fsp_render::cpu::{self, CpuRenderOptions, Shading};
+use image::RgbaImage;
+use nalgebra::{Matrix3, Vector3};
+
+use crate::photometric::TexturedFace;
+
+/// The fitted gain field.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Gain {
+    /// g₀, g₁, g₂.
+    pub coefficients: [f64; 3],
+    /// Centre (px) and half-size (px) of the box u, v are measured in.
+    pub centre: [f64; 2],
+    pub half_size: [f64; 2],
+}
+
+impl Gain {
+    /// No change.
+    pub fn identity() -> Gain {
+        Gain {
+            coefficients: [1.0, 0.0, 0.0],
+            centre: [0.0; 2],
+            half_size: [1.0; 2],
+        }
+    }
+
+    /// g at pixel centre (x + 0.5, y + 0.5), clamped to [0.25, 4].
+    pub fn at(&self, x: u32, y: u32) -> f64 {
+        let u = (f64::from(x) + 0.5 - self.centre[0]) / self.half_size[0];
+        let v = (f64::from(y) + 0.5 - self.centre[1]) / self.half_size[1];
+        let [a, b, c] = self.coefficients;
+        (a + b * u + c * v).clamp(0.25, 4.0)
+    }
+
+    /// `frame / g` (rounded, clamped to 0..=255; alpha kept).
+    pub fn apply_inverse(&self, frame: &RgbaImage) -> RgbaImage {
+        let mut out = frame.clone();
+        for (x, y, p) in out.enumerate_pixels_mut() {
+            let g = self.at(x, y);
+            for c in 0..3 {
+                p.0[c] = (f64::from(p.0[c]) / g).round().clamp(0.0, 255.0) as u8;
+            }
+        }
+        out
+    }
+}
+
+/// Fits the gain field of `frame` against the face rendered at `p` by `camera` (the frame's
+/// resolution). `None` when the face covers fewer than 50 pixels or the fit is degenerate.
+pub fn fit_gain(
+    face: &TexturedFace,
+    camera: &Camera,
+    p: &[f64],
+    frame: &RgbaImage,
+    robust_sigma: f64,
+) -> Option<Gain> {
+    let pos = face.screen_positions(camera, p)?;
+    let layers = [face.layer()];
+    let shading = Shading::Textured {
+        layers: &layers,
+        weights: &[1.0],
+    };
+    let opts = CpuRenderOptions::new(frame.width(), frame.height());
+    let out = cpu::render(&pos, &face.triangles, &shading, &opts).ok()?;
+    let vp = out.viewport;
+    if vp.is_empty() {
+        return None;
+    }
+    // Samples: (u, v, rendered colour, frame colour) of covered pixels.
+    let mut samples = Vec::new();
+    let (mut xmin, mut xmax, mut ymin, mut ymax) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
+    for j in 0..vp.height {
+        for i in 0..vp.width {
+            let k = (j * vp.width + i) as usize;
+            if out.coverage[k] < 1.0 {
+                continue;
+            }
+            let (x, y) = (vp.x0 + i, vp.y0 + j);
+            let (fx, fy) = (f64::from(x) + 0.5, f64::from(y) + 0.5);
+            xmin = xmin.min(fx);
+            xmax = xmax.max(fx);
+            ymin = ymin.min(fy);
+            ymax = ymax.max(fy);
+            let f = frame.get_pixel(x, y).0;
+            let r = out.colour[k];
+            samples.push((
+                fx,
+                fy,
+                r.map(f64::from),
+                [0, 1, 2].map(|c| f64::from(f[c]) / 255.0),
+            ));
+        }
+    }
+    if samples.len() < 50 {
+        return None;
+    }
+    let centre = [(xmin + xmax) / 2.0, (ymin + ymax) / 2.0];
+    let half_size = [
+        ((xmax - xmin) / 2.0).max(1.0),
+        ((ymax - ymin) / 2.0).max(1.0),
+    ];
+    let mut g = Vector3::new(1.0, 0.0, 0.0);
+    for _ in 0..4 {
+        let mut a = Matrix3::zeros();
+        let mut b = Vector3::zeros();
+        for (x, y, r, f) in &samples {
+            let u = (x - centre[0]) / half_size[0];
+            let v = (y - centre[1]) / half_size[1];
+            let gain = g[0] + g[1] * u + g[2] * v;
+            let e: f64 = (0..3).map(|c| (f[c] - gain * r[c]).powi(2)).sum();
+            // Geman–McClure IRLS weight of the pixel's squared colour error.
+            let w = (robust_sigma / (robust_sigma + e)).powi(2);
+            for c in 0..3 {
+                let basis = Vector3::new(r[c], r[c] * u, r[c] * v);
+                a += w * basis * basis.transpose();
+                b += w * basis * f[c];
+            }
+        }
+        g = a.lu().solve(&b)?;
+        if !g.iter().all(|v| v.is_finite()) {
+            return None;
+        }
+    }
+    Some(Gain {
+        coefficients: [g[0], g[1], g[2]],
+        centre,
+        half_size,
+    })
+}

@@ -1,0 +1,459 @@
+//! `fsp track`, `fsp adapt`, `fsp fit`.
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use anyhow::{bail, Context, Result};
+use clap::{Args, ValueEnum};
+use fsp_core::landmarks::Landmarks;
+use fsp_core::SpeechModel;
+use fsp_track::output::{write_csv, write_json, CameraMeta, FrameRecord, TrackMeta};
+use fsp_track::photometric::JacobianMode;
+use fsp_track::pipeline::{
+    adapt_on_frame, camera_for, check_landmark_size, check_writable, fit_points, landmarks_at,
+    make_backend, read_frame, repose_on_frame, track_source, BackendKind, Progress, SubjectFile,
+    TrackSummary,
+};
+use fsp_track::tracker::TrackerOptions;
+use fsp_track::video::{FrameRange, VideoSource};
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use serde_json::json;
+
+/// How the Jacobian of the photometric residuals is computed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum JacobianArg {
+    /// Image gradient × projection Jacobians: one render per iteration.
+    Analytic,
+    /// The paper's finite differences: 11 renders per iteration.
+    Fd,
+}
+
+/// Which renderer tracks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum BackendArg {
+    /// A hardware GPU through wgpu when there is one, else the CPU renderer.
+    Auto,
+    /// wgpu on any adapter, software (lavapipe) included; fails when there is none.
+    Gpu,
+    /// The CPU reference renderer.
+    Cpu,
+}
+
+impl From<BackendArg> for BackendKind {
+    fn from(b: BackendArg) -> BackendKind {
+        match b {
+            BackendArg::Auto => BackendKind::Auto,
+            BackendArg::Gpu => BackendKind::Gpu,
+            BackendArg::Cpu => BackendKind::Cpu,
+        }
+    }
+}
+
+/// `fsp track`.
+#[derive(Debug, Args)]
+pub struct TrackArgs {
+    /// A video file ffmpeg reads (.mpg, .mp4, .mov, .avi, ...), a folder of numbered images,
+    /// or one image.
+    pub video: PathBuf,
+    /// Landmarks JSON (one image or per frame) to adapt the subject on `--adapt-frame`
+    /// (tools/mediapipe_landmarks.py makes one). Per-frame landmarks also re-initialise the
+    /// tracker after a lost frame.
+    #[arg(long, value_name = "L.json")]
+    pub landmarks: Option<PathBuf>,
+    /// A subject saved by `fsp adapt` (same speaker). With `--landmarks` too, it is re-posed and
+    /// re-textured on this clip's adaptation frame, keeping its shape.
+    #[arg(long, value_name = "S.json")]
+    pub subject: Option<PathBuf>,
+    /// Frame to adapt on (default: the first tracked frame, `--start`).
+    #[arg(long, value_name = "N")]
+    pub adapt_frame: Option<usize>,
+    /// Per-frame results as CSV.
+    #[arg(long, value_name = "FILE", default_value = "track.csv")]
+    pub out: PathBuf,
+    /// Per-frame results and metadata as JSON.
+    #[arg(long, value_name = "FILE")]
+    pub json: Option<PathBuf>,
+    /// Jacobian of the photometric residuals.
+    #[arg(long, value_enum, default_value_t = JacobianArg::Analytic)]
+    pub jacobian: JacobianArg,
+    /// Renderer.
+    #[arg(long, value_enum, default_value_t = BackendArg::Auto)]
+    pub backend: BackendArg,
+    /// Focal length in pixels (default: max(width, height), about a 53° field of view).
+    #[arg(long, value_name = "PX")]
+    pub focal: Option<f64>,
+    /// First frame to track (inclusive).
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    pub start: usize,
+    /// Frame to stop before (exclusive; default: the end).
+    #[arg(long, value_name = "N")]
+    pub end: Option<usize>,
+    /// Pyramid levels (1 = full resolution only).
+    #[arg(long, value_name = "L", default_value_t = 2)]
+    pub levels: usize,
+    /// Levenberg–Marquardt iterations per pyramid level.
+    #[arg(long, value_name = "N", default_value_t = 10)]
+    pub iterations: usize,
+    /// Weight of the Gaussian FSP prior β Σ (a − a_rest)² added to the photometric cost (0 = bounds only).
+    #[arg(long, value_name = "BETA", default_value_t = TrackerOptions::default().fsp_prior)]
+    pub fsp_prior: f64,
+    /// No progress bar or summary.
+    #[arg(long, short)]
+    pub quiet: bool,
+}
+
+/// `fsp adapt`.
+#[derive(Debug, Args)]
+pub struct AdaptArgs {
+    /// The image or video to adapt on.
+    pub input: PathBuf,
+    /// Landmarks JSON of the image (or per frame of the video).
+    #[arg(long, value_name = "L.json")]
+    pub landmarks: PathBuf,
+    /// Frame of a video to adapt on.
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    pub frame: usize,
+    /// Focal length in pixels (default: max(width, height)).
+    #[arg(long, value_name = "PX")]
+    pub focal: Option<f64>,
+    /// The subject file to write.
+    #[arg(long, value_name = "S.json")]
+    pub out: PathBuf,
+}
+
+/// `fsp fit`.
+#[derive(Debug, Args)]
+pub struct FitArgs {
+    /// The image (or a video; see --frame).
+    pub image: PathBuf,
+    /// Landmarks JSON of the image.
+    #[arg(long, value_name = "L.json")]
+    pub landmarks: PathBuf,
+    /// Frame of a video (or of per-frame landmarks).
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    pub frame: usize,
+    /// Focal length in pixels (default: max(width, height)).
+    #[arg(long, value_name = "PX")]
+    pub focal: Option<f64>,
+    /// Also write the result as JSON.
+    #[arg(long, value_name = "FILE")]
+    pub json: Option<PathBuf>,
+}
+
+const NO_SUBJECT: &str = "fsp track needs --landmarks L.json (landmarks of the adaptation frame, \
+or of every frame) or --subject S.json (from `fsp adapt`). Make landmarks with MediaPipe: \
+`pip install mediapipe==0.10.21 && python3 tools/mediapipe_landmarks.py VIDEO L.json`";
+
+fn load_landmarks(path: &Path) -> Result<Landmarks> {
+    Landmarks::load(path).with_context(|| format!("landmarks {}", path.display()))
+}
+
+fn open_video(path: &Path) -> Result<VideoSource> {
+    Ok(VideoSource::open(path)?)
+}
+
+fn check_focal(focal: Option<f64>) -> Result<()> {
+    if let Some(f) = focal {
+        if !(f.is_finite() && f > 0.0) {
+            bail!("--focal must be a positive number of pixels, got {f}");
+        }
+    }
+    Ok(())
+}
+
+/// A progress bar on stderr (frames, fps, ETA); hidden when `quiet` or stderr is no terminal.
+pub(crate) fn progress_bar(quiet: bool, what: &str) -> ProgressBar {
+    let bar = if quiet {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::with_draw_target(None, ProgressDrawTarget::stderr())
+    };
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{msg} [{elapsed_precise}] {wide_bar} {pos}/{len} frames  {per_sec}  ETA {eta}",
+        )
+        .expect("valid template"),
+    );
+    bar.set_message(what.to_string());
+    bar.enable_steady_tick(Duration::from_millis(250));
+    bar
+}
+
+/// What `fsp track` did, for the caller (the demo prints it).
+#[derive(Debug)]
+pub(crate) struct TrackOutcome {
+    pub records: Vec<FrameRecord>,
+    pub summary: TrackSummary,
+    pub seconds: f64,
+    pub backend: String,
+}
+
+pub fn run_track(a: TrackArgs) -> Result<()> {
+    let quiet = a.quiet;
+    let out = track(&a)?;
+    if !quiet {
+        eprintln!(
+            "tracked {} frames in {:.1} s ({:.1} frames/s, {}): {} lost, {} re-initialised; wrote {}{}",
+            out.summary.frames,
+            out.seconds,
+            out.summary.frames as f64 / out.seconds.max(1e-9),
+            out.backend,
+            out.summary.lost,
+            out.summary.reinitialised,
+            a.out.display(),
+            a.json
+                .as_ref()
+                .map(|j| format!(" and {}", j.display()))
+                .unwrap_or_default()
+        );
+    }
+    Ok(())
+}
+
+pub(crate) fn track(a: &TrackArgs) -> Result<TrackOutcome> {
+    check_focal(a.focal)?;
+    if a.landmarks.is_none() && a.subject.is_none() {
+        bail!("{NO_SUBJECT}");
+    }
+    if let Some(end) = a.end {
+        if end <= a.start {
+            bail!(
+                "--end {end} must be greater than --start {} (start inclusive, end exclusive)",
+                a.start
+            );
+        }
+    }
+    if !(1..=6).contains(&a.levels) {
+        bail!("--levels must be 1..=6, got {}", a.levels);
+    }
+    if !(a.fsp_prior >= 0.0 && a.fsp_prior.is_finite()) {
+        bail!(
+            "--fsp-prior must be a finite number ≥ 0, got {}",
+            a.fsp_prior
+        );
+    }
+    if a.iterations == 0 {
+        bail!("--iterations must be at least 1");
+    }
+    // Fail on unwritable outputs before the long work.
+    check_writable(&a.out)?;
+    if let Some(j) = &a.json {
+        check_writable(j)?;
+    }
+    let model = SpeechModel::builtin();
+    let source = open_video(&a.video)?;
+    let info = source.info().clone();
+    let landmarks = match &a.landmarks {
+        Some(p) => Some(load_landmarks(p)?),
+        None => None,
+    };
+    if let Some(l) = &landmarks {
+        check_landmark_size(l, (info.width, info.height), &a.video.display().to_string())?;
+    }
+    let adapt_frame = a.adapt_frame.unwrap_or(a.start);
+    let lpath = a.landmarks.clone().unwrap_or_default();
+    let (subject, initial, subject_meta) = match (&a.subject, &landmarks) {
+        (Some(sp), Some(l)) => {
+            let saved = SubjectFile::load(sp, model)?;
+            let (s, fit) =
+                repose_on_frame(model, &saved, &source, l, &lpath, adapt_frame, a.focal)?;
+            let meta = json!({"file": sp.display().to_string(), "adapted_on": saved.origin,
+                "reposed_on": {"frame": adapt_frame, "landmarks": lpath.display().to_string(),
+                "rms_px": fit.rms_px}});
+            (s, Some((fit.pose, fit.fsp)), meta)
+        }
+        (Some(sp), None) => {
+            let saved = SubjectFile::load(sp, model)?;
+            if let Some(f) = a.focal {
+                let c = camera_for(info.width, info.height, Some(f));
+                if c != saved.subject.camera {
+                    bail!(
+                        "--focal {f} differs from the subject's camera (focal {}): drop --focal, or re-pose the subject with --landmarks",
+                        saved.subject.camera.fx
+                    );
+                }
+            }
+            let meta = json!({"file": sp.display().to_string(), "adapted_on": saved.origin});
+            (saved, None, meta)
+        }
+        (None, Some(l)) => {
+            let s = adapt_on_frame(model, &source, l, &lpath, adapt_frame, a.focal)?;
+            let meta = json!({"adapted_on": s.origin, "rms_px": s.subject.rms_px,
+                "scale": s.subject.scale});
+            (s, None, meta)
+        }
+        (None, None) => unreachable!("checked above"),
+    };
+    let options = TrackerOptions {
+        jacobian: match a.jacobian {
+            JacobianArg::Analytic => JacobianMode::Analytic,
+            JacobianArg::Fd => JacobianMode::FiniteDifference,
+        },
+        levels: a.levels,
+        max_iterations: a.iterations,
+        fsp_prior: a.fsp_prior,
+        ..TrackerOptions::default()
+    };
+    let (backend, backend_desc) = make_backend(a.backend.into())?;
+    let bar = progress_bar(a.quiet, "tracking");
+    let t0 = Instant::now();
+    let range = FrameRange::new(a.start, a.end);
+    let result = track_source(
+        model,
+        &source,
+        &subject,
+        initial,
+        range,
+        options.clone(),
+        backend,
+        landmarks.as_ref(),
+        |p: Progress| {
+            if let Some(t) = p.total {
+                bar.set_length(t as u64);
+            }
+            bar.set_position(p.done as u64);
+        },
+    );
+    bar.finish_and_clear();
+    let (records, summary) = result?;
+    let seconds = t0.elapsed().as_secs_f64();
+    if summary.lost == summary.frames {
+        bail!(
+            "the face was never tracked: all {} frames were lost. Check that the landmarks belong to this video and show the face at rest on frame {adapt_frame}",
+            summary.frames
+        );
+    }
+    let cam = subject.subject.camera;
+    write_csv(&a.out, &records)?;
+    if let Some(j) = &a.json {
+        let meta = TrackMeta {
+            fsp_version: env!("CARGO_PKG_VERSION").into(),
+            model_id: model.id.clone(),
+            video: a.video.display().to_string(),
+            width: info.width,
+            height: info.height,
+            fps: info.fps,
+            camera: CameraMeta {
+                fx: cam.fx,
+                fy: cam.fy,
+                cx: cam.cx,
+                cy: cam.cy,
+            },
+            subject: subject_meta,
+            options: json!({
+                "jacobian": format!("{:?}", a.jacobian).to_lowercase(),
+                "backend": backend_desc,
+                "levels": options.levels,
+                "iterations_per_level": options.max_iterations,
+                "robust_sigma": options.robust_sigma,
+                "fsp_prior": options.fsp_prior,
+                "illumination": options.illumination,
+                "start": a.start,
+                "end": a.end,
+                "adapt_frame": adapt_frame,
+            }),
+        };
+        if let Err(e) = write_json(j, &meta, &records) {
+            // Keep the pair consistent: no CSV without its JSON.
+            let _ = std::fs::remove_file(&a.out);
+            return Err(e.into());
+        }
+    }
+    Ok(TrackOutcome {
+        records,
+        summary,
+        seconds,
+        backend: backend_desc,
+    })
+}
+
+pub fn run_adapt(a: AdaptArgs) -> Result<()> {
+    check_focal(a.focal)?;
+    check_writable(&a.out)?;
+    let model = SpeechModel::builtin();
+    let source = open_video(&a.input)?;
+    let landmarks = load_landmarks(&a.landmarks)?;
+    let s = adapt_on_frame(model, &source, &landmarks, &a.landmarks, a.frame, a.focal)?;
+    s.save(&a.out)?;
+    let [rx, ry, rz] = s.subject.pose.rotation.map(f64::to_degrees);
+    println!(
+        "adapted on frame {} of {} ({} landmarks, {}): reprojection RMS {:.2} px, scale {:.3}, rotation ({rx:.1}, {ry:.1}, {rz:.1})°; wrote {}",
+        a.frame,
+        a.input.display(),
+        s.subject.scheme,
+        a.landmarks.display(),
+        s.subject.rms_px,
+        s.subject.scale,
+        a.out.display()
+    );
+    Ok(())
+}
+
+pub fn run_fit(a: FitArgs) -> Result<()> {
+    check_focal(a.focal)?;
+    if let Some(j) = &a.json {
+        check_writable(j)?;
+    }
+    let model = SpeechModel::builtin();
+    let landmarks = load_landmarks(&a.landmarks)?;
+    // Only the image size is needed; read it from the image or video.
+    let source = open_video(&a.image)?;
+    let info = source.info();
+    check_landmark_size(
+        &landmarks,
+        (info.width, info.height),
+        &a.image.display().to_string(),
+    )?;
+    if a.frame > 0 {
+        // Fail clearly on a frame past the end.
+        read_frame(&source, a.frame)?;
+    }
+    let camera = camera_for(info.width, info.height, a.focal);
+    let points = landmarks_at(&landmarks, a.frame)?;
+    let fit = fit_points(model, None, &landmarks, points, &camera, None)?;
+    let rot = fit.pose.rotation.map(f64::to_degrees);
+    let names = ["jaw_opening", "lip_rounding", "lip_closure", "lip_raising"];
+    println!(
+        "{} frame {} ({} landmarks used, reprojection RMS {:.2} px, {})",
+        a.image.display(),
+        a.frame,
+        fit.n_points,
+        fit.rms_px,
+        if fit.report.termination.converged() {
+            "converged"
+        } else {
+            "NOT converged"
+        }
+    );
+    println!("  {:<14} {:>9}", "parameter", "value");
+    for (n, v) in names.iter().zip(fit.fsp) {
+        println!("  {n:<14} {v:>+8.3}σ");
+    }
+    for (n, v) in ["rot_x", "rot_y", "rot_z"].iter().zip(rot) {
+        println!("  {n:<14} {v:>+8.2}°");
+    }
+    for (n, v) in ["tx", "ty", "tz"].iter().zip(fit.pose.translation) {
+        println!("  {n:<14} {v:>+8.1} mm");
+    }
+    if let Some(j) = &a.json {
+        let doc = json!({
+            "fsp_version": env!("CARGO_PKG_VERSION"),
+            "model_id": model.id,
+            "image": a.image.display().to_string(),
+            "frame": a.frame,
+            "landmarks": a.landmarks.display().to_string(),
+            "camera": {"fx": camera.fx, "fy": camera.fy, "cx": camera.cx, "cy": camera.cy,
+                       "width": camera.width, "height": camera.height},
+            "jaw_opening": fit.fsp[0], "lip_rounding": fit.fsp[1],
+            "lip_closure": fit.fsp[2], "lip_raising": fit.fsp[3],
+            "rot_x_deg": rot[0], "rot_y_deg": rot[1], "rot_z_deg": rot[2],
+            "tx": fit.pose.translation[0], "ty": fit.pose.translation[1],
+            "tz": fit.pose.translation[2],
+            "rms_px": fit.rms_px, "n_points": fit.n_points,
+            "converged": fit.report.termination.converged(),
+        });
+        let mut text = serde_json::to_string_pretty(&doc)?;
+        text.push('\n');
+        fsp_track::output::write_atomic(j, text.as_bytes())?;
+    }
+    Ok(())
+}

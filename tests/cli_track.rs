@@ -1,0 +1,611 @@
+//! End-to-end: the real `fsp` binary's synth, track, adapt, fit and demo commands, their
+//! output schemas and their error paths.
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+use assert_cmd::Command;
+use fsp_core::landmarks::Landmarks;
+use fsp_core::SpeechModel;
+use fsp_track::output::{read_csv, read_json, FrameRecord};
+use fsp_track::pipeline::{lip_errors, SubjectFile};
+use fsp_track::synth::{compare_with_truth, parse_truth_csv};
+
+fn fsp() -> Command {
+    let mut c = Command::cargo_bin("fsp").unwrap();
+    c.env("WGPU_BACKEND", "vulkan");
+    c
+}
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn grid(clip: &str) -> PathBuf {
+    let p = root().join(format!("../shared/data/grid-s1/video/{clip}.mpg"));
+    assert!(
+        p.exists(),
+        "{} is missing: the tests need ../shared/data next to the clone",
+        p.display()
+    );
+    p
+}
+
+fn fixture(name: &str) -> PathBuf {
+    root().join("tests/fixtures").join(name)
+}
+
+fn run_ok(c: &mut Command) -> std::process::Output {
+    let out = c.output().unwrap();
+    assert!(
+        out.status.success(),
+        "exit {:?}\nstdout: {}\nstderr: {}",
+        out.status.code(),
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
+/// Runs `c`, expects exit `code`, and returns stderr.
+fn run_err(c: &mut Command, code: i32) -> String {
+    let out = c.output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr).to_string();
+    assert_eq!(out.status.code(), Some(code), "stderr: {err}");
+    err
+}
+
+/// One synthetic sequence (30 frames, the defaults otherwise) shared by the tests.
+fn synth_dir() -> &'static Path {
+    static DIR: OnceLock<tempfile::TempDir> = OnceLock::new();
+    DIR.get_or_init(|| {
+        let d = tempfile::tempdir().unwrap();
+        run_ok(
+            fsp()
+                .args(["synth", "--frames", "30", "--quiet", "--out"])
+                .arg(d.path()),
+        );
+        d
+    })
+    .path()
+}
+
+fn correlation(a: &[f64], b: &[f64]) -> f64 {
+    let n = a.len() as f64;
+    let ma = a.iter().sum::<f64>() / n;
+    let mb = b.iter().sum::<f64>() / n;
+    let cov: f64 = a.iter().zip(b).map(|(x, y)| (x - ma) * (y - mb)).sum();
+    let va: f64 = a.iter().map(|x| (x - ma).powi(2)).sum();
+    let vb: f64 = b.iter().map(|y| (y - mb).powi(2)).sum();
+    cov / (va * vb).sqrt()
+}
+
+const COLUMNS: [&str; 20] = [
+    "frame",
+    "time_s",
+    "jaw_opening",
+    "lip_rounding",
+    "lip_closure",
+    "lip_raising",
+    "rot_x_deg",
+    "rot_y_deg",
+    "rot_z_deg",
+    "tx",
+    "ty",
+    "tz",
+    "cost",
+    "iterations",
+    "pixels",
+    "converged",
+    "lip_aperture_mm",
+    "lip_width_mm",
+    "lip_protrusion_mm",
+    "jaw_drop_mm",
+];
+
+#[test]
+fn synth_writes_video_truth_and_landmarks() {
+    let d = synth_dir();
+    for f in ["video.mp4", "truth.csv", "landmarks0.json"] {
+        assert!(d.join(f).is_file(), "{f} missing");
+    }
+    let truth = parse_truth_csv(&std::fs::read_to_string(d.join("truth.csv")).unwrap()).unwrap();
+    assert_eq!(truth.len(), 30);
+    let header = std::fs::read_to_string(d.join("truth.csv")).unwrap();
+    assert_eq!(
+        header.lines().next().unwrap(),
+        COLUMNS[..12].join(","),
+        "truth.csv has the columns frame..tz of the results"
+    );
+    let lm = Landmarks::load(d.join("landmarks0.json")).unwrap();
+    assert_eq!(lm.image_size, [360, 288]);
+}
+
+#[test]
+fn synth_then_track_follows_the_truth() {
+    let d = synth_dir();
+    let out = tempfile::tempdir().unwrap();
+    let csv = out.path().join("track.csv");
+    let json = out.path().join("track.json");
+    run_ok(
+        fsp()
+            .arg("track")
+            .arg(d.join("video.mp4"))
+            .arg("--landmarks")
+            .arg(d.join("landmarks0.json"))
+            .arg("--out")
+            .arg(&csv)
+            .arg("--json")
+            .arg(&json)
+            .arg("--quiet"),
+    );
+    let records = read_csv(&csv).unwrap();
+    let truth = parse_truth_csv(&std::fs::read_to_string(d.join("truth.csv")).unwrap()).unwrap();
+    let e = compare_with_truth(&truth, &records);
+    eprintln!("{e:?}");
+    assert_eq!(e.frames, 30, "no frame lost: {e:?}");
+    // Bounds of what the tracker achieves today (issue 4 asks for 0.1σ): a broken tracker
+    // (frozen at rest, or drifting) is several σ and degrees off.
+    for (k, v) in e.fsp_rmse.iter().enumerate() {
+        assert!(*v < 0.8, "FSP {k} RMSE {v:.3}σ");
+    }
+    assert!(e.worst_rotation_rmse_deg() < 1.0, "{e:?}");
+    let jaw_t: Vec<f64> = truth.iter().map(|t| t.fsp[0]).collect();
+    let jaw_r: Vec<f64> = records.iter().map(|r| r.jaw_opening).collect();
+    let rnd_t: Vec<f64> = truth.iter().map(|t| t.fsp[1]).collect();
+    let rnd_r: Vec<f64> = records.iter().map(|r| r.lip_rounding).collect();
+    let cj = correlation(&jaw_t, &jaw_r);
+    let cr = correlation(&rnd_t, &rnd_r);
+    assert!(cj > 0.9, "jaw opening follows the truth: r = {cj:.3}");
+    assert!(cr > 0.9, "lip rounding follows the truth: r = {cr:.3}");
+}
+
+#[test]
+fn csv_and_json_schemas() {
+    let d = synth_dir();
+    let out = tempfile::tempdir().unwrap();
+    let csv = out.path().join("t.csv");
+    let json = out.path().join("t.json");
+    run_ok(
+        fsp()
+            .arg("track")
+            .arg(d.join("video.mp4"))
+            .args(["--start", "3", "--end", "9", "--quiet", "--landmarks"])
+            .arg(d.join("landmarks0.json"))
+            .args(["--adapt-frame", "0", "--out"])
+            .arg(&csv)
+            .arg("--json")
+            .arg(&json),
+    );
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(lines.next().unwrap(), COLUMNS.join(","));
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    assert_eq!(rows.len(), 6, "frames 3..9");
+    for (k, row) in rows.iter().enumerate() {
+        assert_eq!(row.len(), 20);
+        assert_eq!(row[0], (k + 3).to_string());
+        let t: f64 = row[1].parse().unwrap();
+        assert!(
+            (t - (k + 3) as f64 / 25.0).abs() < 1e-3,
+            "time_s {t} of frame {}",
+            k + 3
+        );
+        assert!(row[15] == "1" || row[15] == "0");
+        let pixels: u64 = row[14].parse().unwrap();
+        assert!(pixels > 1000, "pixels {pixels}");
+        // The measures are millimetres of a human mouth.
+        let width: f64 = row[17].parse().unwrap();
+        assert!((30.0..80.0).contains(&width), "lip width {width} mm");
+    }
+    let (meta, frames) = read_json(&json).unwrap();
+    assert_eq!(frames.len(), 6);
+    let csv_records = read_csv(&csv).unwrap();
+    for (a, b) in frames.iter().zip(&csv_records) {
+        assert!(a.same_as(b), "JSON and CSV rows agree");
+    }
+    assert_eq!(meta.model_id, SpeechModel::builtin().id);
+    assert_eq!((meta.width, meta.height), (360, 288));
+    assert!((meta.fps - 25.0).abs() < 1e-6);
+    assert_eq!(meta.camera.fx, 360.0);
+    assert_eq!(meta.options["start"], 3);
+    assert_eq!(meta.options["end"], 9);
+    assert_eq!(meta.options["jacobian"], "analytic");
+    assert_eq!(meta.subject["adapted_on"]["frame"], 0);
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    assert_eq!(v["columns"].as_array().unwrap().len(), 20);
+    assert!(v["meta"]["fsp_version"].is_string());
+}
+
+#[test]
+fn gpu_backend_tracks_like_the_cpu_backend() {
+    let d = synth_dir();
+    let out = tempfile::tempdir().unwrap();
+    let track = |backend: &str| -> Vec<FrameRecord> {
+        let csv = out.path().join(format!("{backend}.csv"));
+        let o = fsp()
+            .arg("track")
+            .arg(d.join("video.mp4"))
+            .args(["--end", "6", "--quiet", "--backend", backend, "--landmarks"])
+            .arg(d.join("landmarks0.json"))
+            .arg("--out")
+            .arg(&csv)
+            .output()
+            .unwrap();
+        assert!(
+            o.status.success(),
+            "--backend {backend} failed: {}. The GPU path needs a Vulkan driver: \
+             `apt-get install mesa-vulkan-drivers libvulkan1` and WGPU_BACKEND=vulkan",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        read_csv(&csv).unwrap()
+    };
+    let gpu = track("gpu");
+    let cpu = track("cpu");
+    assert_eq!(gpu.len(), 6);
+    for (g, c) in gpu.iter().zip(&cpu) {
+        assert!((g.jaw_opening - c.jaw_opening).abs() < 0.15, "{g:?}\n{c:?}");
+        assert!((g.rot_y_deg - c.rot_y_deg).abs() < 0.3, "{g:?}\n{c:?}");
+    }
+}
+
+/// The largest outer-lip error (fraction of the eye-corner distance) of a tracked GRID clip.
+fn outer_lip_errors(
+    csv: &Path,
+    subject: &SubjectFile,
+    reference: &Landmarks,
+) -> Vec<(usize, Option<f64>)> {
+    let model = SpeechModel::builtin();
+    let records = read_csv(csv).unwrap();
+    lip_errors(
+        model,
+        &subject.subject.mean,
+        &subject.subject.camera,
+        &records,
+        reference,
+        true,
+    )
+}
+
+#[test]
+fn grid_clips_track_to_the_end_with_one_subject() {
+    let out = tempfile::tempdir().unwrap();
+    let s = out.path().join("s1.json");
+    // Adapt once on the first clip, track it with the saved subject.
+    let o = run_ok(
+        fsp()
+            .arg("adapt")
+            .arg(grid("bbaf2n"))
+            .arg("--landmarks")
+            .arg(fixture("bbaf2n.frame0.mediapipe468.json"))
+            .arg("--out")
+            .arg(&s),
+    );
+    assert!(String::from_utf8_lossy(&o.stdout).contains("reprojection RMS"));
+    let model = SpeechModel::builtin();
+    let subject = SubjectFile::load(&s, model).unwrap();
+    for (clip, extra) in [
+        ("bbaf2n", None),
+        ("bbie8n", Some("bbie8n.mediapipe468.json")),
+    ] {
+        let csv = out.path().join(format!("{clip}.csv"));
+        let json = out.path().join(format!("{clip}.json"));
+        let mut c = fsp();
+        c.arg("track")
+            .arg(grid(clip))
+            .arg("--subject")
+            .arg(&s)
+            .arg("--out")
+            .arg(&csv)
+            .arg("--json")
+            .arg(&json)
+            .args(["--quiet", "--backend", "cpu"]);
+        if let Some(l) = extra {
+            // The second clip: the same subject (shape), re-posed on its own frame 0.
+            c.arg("--landmarks").arg(fixture(l));
+        }
+        run_ok(&mut c);
+        let reference = Landmarks::load(fixture(&format!("{clip}.mediapipe468.json"))).unwrap();
+        let errors = outer_lip_errors(&csv, &subject, &reference);
+        assert_eq!(errors.len(), 75, "{clip}: every frame has a row");
+        let worst = errors
+            .iter()
+            .map(|(f, e)| {
+                let e = e.unwrap_or_else(|| panic!("{clip} frame {f} lost"));
+                assert!(
+                    e < 0.05,
+                    "{clip} frame {f}: outer lip {:.1} % of the eye-corner distance from MediaPipe's",
+                    e * 100.0
+                );
+                e
+            })
+            .fold(0.0, f64::max);
+        eprintln!("{clip}: worst outer-lip error {:.2} %", worst * 100.0);
+        let (meta, _) = read_json(&json).unwrap();
+        assert!(meta.subject["file"].as_str().unwrap().ends_with("s1.json"));
+    }
+}
+
+#[test]
+fn fit_prints_a_table_and_writes_json() {
+    let out = tempfile::tempdir().unwrap();
+    let json = out.path().join("fit.json");
+    let frame0 = out.path().join("frame0.png");
+    // The first frame of the clip as an image.
+    let src = fsp_track::video::VideoSource::open(grid("bbaf2n")).unwrap();
+    let f = fsp_track::pipeline::read_frame(&src, 0).unwrap();
+    f.image.save(&frame0).unwrap();
+    let o = run_ok(
+        fsp()
+            .arg("fit")
+            .arg(&frame0)
+            .arg("--landmarks")
+            .arg(fixture("bbaf2n.frame0.mediapipe468.json"))
+            .arg("--json")
+            .arg(&json),
+    );
+    let text = String::from_utf8_lossy(&o.stdout);
+    for name in [
+        "jaw_opening",
+        "lip_rounding",
+        "lip_closure",
+        "lip_raising",
+        "rot_x",
+    ] {
+        assert!(text.contains(name), "{name} in\n{text}");
+    }
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    // GRID speakers face the camera about 60-80 cm away.
+    let tz = v["tz"].as_f64().unwrap();
+    assert!((300.0..1500.0).contains(&tz), "tz {tz}");
+    assert!(v["rms_px"].as_f64().unwrap() < 3.0);
+    assert!(v["converged"].as_bool().unwrap());
+}
+
+#[test]
+fn demo_runs_and_reports_the_error() {
+    let out = tempfile::tempdir().unwrap();
+    let d = out.path().join("demo");
+    let o = run_ok(
+        fsp()
+            .args(["demo", "--frames", "8", "--quiet", "--out"])
+            .arg(&d),
+    );
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(text.contains("error against the truth"), "{text}");
+    assert!(text.contains("jaw_opening"), "{text}");
+    assert_eq!(read_csv(d.join("track.csv")).unwrap().len(), 8);
+    assert!(d.join("track.json").is_file());
+}
+
+// ---- error paths: a message naming the problem and the fix, exit 1, no output file ----
+
+fn assert_no_file(p: &Path) {
+    assert!(!p.exists(), "{} must not be written", p.display());
+}
+
+#[test]
+fn track_without_landmarks_or_subject_says_how_to_make_them() {
+    let out = tempfile::tempdir().unwrap();
+    let csv = out.path().join("t.csv");
+    let err = run_err(
+        fsp()
+            .arg("track")
+            .arg(grid("bbaf2n"))
+            .arg("--out")
+            .arg(&csv),
+        1,
+    );
+    assert!(
+        err.contains("--landmarks") && err.contains("mediapipe"),
+        "{err}"
+    );
+    assert_no_file(&csv);
+}
+
+#[test]
+fn missing_video_is_named() {
+    let out = tempfile::tempdir().unwrap();
+    let csv = out.path().join("t.csv");
+    let err = run_err(
+        fsp()
+            .args(["track", "/no/such/clip.mp4", "--landmarks"])
+            .arg(fixture("bbaf2n.mediapipe468.json"))
+            .arg("--out")
+            .arg(&csv),
+        1,
+    );
+    assert!(
+        err.contains("/no/such/clip.mp4") && err.contains("does not exist"),
+        "{err}"
+    );
+    assert_no_file(&csv);
+}
+
+#[test]
+fn unreadable_video_is_named() {
+    let out = tempfile::tempdir().unwrap();
+    let bad = out.path().join("broken.mp4");
+    std::fs::write(&bad, b"this is not a video at all, just some text\n").unwrap();
+    let csv = out.path().join("t.csv");
+    let err = run_err(
+        fsp()
+            .arg("track")
+            .arg(&bad)
+            .arg("--landmarks")
+            .arg(fixture("bbaf2n.mediapipe468.json"))
+            .arg("--out")
+            .arg(&csv),
+        1,
+    );
+    assert!(
+        err.contains("broken.mp4") && err.contains("not a video"),
+        "{err}"
+    );
+    assert_no_file(&csv);
+    let empty = out.path().join("empty.mp4");
+    std::fs::write(&empty, b"").unwrap();
+    let err = run_err(
+        fsp()
+            .arg("track")
+            .arg(&empty)
+            .arg("--landmarks")
+            .arg(fixture("bbaf2n.mediapipe468.json"))
+            .arg("--out")
+            .arg(&csv),
+        1,
+    );
+    assert!(err.contains("empty"), "{err}");
+    assert_no_file(&csv);
+}
+
+#[test]
+fn bad_landmarks_json_is_named() {
+    let out = tempfile::tempdir().unwrap();
+    let csv = out.path().join("t.csv");
+    let cases: [(&str, &str); 4] = [
+        ("{ not json", "malformed landmarks JSON"),
+        (
+            r#"{"scheme":"mediapipe468","image_size":[360,288],"points":[[1,2],[3,4]]}"#,
+            "expects 468 points, got 2",
+        ),
+        (
+            r#"{"scheme":"dlib5","image_size":[360,288],"points":[]}"#,
+            "unknown landmark scheme",
+        ),
+        (
+            r#"{"scheme":"multipie68","image_size":[640,480],"points":[]}"#,
+            "expects 68 points",
+        ),
+    ];
+    for (k, (text, needle)) in cases.iter().enumerate() {
+        let l = out.path().join(format!("l{k}.json"));
+        std::fs::write(&l, text).unwrap();
+        let err = run_err(
+            fsp()
+                .arg("track")
+                .arg(grid("bbaf2n"))
+                .arg("--landmarks")
+                .arg(&l)
+                .arg("--out")
+                .arg(&csv),
+            1,
+        );
+        assert!(err.contains(needle), "case {k}: {err}");
+        assert_no_file(&csv);
+    }
+    // Landmarks of another video size.
+    let mut lm = Landmarks::load(fixture("bbaf2n.frame0.mediapipe468.json")).unwrap();
+    lm.image_size = [720, 576];
+    for p in lm.frames[0].1.as_mut().unwrap() {
+        *p = [p[0] * 2.0, p[1] * 2.0];
+    }
+    let big = out.path().join("big.json");
+    lm.save(&big).unwrap();
+    let err = run_err(
+        fsp()
+            .arg("track")
+            .arg(grid("bbaf2n"))
+            .arg("--landmarks")
+            .arg(&big)
+            .arg("--out")
+            .arg(&csv),
+        1,
+    );
+    assert!(
+        err.contains("720x576") && err.contains("make the landmarks from this video"),
+        "{err}"
+    );
+    assert_no_file(&csv);
+    // A frame without a face.
+    let nf = out.path().join("noface.json");
+    std::fs::write(
+        &nf,
+        r#"{"scheme":"mediapipe468","image_size":[360,288],"frames":[{"frame":0,"points":null}]}"#,
+    )
+    .unwrap();
+    let err = run_err(
+        fsp()
+            .arg("track")
+            .arg(grid("bbaf2n"))
+            .arg("--landmarks")
+            .arg(&nf)
+            .arg("--out")
+            .arg(&csv),
+        1,
+    );
+    assert!(
+        err.contains("no face") && err.contains("--adapt-frame"),
+        "{err}"
+    );
+    assert_no_file(&csv);
+}
+
+#[test]
+fn unwritable_output_fails_before_tracking() {
+    let err = run_err(
+        fsp()
+            .arg("track")
+            .arg(grid("bbaf2n"))
+            .arg("--landmarks")
+            .arg(fixture("bbaf2n.mediapipe468.json"))
+            .args(["--out", "/no/such/folder/t.csv"]),
+        1,
+    );
+    assert!(
+        err.contains("/no/such/folder/t.csv") && err.contains("writable"),
+        "{err}"
+    );
+    let out = tempfile::tempdir().unwrap();
+    let err = run_err(
+        fsp()
+            .arg("adapt")
+            .arg(grid("bbaf2n"))
+            .arg("--landmarks")
+            .arg(fixture("bbaf2n.mediapipe468.json"))
+            .arg("--out")
+            .arg(out.path()),
+        1,
+    );
+    assert!(err.contains("folder"), "{err}");
+}
+
+#[test]
+fn bad_subject_file_is_named() {
+    let out = tempfile::tempdir().unwrap();
+    let s = out.path().join("s.json");
+    std::fs::write(&s, r#"{"format":"something else"}"#).unwrap();
+    let csv = out.path().join("t.csv");
+    let err = run_err(
+        fsp()
+            .arg("track")
+            .arg(grid("bbaf2n"))
+            .arg("--subject")
+            .arg(&s)
+            .arg("--out")
+            .arg(&csv),
+        1,
+    );
+    assert!(err.contains("s.json") && err.contains("fsp adapt"), "{err}");
+    assert_no_file(&csv);
+}
+
+#[test]
+fn usage_errors_exit_2() {
+    run_err(fsp().args(["track"]), 2);
+    run_err(fsp().args(["track", "x.mp4", "--jacobian", "magic"]), 2);
+    let err = run_err(
+        fsp()
+            .arg("track")
+            .arg(grid("bbaf2n"))
+            .arg("--landmarks")
+            .arg(fixture("bbaf2n.mediapipe468.json"))
+            .args(["--start", "5", "--end", "5"]),
+        1,
+    );
+    assert!(
+        err.contains("--end 5 must be greater than --start 5"),
+        "{err}"
+    );
+}
