@@ -235,7 +235,7 @@ pub fn run_demo(a: DemoArgs) -> Result<()> {
 pub(crate) fn read_truth(path: &Path) -> Result<Vec<fsp_track::synth::SynthTruth>> {
     let text =
         std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-    Ok(parse_truth_csv(&text).with_context(|| format!("parsing {}", path.display()))?)
+    parse_truth_csv(&text).with_context(|| format!("parsing {}", path.display()))
 }
 
 pub(crate) fn print_errors(e: &TruthErrors) {

@@ -8,4 +8,5 @@ start=$(date +%s)
 echo "== cargo fmt --check"; cargo fmt --all -- --check
 echo "== cargo clippy -D warnings"; cargo clippy --all-targets --locked -- -D warnings
 echo "== cargo test"; cargo test --locked
+echo "== the README demo (tools/demo.sh)"; bash tools/demo.sh --quiet
 echo "== all checks passed in $(( $(date +%s) - start )) s"

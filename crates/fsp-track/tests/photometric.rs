@@ -157,6 +157,8 @@ fn recover(backend: BackendChoice, jacobian: JacobianMode) {
             JacobianMode::Analytic => 15,
             JacobianMode::FiniteDifference => 30,
         },
+        // The unregularised problem: its minimum is the truth (the prior would bias it).
+        fsp_prior: 0.0,
         ..TrackerOptions::default()
     };
     let mut t = Tracker::new(s.model, &s.subject, &s.image, s.camera, backend, options).unwrap();
