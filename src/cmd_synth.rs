@@ -207,6 +207,7 @@ pub fn run_demo(a: DemoArgs) -> Result<()> {
         end: None,
         levels: 2,
         iterations: 10,
+        downscale: None,
         fsp_prior: fsp_track::tracker::TrackerOptions::default().fsp_prior,
         quiet: a.quiet,
     };

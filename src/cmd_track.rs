@@ -13,7 +13,7 @@ use fsp_track::pipeline::{
     make_backend, read_frame, repose_on_frame, track_source, BackendKind, Progress, SubjectFile,
     TrackSummary,
 };
-use fsp_track::tracker::TrackerOptions;
+use fsp_track::tracker::{auto_downscale, TrackerOptions};
 use fsp_track::video::{FrameRange, VideoSource};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use serde_json::json;
@@ -93,6 +93,9 @@ pub struct TrackArgs {
     /// Levenberg–Marquardt iterations per pyramid level.
     #[arg(long, value_name = "N", default_value_t = 10)]
     pub iterations: usize,
+    /// Track at 1/K of the video's resolution (default: max(width, height) / 640, at least 1).
+    #[arg(long, value_name = "K")]
+    pub downscale: Option<u32>,
     /// Weight of the Gaussian FSP prior β Σ (a − a_rest)² added to the photometric cost (0 = bounds only).
     #[arg(long, value_name = "BETA", default_value_t = TrackerOptions::default().fsp_prior)]
     pub fsp_prior: f64,
@@ -231,6 +234,11 @@ pub(crate) fn track(a: &TrackArgs) -> Result<TrackOutcome> {
             a.fsp_prior
         );
     }
+    if let Some(k) = a.downscale {
+        if !(1..=16).contains(&k) {
+            bail!("--downscale must be 1..=16, got {k}");
+        }
+    }
     if a.iterations == 0 {
         bail!("--iterations must be at least 1");
     }
@@ -291,6 +299,9 @@ pub(crate) fn track(a: &TrackArgs) -> Result<TrackOutcome> {
         levels: a.levels,
         max_iterations: a.iterations,
         fsp_prior: a.fsp_prior,
+        downscale: a
+            .downscale
+            .unwrap_or_else(|| auto_downscale(info.width, info.height)),
         ..TrackerOptions::default()
     };
     let (backend, backend_desc) = make_backend(a.backend.into())?;
@@ -343,6 +354,7 @@ pub(crate) fn track(a: &TrackArgs) -> Result<TrackOutcome> {
                 "jacobian": format!("{:?}", a.jacobian).to_lowercase(),
                 "backend": backend_desc,
                 "levels": options.levels,
+                "downscale": options.downscale,
                 "iterations_per_level": options.max_iterations,
                 "robust_sigma": options.robust_sigma,
                 "fsp_prior": options.fsp_prior,

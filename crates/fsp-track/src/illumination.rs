@@ -27,6 +27,9 @@ pub struct Gain {
     /// Centre (px) and half-size (px) of the box u, v are measured in.
     pub centre: [f64; 2],
     pub half_size: [f64; 2],
+    /// Pixels `[x0, y0, x1, y1)` the correction is applied to (the face's box, widened by half
+    /// its size on each side); the rest of the frame is not compared and stays as it is.
+    pub region: [u32; 4],
 }
 
 impl Gain {
@@ -36,6 +39,7 @@ impl Gain {
             coefficients: [1.0, 0.0, 0.0],
             centre: [0.0; 2],
             half_size: [1.0; 2],
+            region: [0; 4],
         }
     }
 
@@ -47,13 +51,17 @@ impl Gain {
         (a + b * u + c * v).clamp(0.25, 4.0)
     }
 
-    /// `frame / g` (rounded, clamped to 0..=255; alpha kept).
+    /// `frame / g` inside [`Gain::region`] (rounded, clamped to 0..=255; alpha kept).
     pub fn apply_inverse(&self, frame: &RgbaImage) -> RgbaImage {
         let mut out = frame.clone();
-        for (x, y, p) in out.enumerate_pixels_mut() {
-            let g = self.at(x, y);
-            for c in 0..3 {
-                p.0[c] = (f64::from(p.0[c]) / g).round().clamp(0.0, 255.0) as u8;
+        let [x0, y0, x1, y1] = self.region;
+        for y in y0..y1.min(frame.height()) {
+            for x in x0..x1.min(frame.width()) {
+                let g = (1.0 / self.at(x, y)) as f32;
+                let p = out.get_pixel_mut(x, y);
+                for c in 0..3 {
+                    p.0[c] = (f32::from(p.0[c]) * g + 0.5).min(255.0) as u8;
+                }
             }
         }
         out
@@ -136,9 +144,17 @@ pub fn fit_gain(
             return None;
         }
     }
+    let (w, h) = (f64::from(frame.width()), f64::from(frame.height()));
+    let region = [
+        (xmin - half_size[0]).clamp(0.0, w) as u32,
+        (ymin - half_size[1]).clamp(0.0, h) as u32,
+        (xmax + half_size[0]).clamp(0.0, w).ceil() as u32,
+        (ymax + half_size[1]).clamp(0.0, h).ceil() as u32,
+    ];
     Some(Gain {
         coefficients: [g[0], g[1], g[2]],
         centre,
         half_size,
+        region,
     })
 }

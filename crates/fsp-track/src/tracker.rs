@@ -61,6 +61,10 @@ pub struct TrackerOptions {
     pub max_outside_fraction: f64,
     /// Weight of the FSP prior β Σ (a − a_rest)² added to the cost (mean Geman–McClure ρ per pixel).
     pub fsp_prior: f64,
+    /// Working resolution: the finest pyramid level is the frame box-filtered by this factor
+    /// (1 = full resolution). Large videos track as fast as small ones at a small cost in
+    /// precision; see [`auto_downscale`].
+    pub downscale: u32,
     /// Compensate global lighting changes before each level ([`crate::illumination`]).
     pub illumination: bool,
 }
@@ -76,6 +80,7 @@ impl Default for TrackerOptions {
             min_pixel_fraction: 0.3,
             max_outside_fraction: 0.2,
             illumination: true,
+            downscale: 1,
             fsp_prior: 0.002,
         }
     }
@@ -152,6 +157,12 @@ impl FrameResult {
             jaw_drop_mm: m.jaw_drop_mm,
         }
     }
+}
+
+/// The working-resolution factor for a `width`×`height` video: `max(w, h) / 640` rounded down,
+/// at least 1 (1080p → 3, 720p → 2, GRID's 360×288 → 1).
+pub fn auto_downscale(width: u32, height: u32) -> u32 {
+    (width.max(height) / 640).clamp(1, 16)
 }
 
 /// Box-filter downsampling by `k` (k × k blocks, remainder cropped); `k = 1` copies.
@@ -245,6 +256,9 @@ impl Tracker {
         if options.levels == 0 || options.levels > 6 {
             return Err(TrackError::Option("levels (1..=6)"));
         }
+        if options.downscale == 0 || options.downscale > 16 {
+            return Err(TrackError::Option("downscale (1..=16)"));
+        }
         if !(options.robust_sigma > 0.0 && options.robust_sigma.is_finite()) {
             return Err(TrackError::Option("robust_sigma (> 0)"));
         }
@@ -330,7 +344,7 @@ impl Tracker {
         let mut infeasible = false;
         let levels = self.options.levels;
         for level in 0..levels {
-            let k = 1u32 << (levels - 1 - level);
+            let k = self.options.downscale.max(1) << (levels - 1 - level);
             let mut img = downsample(&full, k);
             let cam = scaled_camera(&self.camera, k);
             if self.options.illumination {
