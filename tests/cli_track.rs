@@ -609,3 +609,105 @@ fn usage_errors_exit_2() {
         "{err}"
     );
 }
+
+#[test]
+fn a_folder_of_numbered_images_tracks_like_a_video() {
+    let out = tempfile::tempdir().unwrap();
+    let d = out.path().join("s");
+    run_ok(
+        fsp()
+            .args(["synth", "--frames", "6", "--png-frames", "--quiet", "--out"])
+            .arg(&d),
+    );
+    let csv = out.path().join("frames.csv");
+    run_ok(
+        fsp()
+            .arg("track")
+            .arg(d.join("frames"))
+            .arg("--landmarks")
+            .arg(d.join("landmarks0.json"))
+            .args(["--quiet", "--backend", "cpu", "--out"])
+            .arg(&csv),
+    );
+    let from_png = read_csv(&csv).unwrap();
+    let csv2 = out.path().join("video.csv");
+    run_ok(
+        fsp()
+            .arg("track")
+            .arg(d.join("video.mp4"))
+            .arg("--landmarks")
+            .arg(d.join("landmarks0.json"))
+            .args(["--quiet", "--backend", "cpu", "--out"])
+            .arg(&csv2),
+    );
+    let from_mp4 = read_csv(&csv2).unwrap();
+    assert_eq!(from_png.len(), 6);
+    for (k, (a, b)) in from_png.iter().zip(&from_mp4).enumerate() {
+        assert_eq!(a.frame, k);
+        assert!((a.time_s - k as f64 / 25.0).abs() < 1e-9, "{}", a.time_s);
+        // The PNGs are lossless, the mp4 is H.264 (CRF 14): close, not equal.
+        assert!((a.jaw_opening - b.jaw_opening).abs() < 0.2, "{a:?}\n{b:?}");
+        assert!((a.rot_y_deg - b.rot_y_deg).abs() < 0.5, "{a:?}\n{b:?}");
+    }
+}
+
+#[test]
+fn synth_renders_another_identity_from_ict() {
+    let ict = root().join("../shared/data/ict-facekit");
+    assert!(ict.exists(), "{} is missing", ict.display());
+    let out = tempfile::tempdir().unwrap();
+    let (a, b) = (out.path().join("id0"), out.path().join("id5"));
+    run_ok(
+        fsp()
+            .args(["synth", "--frames", "2", "--quiet", "--out"])
+            .arg(&a),
+    );
+    run_ok(
+        fsp()
+            .args([
+                "synth",
+                "--frames",
+                "2",
+                "--identity",
+                "5",
+                "--quiet",
+                "--ict",
+            ])
+            .arg(&ict)
+            .arg("--out")
+            .arg(&b),
+    );
+    // Noise-free projections of the heads: equal for equal shapes. The face is scaled to the
+    // same height, so identities differ by about a pixel at 360x288.
+    let la = Landmarks::load(a.join("landmarks0.json")).unwrap();
+    let lb = Landmarks::load(b.join("landmarks0.json")).unwrap();
+    let (pa, pb) = (
+        la.frames[0].1.as_ref().unwrap(),
+        lb.frames[0].1.as_ref().unwrap(),
+    );
+    let moved = pa
+        .iter()
+        .zip(pb)
+        .map(|(p, q)| (p[0] - q[0]).hypot(p[1] - q[1]))
+        .fold(0.0, f64::max);
+    assert!(
+        moved > 0.3,
+        "another face shape moves the landmarks: {moved:.2} px"
+    );
+    let err = run_err(
+        fsp()
+            .args(["synth", "--frames", "2", "--identity", "5", "--out"])
+            .arg(out.path().join("x")),
+        1,
+    );
+    assert!(err.contains("--ict"), "{err}");
+    let err = run_err(
+        fsp()
+            .args(["synth", "--frames", "2", "--identity", "99", "--ict"])
+            .arg(&ict)
+            .arg("--out")
+            .arg(out.path().join("y")),
+        1,
+    );
+    assert!(err.contains("out of range"), "{err}");
+}

@@ -41,8 +41,51 @@ fn main() {
     .expect("synthesis");
     let model = SpeechModel::builtin();
     let lm = &seq.landmarks0;
-    let subject =
+    let mut subject =
         adapt_points(model, lm, lm.frames[0].1.as_ref().unwrap(), &seq.camera).expect("adapt");
+    if f("oracle", 0.0) != 0.0 {
+        // The exact subject: the synthetic head's rest shape at the true pose.
+        let head = opts.head();
+        let rest = head.rest_shape();
+        let x: Vec<[f64; 3]> = model
+            .source_index
+            .iter()
+            .map(|&v| rest[v as usize].map(f64::from))
+            .collect();
+        let pose = seq.truth[0].pose;
+        let mut mean = x.clone();
+        for (k, &ak) in model.rest.iter().enumerate() {
+            for (m, b) in mean.iter_mut().zip(&model.basis[k]) {
+                for c in 0..3 {
+                    m[c] -= f64::from(ak) * f64::from(b[c]);
+                }
+            }
+        }
+        let new: Vec<[f32; 3]> = mean.iter().map(|p| p.map(|c| c as f32)).collect();
+        let d = new
+            .iter()
+            .zip(&subject.mean)
+            .map(|(a, b)| {
+                ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+            })
+            .fold(0.0f32, f32::max);
+        eprintln!(
+            "oracle: max |mean - adapted| = {d:.2} mm, adapted scale {:.4}, pose {:?} vs {:?}",
+            subject.scale, subject.pose, pose
+        );
+        subject.mean = new;
+        subject.uv = x
+            .iter()
+            .map(|p| {
+                let q = pose.project(&seq.camera, *p);
+                [
+                    (q[0] / f64::from(seq.camera.width)) as f32,
+                    (q[1] / f64::from(seq.camera.height)) as f32,
+                ]
+            })
+            .collect();
+        subject.pose = pose;
+    }
     let options = TrackerOptions {
         jacobian: if kv.get("jac").map(String::as_str) == Some("fd") {
             JacobianMode::FiniteDifference
