@@ -31,6 +31,7 @@ fn main() {
         motion: f("motion", 1.0),
         head_motion: f("head", 1.0),
         off_subspace: f("off", 1.0),
+        in_subspace: f("insub", 0.0) != 0.0,
         ..SynthOptions::default()
     };
     let mut frames = Vec::new();
@@ -117,6 +118,26 @@ fn main() {
     for fr in &frames {
         let t0 = Instant::now();
         let r = tracker.step(&fr.image).expect("step");
+        if f("cmp", 0.0) != 0.0 {
+            use fsp_track::lm::Problem;
+            let face = tracker.face();
+            let rgba = image::DynamicImage::ImageRgb8(fr.image.clone()).to_rgba8();
+            let mut be = fsp_track::photometric::Backend::cpu();
+            be.set_frame(&rgba).unwrap();
+            let mut prob = fsp_track::photometric::PhotometricProblem::new(
+                face,
+                seq.camera,
+                &mut be,
+                JacobianMode::Analytic,
+                fsp_render::RobustParams::default(),
+            );
+            let t = &seq.truth[fr.index];
+            let pt = fsp_track::photometric::params_of(&t.pose, &t.fsp);
+            let pr = fsp_track::photometric::params_of(&r.pose, &r.fsp);
+            let ct = prob.evaluate(&nalgebra::DVector::from_row_slice(&pt)).cost;
+            let cr = prob.evaluate(&nalgebra::DVector::from_row_slice(&pr)).cost;
+            println!("{:3} cost at truth {ct:.4} at tracked {cr:.4}", fr.index);
+        }
         times.push(t0.elapsed().as_secs_f64() * 1e3);
         records.push(r.to_record(model, &subject.mean, fr.index, fr.time_s));
         if f("v", 0.0) != 0.0 {

@@ -77,6 +77,8 @@ pub enum PipelineError {
         w: u32,
         h: u32,
     },
+    #[error("synthetic sequence: {0}")]
+    Synth(String),
     #[error("no frame in the range was decoded: check --start/--end against the video's length")]
     NoFrames,
 }

@@ -73,3 +73,62 @@ pub fn compare_with_truth(truth: &[SynthTruth], records: &[FrameRecord]) -> Trut
         fsp_max: if n == 0 { f64::NAN } else { fsp_max },
     }
 }
+
+/// What [`track_synthetic`] measured.
+#[derive(Debug, Clone)]
+pub struct SyntheticRun {
+    pub records: Vec<FrameRecord>,
+    pub errors: TruthErrors,
+    /// Milliseconds of each `Tracker::step`.
+    pub step_ms: Vec<f64>,
+}
+
+impl SyntheticRun {
+    /// Median of [`SyntheticRun::step_ms`].
+    pub fn median_ms(&self) -> f64 {
+        let mut t = self.step_ms.clone();
+        t.sort_by(f64::total_cmp);
+        t.get(t.len() / 2).copied().unwrap_or(f64::NAN)
+    }
+}
+
+/// Synthesises the sequence of `opts` in memory, adapts the model on frame 0's landmarks,
+/// tracks every frame with `options` on `backend` and compares with the truth.
+pub fn track_synthetic(
+    opts: &super::SynthOptions,
+    options: crate::tracker::TrackerOptions,
+    backend: crate::tracker::BackendChoice,
+) -> Result<SyntheticRun, crate::pipeline::PipelineError> {
+    let model = fsp_core::SpeechModel::builtin();
+    let mut frames = Vec::new();
+    let seq = super::synthesize(opts, |f| {
+        frames.push(f);
+        Ok(())
+    })
+    .map_err(|e| crate::pipeline::PipelineError::Synth(e.to_string()))?;
+    let lm = &seq.landmarks0;
+    let points = crate::pipeline::landmarks_at(lm, 0)?;
+    let subject = crate::pipeline::adapt_points(model, lm, points, &seq.camera)?;
+    let mut tracker = crate::tracker::Tracker::new(
+        model,
+        &subject,
+        &frames[0].image,
+        seq.camera,
+        backend,
+        options,
+    )?;
+    let mut records = Vec::with_capacity(frames.len());
+    let mut step_ms = Vec::with_capacity(frames.len());
+    for f in &frames {
+        let t0 = std::time::Instant::now();
+        let r = tracker.step(&f.image)?;
+        step_ms.push(t0.elapsed().as_secs_f64() * 1e3);
+        records.push(r.to_record(model, &subject.mean, f.index, f.time_s));
+    }
+    let errors = compare_with_truth(&seq.truth, &records);
+    Ok(SyntheticRun {
+        records,
+        errors,
+        step_ms,
+    })
+}

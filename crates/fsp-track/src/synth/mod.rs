@@ -31,7 +31,7 @@ use image::RgbImage;
 use crate::output::{write_atomic, OutputError, CSV_COLUMNS};
 use crate::video::{VideoError, VideoWriter, VideoWriterOptions};
 
-pub use eval::{compare_with_truth, TruthErrors};
+pub use eval::{compare_with_truth, track_synthetic, SyntheticRun, TruthErrors};
 pub use head::{
     astronaut, atlas, builtin_atlas, part_of, surface_point_on_head, write_builtin_head,
     Expression, Part, SynthHead, ASTRONAUT_LANDMARKS_JSON, ASTRONAUT_PNG, DEFAULT_HEAD_BYTES,
@@ -93,6 +93,9 @@ pub struct SynthOptions {
     pub motion: f64,
     /// Scale of the smile and sideways mouth motion, outside the model's subspace (1 = default).
     pub off_subspace: f64,
+    /// Diagnostic: move only the model's vertices, by the truth's 4-mode shape (no motion
+    /// outside the subspace; an "inverse crime" apart from the head, texture and renderer).
+    pub in_subspace: bool,
     /// Scale of the head motion (1 = up to ±15° and a few cm, 0 = still at the frontal pose).
     pub head_motion: f64,
 }
@@ -114,6 +117,7 @@ impl Default for SynthOptions {
             motion: 1.0,
             head_motion: 1.0,
             off_subspace: 1.0,
+            in_subspace: false,
         }
     }
 }
@@ -302,7 +306,20 @@ pub fn synthesize_with_model(
         noise: opts.noise,
     };
     for (k, truth) in plan.truth.iter().enumerate() {
-        let shape = head.shape(&plan.trajectory.weights[k]);
+        let mut shape = head.shape(&plan.trajectory.weights[k]);
+        if opts.in_subspace {
+            // Diagnostic: the truth's own 4-mode shape on the model's vertices, the rest
+            // shape elsewhere (no motion outside the subspace).
+            shape = head.rest_shape();
+            for (m, &hv) in model.source_index.iter().enumerate() {
+                for (j, basis) in model.basis.iter().take(4).enumerate() {
+                    let da = (truth.fsp[j] - f64::from(model.rest[j])) as f32;
+                    for c in 0..3 {
+                        shape[hv as usize][c] += da * basis[m][c];
+                    }
+                }
+            }
+        }
         let noise_seed = opts.seed.wrapping_mul(0x9e37_79b9_7f4a_7c15) ^ (k as u64 + 1);
         let image = render_frame(
             &style,
