@@ -55,8 +55,9 @@ pub struct TrackArgs {
     /// or one image.
     pub video: PathBuf,
     /// Landmarks JSON (one image or per frame) to adapt the subject on `--adapt-frame`
-    /// (tools/mediapipe_landmarks.py makes one). Per-frame landmarks also re-initialise the
-    /// tracker after a lost frame.
+    /// (`fsp landmarks` makes one). Per-frame landmarks also re-initialise the tracker after a
+    /// lost frame. Without this and --subject, fsp finds the face itself on the first frame
+    /// that shows one, and again after a lost frame.
     #[arg(long, value_name = "L.json")]
     pub landmarks: Option<PathBuf>,
     /// A subject saved by `fsp adapt` (same speaker). With `--landmarks` too, it is re-posed and
@@ -109,9 +110,9 @@ pub struct TrackArgs {
 pub struct AdaptArgs {
     /// The image or video to adapt on.
     pub input: PathBuf,
-    /// Landmarks JSON of the image (or per frame of the video).
+    /// Landmarks JSON of the image (or per frame of the video); default: found by fsp.
     #[arg(long, value_name = "L.json")]
-    pub landmarks: PathBuf,
+    pub landmarks: Option<PathBuf>,
     /// Frame of a video to adapt on.
     #[arg(long, value_name = "N", default_value_t = 0)]
     pub frame: usize,
@@ -142,9 +143,8 @@ pub struct FitArgs {
     pub json: Option<PathBuf>,
 }
 
-const NO_SUBJECT: &str = "fsp track needs --landmarks L.json (landmarks of the adaptation frame, \
-or of every frame) or --subject S.json (from `fsp adapt`). Make landmarks with MediaPipe: \
-`pip install mediapipe==0.10.21 && python3 tools/mediapipe_landmarks.py VIDEO L.json`";
+/// Frames searched for a face when none is given.
+const SEARCH_FRAMES: usize = 250;
 
 fn load_landmarks(path: &Path) -> Result<Landmarks> {
     Landmarks::load(path).with_context(|| format!("landmarks {}", path.display()))
@@ -214,9 +214,6 @@ pub fn run_track(a: TrackArgs) -> Result<()> {
 
 pub(crate) fn track(a: &TrackArgs) -> Result<TrackOutcome> {
     check_focal(a.focal)?;
-    if a.landmarks.is_none() && a.subject.is_none() {
-        bail!("{NO_SUBJECT}");
-    }
     if let Some(end) = a.end {
         if end <= a.start {
             bail!(
@@ -250,15 +247,29 @@ pub(crate) fn track(a: &TrackArgs) -> Result<TrackOutcome> {
     let model = SpeechModel::builtin();
     let source = open_video(&a.video)?;
     let info = source.info().clone();
-    let landmarks = match &a.landmarks {
+    let mut landmarks = match &a.landmarks {
         Some(p) => Some(load_landmarks(p)?),
         None => None,
     };
     if let Some(l) = &landmarks {
         check_landmark_size(l, (info.width, info.height), &a.video.display().to_string())?;
     }
-    let adapt_frame = a.adapt_frame.unwrap_or(a.start);
-    let lpath = a.landmarks.clone().unwrap_or_default();
+    let mut adapt_frame = a.adapt_frame.unwrap_or(a.start);
+    let mut lpath = a.landmarks.clone().unwrap_or_default();
+    let finder = crate::cmd_landmarks::finder()?;
+    if landmarks.is_none() && a.subject.is_none() {
+        // Find the face automatically on the first frame that shows one.
+        let (frame, l) = crate::cmd_landmarks::first_face(
+            &finder,
+            &source,
+            adapt_frame,
+            a.end.unwrap_or(usize::MAX).min(adapt_frame + SEARCH_FRAMES),
+            a.quiet,
+        )?;
+        adapt_frame = frame;
+        landmarks = Some(l);
+        lpath = PathBuf::from("(found by fsp's face landmarker)");
+    }
     let (subject, initial, subject_meta) = match (&a.subject, &landmarks) {
         (Some(sp), Some(l)) => {
             let saved = SubjectFile::load(sp, model)?;
@@ -308,6 +319,15 @@ pub(crate) fn track(a: &TrackArgs) -> Result<TrackOutcome> {
     let bar = progress_bar(a.quiet, "tracking");
     let t0 = Instant::now();
     let range = FrameRange::new(a.start, a.end);
+    let per_frame = landmarks
+        .as_ref()
+        .filter(|l| !l.single_image && a.landmarks.is_some());
+    let mut from_file = per_frame.map(fsp_track::pipeline::landmarks_file_relocator);
+    let mut from_detector = crate::cmd_landmarks::relocator(&finder);
+    let relocate: &mut fsp_track::pipeline::Relocator<'_> = match from_file.as_mut() {
+        Some(f) => f,
+        None => &mut from_detector,
+    };
     let result = track_source(
         model,
         &source,
@@ -316,7 +336,7 @@ pub(crate) fn track(a: &TrackArgs) -> Result<TrackOutcome> {
         range,
         options.clone(),
         backend,
-        landmarks.as_ref(),
+        Some(relocate),
         |p: Progress| {
             if let Some(t) = p.total {
                 bar.set_length(t as u64);
@@ -383,8 +403,17 @@ pub fn run_adapt(a: AdaptArgs) -> Result<()> {
     check_writable(&a.out)?;
     let model = SpeechModel::builtin();
     let source = open_video(&a.input)?;
-    let landmarks = load_landmarks(&a.landmarks)?;
-    let s = adapt_on_frame(model, &source, &landmarks, &a.landmarks, a.frame, a.focal)?;
+    let (landmarks, lpath) = match &a.landmarks {
+        Some(p) => (load_landmarks(p)?, p.clone()),
+        None => {
+            let finder = crate::cmd_landmarks::finder()?;
+            let (f, l) =
+                crate::cmd_landmarks::first_face(&finder, &source, a.frame, a.frame + 1, true)?;
+            debug_assert_eq!(f, a.frame);
+            (l, PathBuf::from("(found by fsp's face landmarker)"))
+        }
+    };
+    let s = adapt_on_frame(model, &source, &landmarks, &lpath, a.frame, a.focal)?;
     s.save(&a.out)?;
     let [rx, ry, rz] = s.subject.pose.rotation.map(f64::to_degrees);
     println!(
@@ -392,7 +421,7 @@ pub fn run_adapt(a: AdaptArgs) -> Result<()> {
         a.frame,
         a.input.display(),
         s.subject.scheme,
-        a.landmarks.display(),
+        lpath.display(),
         s.subject.rms_px,
         s.subject.scale,
         a.out.display()

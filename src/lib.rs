@@ -5,6 +5,7 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+mod cmd_landmarks;
 mod cmd_model;
 mod cmd_synth;
 mod cmd_track;
@@ -23,6 +24,8 @@ pub struct Cli {
 pub enum Command {
     /// Track a video: one row of FSP, head pose and lip measures per frame (CSV, JSON).
     Track(cmd_track::TrackArgs),
+    /// Find the face and MediaPipe's 468 landmarks on frames of a video or an image.
+    Landmarks(cmd_landmarks::LandmarksArgs),
     /// Adapt the model to a speaker on one image or video frame and save the subject, to reuse
     /// across clips of that speaker (their FSP are then comparable).
     Adapt(cmd_track::AdaptArgs),
@@ -56,6 +59,7 @@ where
         Command::Model(c) => cmd_model::run(c),
         Command::Track(a) => cmd_track::run_track(a),
         Command::Adapt(a) => cmd_track::run_adapt(a),
+        Command::Landmarks(a) => cmd_landmarks::run(a),
         Command::Fit(a) => cmd_track::run_fit(a),
         Command::Synth(a) => cmd_synth::run_synth(a),
         Command::Demo(a) => cmd_synth::run_demo(a),

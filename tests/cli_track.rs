@@ -386,25 +386,6 @@ fn assert_no_file(p: &Path) {
 }
 
 #[test]
-fn track_without_landmarks_or_subject_says_how_to_make_them() {
-    let out = tempfile::tempdir().unwrap();
-    let csv = out.path().join("t.csv");
-    let err = run_err(
-        fsp()
-            .arg("track")
-            .arg(grid("bbaf2n"))
-            .arg("--out")
-            .arg(&csv),
-        1,
-    );
-    assert!(
-        err.contains("--landmarks") && err.contains("mediapipe"),
-        "{err}"
-    );
-    assert_no_file(&csv);
-}
-
-#[test]
 fn missing_video_is_named() {
     let out = tempfile::tempdir().unwrap();
     let csv = out.path().join("t.csv");

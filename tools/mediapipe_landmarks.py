@@ -2,7 +2,7 @@
 """Run MediaPipe FaceMesh on every frame of a video and write fsp's landmarks JSON.
 
 Usage:
-    tools/mediapipe_landmarks.py VIDEO OUT.json [--refine] [--frame N] [--decimals D]
+    tools/mediapipe_landmarks.py VIDEO OUT.json [--refine] [--frame N] [--max-frames N] [--decimals D]
 
 Output (fsp's video landmarks format, pixels, origin top-left):
     {"scheme": "mediapipe468", "image_size": [w, h],
@@ -59,6 +59,7 @@ def main():
     ap.add_argument("out")
     ap.add_argument("--refine", action="store_true", help="478 points with irises")
     ap.add_argument("--frame", type=int, help="write a single-image file for this frame")
+    ap.add_argument("--max-frames", type=int, help="stop after this many frames (video files)")
     ap.add_argument("--decimals", type=int, default=2, help="round pixel coordinates (default 2)")
     args = ap.parse_args()
 
@@ -72,6 +73,8 @@ def main():
                                          refine_landmarks=args.refine) as mesh:
         for i, rgb in enumerate(frames(args.video, width, height)):
             if args.frame is not None and i > args.frame:
+                break
+            if args.max_frames is not None and i >= args.max_frames:
                 break
             result = mesh.process(rgb)
             points = None

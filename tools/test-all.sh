@@ -9,4 +9,9 @@ echo "== cargo fmt --check"; cargo fmt --all -- --check
 echo "== cargo clippy -D warnings"; cargo clippy --all-targets --locked -- -D warnings
 echo "== cargo test"; cargo test --locked
 echo "== the README demo (tools/demo.sh)"; bash tools/demo.sh --quiet
+echo "== the Python package: wheel into .venv (crates/fsp-py), pytest"
+.venv/bin/pip install -q --disable-pip-version-check --no-build-isolation --force-reinstall --no-deps ./crates/fsp-py
+rc=0; .venv/bin/python -m pytest -q crates/fsp-py/tests || rc=$?
+# pytest exits 5 when it collected no tests: a failure too.
+[ "$rc" -eq 0 ] || { echo "error: pytest failed (exit code $rc)" >&2; exit 1; }
 echo "== all checks passed in $(( $(date +%s) - start )) s"

@@ -1,1 +1,42 @@
-//! python
+//! `fsp._fsp`, the extension module of the Python package `fsp` (distribution `fsp-speech`).
+//!
+//! Thin by design: every function converts its arguments (numpy arrays, paths, options), calls
+//! the Rust crates (`fsp-core`, `fsp-render`, `fsp-track`, the CLI's `fsp_cli::run`) with the
+//! GIL released, and converts the result back. Argument errors are `ValueError`s naming the
+//! argument; errors of the Rust pipeline are subclasses of `fsp.FspError`.
+
+use pyo3::prelude::*;
+
+mod convert;
+mod errors;
+mod media;
+mod model;
+mod subject;
+mod track;
+
+/// The extension module; `fsp/__init__.py` re-exports everything.
+#[pymodule]
+fn _fsp(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    let py = m.py();
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    errors::register(m)?;
+    m.add_class::<model::PySpeechModel>()?;
+    m.add_class::<subject::PySubject>()?;
+    m.add_class::<subject::PyFit>()?;
+    m.add_class::<track::PyTracker>()?;
+    m.add_class::<track::PyTrack>()?;
+    m.add_class::<track::PyFrameResult>()?;
+    m.add_class::<media::PySynth>()?;
+    m.add_class::<media::PyVideo>()?;
+    m.add_class::<media::PyFrameIter>()?;
+    m.add_function(wrap_pyfunction!(subject::adapt, m)?)?;
+    m.add_function(wrap_pyfunction!(subject::fit_landmarks, m)?)?;
+    m.add_function(wrap_pyfunction!(subject::render, m)?)?;
+    m.add_function(wrap_pyfunction!(media::synth, m)?)?;
+    m.add_function(wrap_pyfunction!(media::main, m)?)?;
+    m.add(
+        "CSV_COLUMNS",
+        pyo3::types::PyTuple::new(py, fsp_track::output::CSV_COLUMNS)?,
+    )?;
+    Ok(())
+}

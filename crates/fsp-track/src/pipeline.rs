@@ -463,8 +463,26 @@ pub struct TrackSummary {
     pub reinitialised: usize,
 }
 
-/// Tracks frames `range` of `source` with `subject`; with `reinit`, re-initialises from its
-/// landmarks at the first frame with a face after a lost frame.
+/// Finds landmarks on a frame after a lost one: returns one-image landmarks of that frame, or
+/// None (no face, or none known for it).
+pub type Relocator<'a> = dyn FnMut(&Frame) -> Option<Landmarks> + 'a;
+
+/// A [`Relocator`] that reads per-frame landmarks from a file (one-image files give nothing:
+/// their points belong to one frame only).
+pub fn landmarks_file_relocator(l: &Landmarks) -> impl FnMut(&Frame) -> Option<Landmarks> + '_ {
+    move |frame: &Frame| {
+        if l.single_image {
+            return None;
+        }
+        let points = l.frame(frame.index)?.to_vec();
+        let mut one = Landmarks::image(l.scheme, l.image_size, points);
+        one.names = l.names.clone();
+        Some(one)
+    }
+}
+
+/// Tracks frames `range` of `source` with `subject`; after a lost frame, asks `relocate` for
+/// landmarks of each following frame and re-initialises from a landmark fit when it gives some.
 pub fn track_source(
     model: &SpeechModel,
     source: &VideoSource,
@@ -473,7 +491,7 @@ pub fn track_source(
     range: FrameRange,
     options: TrackerOptions,
     backend: BackendChoice,
-    reinit: Option<&Landmarks>,
+    mut relocate: Option<&mut Relocator<'_>>,
     mut progress: impl FnMut(Progress),
 ) -> Result<(Vec<FrameRecord>, TrackSummary)> {
     let info = source.info();
@@ -486,13 +504,6 @@ pub fn track_source(
             w: info.width,
             h: info.height,
         });
-    }
-    if let Some(l) = reinit {
-        check_landmark_size(
-            l,
-            (info.width, info.height),
-            &source.path().display().to_string(),
-        )?;
     }
     let mut tracker = Tracker::new(
         model,
@@ -520,17 +531,18 @@ pub fn track_source(
     for frame in source.frames(range)? {
         let frame = frame?;
         if previous_lost {
-            if let Some(l) = reinit.filter(|l| !l.single_image) {
-                if let Some(points) = l.frame(frame.index) {
+            if let Some(find) = relocate.as_mut() {
+                if let Some(l) = find(&frame) {
                     let start = crate::photometric::pose_of(&tracker.params());
-                    if let Ok(fit) = fit_points(
+                    let fit = fit_points(
                         model,
                         Some(&subject.subject.mean),
-                        l,
-                        points,
+                        &l,
+                        &l.frames[0].1.clone().unwrap_or_default(),
                         &cam,
                         Some(start),
-                    ) {
+                    );
+                    if let Ok(fit) = fit {
                         tracker.reinit(fit.pose, fit.fsp);
                         summary.reinitialised += 1;
                     }

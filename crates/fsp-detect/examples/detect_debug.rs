@@ -1,0 +1,28 @@
+//! Prints the detections and the first landmarks of one image: `detect_debug IMAGE`.
+fn main() {
+    let p = std::env::args().nth(1).expect("image path");
+    let img = image::open(&p).expect("image").to_rgb8();
+    let f = fsp_detect::FaceFinder::new().expect("models");
+    let t0 = std::time::Instant::now();
+    let d = f.detect(&img).expect("detect");
+    let t1 = t0.elapsed();
+    for x in &d {
+        println!(
+            "det {:?} size {:?} score {:.3} eyes {:?} {:?}",
+            x.centre, x.size, x.score, x.keypoints[0], x.keypoints[1]
+        );
+    }
+    if let Some(x) = d.first() {
+        let t0 = std::time::Instant::now();
+        let l = f.landmarks(&img, x).expect("landmarks");
+        println!(
+            "presence {:.3} p33 {:?} p263 {:?} p1 {:?} ({:?} detect, {:?} landmarks)",
+            l.presence,
+            l.points[33],
+            l.points[263],
+            l.points[1],
+            t1,
+            t0.elapsed()
+        );
+    }
+}

@@ -1,0 +1,454 @@
+//! Face detection and MediaPipe's 468 face landmarks, in Rust: the BlazeFace short-range
+//! detector and the FaceMesh landmark network from the `mediapipe==0.10.21` wheel (Apache-2.0),
+//! converted once to ONNX (`tools/convert_face_models.sh`) and run by `tract-onnx`. No Python
+//! and no download at run time: the two networks are embedded.
+//!
+//! 1. [`FaceFinder::detect`]: the frame letterboxed to 128×128 (RGB in [−1, 1]), 896 anchors
+//!    decoded (centre, size, six keypoints), scores through a sigmoid, weighted non-maximum
+//!    suppression at IoU 0.3. Faces are returned largest first.
+//! 2. [`FaceFinder::landmarks`]: a square region centred on the face box, 1.5 × its larger side,
+//!    rotated so that the eyes (keypoints 0 → 1) are level, cropped to 192×192 (bilinear,
+//!    borders replicated, RGB in [0, 1]); the network's 468 (x, y, z) points are mapped back
+//!    into the image. Its face-presence logit is reported as a probability.
+//!
+//! The same two steps as MediaPipe's FaceMesh with `refine_landmarks=False` on a frame where it
+//! detects (it re-uses the previous frame's landmarks for the region when tracking).
+
+use std::io::Cursor;
+
+use image::RgbImage;
+use tract_onnx::prelude::*;
+
+/// The detector network (ONNX, converted from `face_detection_short_range.tflite`).
+pub const DETECTOR_ONNX: &[u8] = include_bytes!("../../../assets/face_detection_short_range.onnx");
+/// The landmark network (ONNX, converted from `face_landmark.tflite`).
+pub const LANDMARK_ONNX: &[u8] = include_bytes!("../../../assets/face_landmark.onnx");
+
+const DET_SIZE: usize = 128;
+const LMK_SIZE: usize = 192;
+/// Detection score threshold (after the sigmoid).
+pub const MIN_SCORE: f32 = 0.5;
+/// Face-presence threshold of the landmark network.
+pub const MIN_PRESENCE: f32 = 0.5;
+const NMS_IOU: f32 = 0.3;
+
+/// What went wrong.
+#[derive(Debug, thiserror::Error)]
+pub enum DetectError {
+    #[error("the embedded face model could not be loaded: {0}")]
+    Model(String),
+    #[error("inference failed: {0}")]
+    Inference(String),
+    #[error("the image is empty ({0}x{1})")]
+    EmptyImage(u32, u32),
+}
+
+fn tract_err(e: impl std::fmt::Display) -> DetectError {
+    DetectError::Inference(e.to_string())
+}
+
+/// One detected face, in image pixels.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Detection {
+    /// Box centre and size.
+    pub centre: [f32; 2],
+    pub size: [f32; 2],
+    /// Right eye, left eye, nose tip, mouth, right ear tragion, left ear tragion (the subject's).
+    pub keypoints: [[f32; 2]; 6],
+    /// Detection score in (0, 1).
+    pub score: f32,
+}
+
+impl Detection {
+    /// Box area in pixels².
+    pub fn area(&self) -> f32 {
+        self.size[0] * self.size[1]
+    }
+}
+
+/// 468 landmarks of one face, in image pixels (z in the same pixel scale, relative).
+#[derive(Debug, Clone, PartialEq)]
+pub struct FaceLandmarks {
+    pub points: Vec<[f32; 3]>,
+    /// The landmark network's face-presence probability.
+    pub presence: f32,
+    /// The detection the region came from.
+    pub detection: Detection,
+}
+
+impl FaceLandmarks {
+    /// The (x, y) of every point, as f64.
+    pub fn xy(&self) -> Vec<[f64; 2]> {
+        self.points
+            .iter()
+            .map(|p| [f64::from(p[0]), f64::from(p[1])])
+            .collect()
+    }
+}
+
+type Plan = std::sync::Arc<TypedSimplePlan>;
+
+/// The two networks, loaded and optimised once (about 60 ms).
+#[derive(Debug)]
+pub struct FaceFinder {
+    detector: Plan,
+    landmarker: Plan,
+    anchors: Vec<[f32; 2]>,
+}
+
+fn load(bytes: &[u8], shape: [usize; 4]) -> Result<Plan, DetectError> {
+    let model = tract_onnx::onnx()
+        .model_for_read(&mut Cursor::new(bytes))
+        .and_then(|m| m.with_input_fact(0, f32::fact(shape).into()))
+        .and_then(|m| m.into_optimized())
+        .and_then(|m| m.into_runnable())
+        .map_err(|e| DetectError::Model(e.to_string()))?;
+    Ok(model)
+}
+
+/// BlazeFace short-range anchors: strides 8, 16, 16, 16 (2 anchors per 16×16 cell, 6 per 8×8
+/// cell), offset 0.5, unit size; normalised centres.
+fn anchors() -> Vec<[f32; 2]> {
+    let mut out = Vec::with_capacity(896);
+    for (grid, per_cell) in [(16usize, 2usize), (8, 6)] {
+        for y in 0..grid {
+            for x in 0..grid {
+                for _ in 0..per_cell {
+                    out.push([
+                        (x as f32 + 0.5) / grid as f32,
+                        (y as f32 + 0.5) / grid as f32,
+                    ]);
+                }
+            }
+        }
+    }
+    out
+}
+
+fn sigmoid(x: f32) -> f32 {
+    1.0 / (1.0 + (-x.clamp(-100.0, 100.0)).exp())
+}
+
+fn iou(a: &Detection, b: &Detection) -> f32 {
+    let (ax0, ay0) = (a.centre[0] - a.size[0] / 2.0, a.centre[1] - a.size[1] / 2.0);
+    let (ax1, ay1) = (a.centre[0] + a.size[0] / 2.0, a.centre[1] + a.size[1] / 2.0);
+    let (bx0, by0) = (b.centre[0] - b.size[0] / 2.0, b.centre[1] - b.size[1] / 2.0);
+    let (bx1, by1) = (b.centre[0] + b.size[0] / 2.0, b.centre[1] + b.size[1] / 2.0);
+    let iw = (ax1.min(bx1) - ax0.max(bx0)).max(0.0);
+    let ih = (ay1.min(by1) - ay0.max(by0)).max(0.0);
+    let inter = iw * ih;
+    let union = a.area() + b.area() - inter;
+    if union <= 0.0 {
+        0.0
+    } else {
+        inter / union
+    }
+}
+
+/// Weighted non-maximum suppression (MediaPipe's): overlapping detections are averaged,
+/// weighted by score, into the best one.
+fn weighted_nms(mut dets: Vec<Detection>) -> Vec<Detection> {
+    dets.sort_by(|a, b| b.score.total_cmp(&a.score));
+    let mut out = Vec::new();
+    while !dets.is_empty() {
+        let best = dets[0];
+        let (group, rest): (Vec<Detection>, Vec<Detection>) =
+            dets.into_iter().partition(|d| iou(&best, d) > NMS_IOU);
+        let wsum: f32 = group.iter().map(|d| d.score).sum();
+        let mut m = best;
+        m.centre = [0.0; 2];
+        m.size = [0.0; 2];
+        m.keypoints = [[0.0; 2]; 6];
+        for d in &group {
+            let w = d.score / wsum;
+            for c in 0..2 {
+                m.centre[c] += w * d.centre[c];
+                m.size[c] += w * d.size[c];
+                for k in 0..6 {
+                    m.keypoints[k][c] += w * d.keypoints[k][c];
+                }
+            }
+        }
+        m.score = best.score;
+        out.push(m);
+        dets = rest;
+    }
+    out
+}
+
+/// Bilinear sample of `img` at (x, y) (pixel centres at i + 0.5), borders replicated.
+fn sample(img: &RgbImage, x: f32, y: f32) -> [f32; 3] {
+    let (w, h) = (img.width() as i64, img.height() as i64);
+    let fx = x - 0.5;
+    let fy = y - 0.5;
+    let x0 = fx.floor();
+    let y0 = fy.floor();
+    let (tx, ty) = (fx - x0, fy - y0);
+    let px = |xi: i64, yi: i64| {
+        let p = img
+            .get_pixel(xi.clamp(0, w - 1) as u32, yi.clamp(0, h - 1) as u32)
+            .0;
+        [f32::from(p[0]), f32::from(p[1]), f32::from(p[2])]
+    };
+    let (xi, yi) = (x0 as i64, y0 as i64);
+    let (a, b, c, d) = (
+        px(xi, yi),
+        px(xi + 1, yi),
+        px(xi, yi + 1),
+        px(xi + 1, yi + 1),
+    );
+    std::array::from_fn(|k| {
+        (a[k] * (1.0 - tx) + b[k] * tx) * (1.0 - ty) + (c[k] * (1.0 - tx) + d[k] * tx) * ty
+    })
+}
+
+impl FaceFinder {
+    /// Loads the embedded networks.
+    pub fn new() -> Result<FaceFinder, DetectError> {
+        Ok(FaceFinder {
+            detector: load(DETECTOR_ONNX, [1, DET_SIZE, DET_SIZE, 3])?,
+            landmarker: load(LANDMARK_ONNX, [1, LMK_SIZE, LMK_SIZE, 3])?,
+            anchors: anchors(),
+        })
+    }
+
+    /// Faces in `img`, largest first.
+    pub fn detect(&self, img: &RgbImage) -> Result<Vec<Detection>, DetectError> {
+        let (w, h) = img.dimensions();
+        if w == 0 || h == 0 {
+            return Err(DetectError::EmptyImage(w, h));
+        }
+        // Letterbox: the image centred in a square of side max(w, h).
+        let side = w.max(h) as f32;
+        let (padx, pady) = ((side - w as f32) / 2.0, (side - h as f32) / 2.0);
+        let s = side / DET_SIZE as f32;
+        let mut data = Vec::with_capacity(DET_SIZE * DET_SIZE * 3);
+        for j in 0..DET_SIZE {
+            for i in 0..DET_SIZE {
+                let x = (i as f32 + 0.5) * s - padx;
+                let y = (j as f32 + 0.5) * s - pady;
+                let c = if x < 0.0 || y < 0.0 || x >= w as f32 || y >= h as f32 {
+                    [0.0; 3]
+                } else {
+                    sample_area(img, x, y, s)
+                };
+                for v in c {
+                    data.push(v / 127.5 - 1.0);
+                }
+            }
+        }
+        let input = Tensor::from_shape(&[1, DET_SIZE, DET_SIZE, 3], &data).map_err(tract_err)?;
+        let out = self.detector.run(tvec!(input.into())).map_err(tract_err)?;
+        let (mut reg, mut cls) = (None, None);
+        for t in out.iter() {
+            let v = t.to_plain_array_view::<f32>().map_err(tract_err)?;
+            match v.shape().last() {
+                Some(16) => reg = Some(v.iter().copied().collect::<Vec<f32>>()),
+                Some(1) => cls = Some(v.iter().copied().collect::<Vec<f32>>()),
+                _ => {}
+            }
+        }
+        let (Some(reg), Some(cls)) = (reg, cls) else {
+            return Err(DetectError::Inference(
+                "the detector's outputs are not [1,896,16] and [1,896,1]".into(),
+            ));
+        };
+        let n = self.anchors.len();
+        if reg.len() != 16 * n || cls.len() != n {
+            return Err(DetectError::Inference(format!(
+                "detector outputs {} and {} values, expected {} and {n}",
+                reg.len(),
+                cls.len(),
+                16 * n
+            )));
+        }
+        let to_img = |u: f32, v: f32| [u * side - padx, v * side - pady];
+        let mut dets = Vec::new();
+        for (a, anchor) in self.anchors.iter().enumerate() {
+            let score = sigmoid(cls[a]);
+            if score < MIN_SCORE {
+                continue;
+            }
+            let r = &reg[16 * a..16 * a + 16];
+            let d = DET_SIZE as f32;
+            let centre = to_img(r[0] / d + anchor[0], r[1] / d + anchor[1]);
+            let size = [r[2] / d * side, r[3] / d * side];
+            let keypoints = std::array::from_fn(|k| {
+                to_img(r[4 + 2 * k] / d + anchor[0], r[5 + 2 * k] / d + anchor[1])
+            });
+            if size[0] > 0.0 && size[1] > 0.0 {
+                dets.push(Detection {
+                    centre,
+                    size,
+                    keypoints,
+                    score,
+                });
+            }
+        }
+        let mut faces = weighted_nms(dets);
+        faces.sort_by(|a, b| b.area().total_cmp(&a.area()));
+        Ok(faces)
+    }
+
+    /// The 468 landmarks of the face `det` found in `img`: one pass on the region from the
+    /// detection, then one on the region from those landmarks (as MediaPipe does on the next
+    /// frame when it tracks; the detector's eye keypoints are coarse on small faces).
+    pub fn landmarks(&self, img: &RgbImage, det: &Detection) -> Result<FaceLandmarks, DetectError> {
+        let [e0, e1] = [det.keypoints[0], det.keypoints[1]];
+        let theta = (e1[1] - e0[1]).atan2(e1[0] - e0[0]);
+        let side = 1.5 * det.size[0].max(det.size[1]);
+        let first = self.landmarks_in(img, det.centre, side, theta, det)?;
+        let (centre, side, theta) = roi_of_landmarks(&first.points);
+        self.landmarks_in(img, centre, side, theta, det)
+    }
+
+    /// The landmarks in the square region of `side` px centred at `centre`, rotated by `theta`.
+    fn landmarks_in(
+        &self,
+        img: &RgbImage,
+        centre: [f32; 2],
+        side: f32,
+        theta: f32,
+        det: &Detection,
+    ) -> Result<FaceLandmarks, DetectError> {
+        let (c, s) = (theta.cos(), theta.sin());
+        let crop_to_img = |u: f32, v: f32| {
+            let dx = (u / LMK_SIZE as f32 - 0.5) * side;
+            let dy = (v / LMK_SIZE as f32 - 0.5) * side;
+            [centre[0] + dx * c - dy * s, centre[1] + dx * s + dy * c]
+        };
+        let step = side / LMK_SIZE as f32;
+        let mut data = Vec::with_capacity(LMK_SIZE * LMK_SIZE * 3);
+        for j in 0..LMK_SIZE {
+            for i in 0..LMK_SIZE {
+                let [x, y] = crop_to_img(i as f32 + 0.5, j as f32 + 0.5);
+                // Plain bilinear, as MediaPipe's crop (no anti-aliasing).
+                let p = sample(img, x, y);
+                let _ = step;
+                for v in p {
+                    data.push(v / 255.0);
+                }
+            }
+        }
+        let input = Tensor::from_shape(&[1, LMK_SIZE, LMK_SIZE, 3], &data).map_err(tract_err)?;
+        let out = self
+            .landmarker
+            .run(tvec!(input.into()))
+            .map_err(tract_err)?;
+        let mut pts = None;
+        let mut presence = None;
+        for t in out.iter() {
+            let v = t.to_plain_array_view::<f32>().map_err(tract_err)?;
+            match v.len() {
+                1404 => pts = Some(v.iter().copied().collect::<Vec<f32>>()),
+                1 => presence = Some(sigmoid(v.iter().copied().next().unwrap_or(-100.0))),
+                _ => {}
+            }
+        }
+        let (Some(pts), Some(presence)) = (pts, presence) else {
+            return Err(DetectError::Inference(
+                "the landmark network's outputs are not 1404 values and a face flag".into(),
+            ));
+        };
+        let points = pts
+            .chunks_exact(3)
+            .map(|q| {
+                let [x, y] = crop_to_img(q[0], q[1]);
+                [x, y, q[2] * step]
+            })
+            .collect();
+        Ok(FaceLandmarks {
+            points,
+            presence,
+            detection: *det,
+        })
+    }
+
+    /// The landmarks in the region given by the previous frame's landmarks `previous` (as
+    /// MediaPipe's FaceMesh does when it tracks); None when the network says the face is gone.
+    pub fn track(
+        &self,
+        img: &RgbImage,
+        previous: &FaceLandmarks,
+    ) -> Result<Option<FaceLandmarks>, DetectError> {
+        let (centre, side, theta) = roi_of_landmarks(&previous.points);
+        let lm = self.landmarks_in(img, centre, side, theta, &previous.detection)?;
+        Ok((lm.presence >= MIN_PRESENCE).then_some(lm))
+    }
+
+    /// Detection then landmarks of face `face` (0 = the largest). None when no face is found or
+    /// the landmark network says there is none.
+    pub fn find(&self, img: &RgbImage, face: usize) -> Result<Option<FaceLandmarks>, DetectError> {
+        let faces = self.detect(img)?;
+        let Some(det) = faces.get(face) else {
+            return Ok(None);
+        };
+        let lm = self.landmarks(img, det)?;
+        Ok((lm.presence >= MIN_PRESENCE).then_some(lm))
+    }
+}
+
+/// MediaPipe's region from landmarks: the centre of their bounding box, 1.5 × its larger side,
+/// rotated by the angle of the line from landmark 33 to 263 (the outer eye corners).
+fn roi_of_landmarks(p: &[[f32; 3]]) -> ([f32; 2], f32, f32) {
+    let (mut x0, mut x1, mut y0, mut y1) = (f32::MAX, f32::MIN, f32::MAX, f32::MIN);
+    for q in p {
+        x0 = x0.min(q[0]);
+        x1 = x1.max(q[0]);
+        y0 = y0.min(q[1]);
+        y1 = y1.max(q[1]);
+    }
+    let theta = (p[263][1] - p[33][1]).atan2(p[263][0] - p[33][0]);
+    (
+        [(x0 + x1) / 2.0, (y0 + y1) / 2.0],
+        1.5 * (x1 - x0).max(y1 - y0),
+        theta,
+    )
+}
+
+/// The mean of the pixels in the `s`×`s` square centred at (x, y) (a box filter for
+/// downscaling), by 2×2 bilinear samples.
+fn sample_area(img: &RgbImage, x: f32, y: f32, s: f32) -> [f32; 3] {
+    if s <= 1.5 {
+        return sample(img, x, y);
+    }
+    let q = s / 4.0;
+    let mut acc = [0.0; 3];
+    for (ox, oy) in [(-q, -q), (q, -q), (-q, q), (q, q)] {
+        let p = sample(img, x + ox, y + oy);
+        for k in 0..3 {
+            acc[k] += p[k] / 4.0;
+        }
+    }
+    acc
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn anchors_are_896_inside_the_unit_square() {
+        let a = anchors();
+        assert_eq!(a.len(), 896);
+        assert!(a
+            .iter()
+            .all(|p| p[0] > 0.0 && p[0] < 1.0 && p[1] > 0.0 && p[1] < 1.0));
+        assert_eq!(a[0], [0.5 / 16.0, 0.5 / 16.0]);
+        assert_eq!(a[512], [0.5 / 8.0, 0.5 / 8.0]);
+    }
+
+    #[test]
+    fn nms_merges_overlaps_and_keeps_separate_faces() {
+        let d = |x: f32, s: f32| Detection {
+            centre: [x, 50.0],
+            size: [20.0, 20.0],
+            keypoints: [[x, 50.0]; 6],
+            score: s,
+        };
+        let out = weighted_nms(vec![d(50.0, 0.9), d(52.0, 0.6), d(150.0, 0.7)]);
+        assert_eq!(out.len(), 2);
+        assert!((out[0].centre[0] - (50.0 * 0.9 + 52.0 * 0.6) / 1.5).abs() < 1e-4);
+        assert_eq!(out[1].centre[0], 150.0);
+    }
+}

@@ -1,0 +1,73 @@
+"""fsp: Facial Speech Parameters from video (Reveret & Essa 2001).
+
+A 3-D linear face model with four speech parameters (jaw opening, lip rounding, lip closure,
+lip raising), adapted to a speaker from landmarks and tracked through a video by
+analysis-by-synthesis. Arrays in and out are numpy arrays; images are (H, W, 3) uint8 RGB.
+
+>>> import fsp
+>>> s = fsp.synth(frames=5)                              # a synthetic talking face
+>>> subject = fsp.adapt(None, s.frames[0], s.landmarks)  # the model fitted to it
+>>> track = fsp.Tracker(subject).track(s.frames)         # FSP + head pose per frame
+>>> track.fsp.shape
+(5, 4)
+
+The ``fsp`` command installed with the package is the Rust CLI (``fsp --help``).
+"""
+
+from ._fsp import (
+    CSV_COLUMNS,
+    AdaptError,
+    Fit,
+    FrameIter,
+    FrameResult,
+    FspError,
+    LandmarksError,
+    ModelError,
+    OutputError,
+    RenderError,
+    SpeechModel,
+    Subject,
+    SubjectFileError,
+    Synth,
+    SynthError,
+    Track,
+    Tracker,
+    TrackingError,
+    Video,
+    VideoError,
+    __version__,
+    adapt,
+    fit_landmarks,
+    main,
+    render,
+    synth,
+)
+
+__all__ = [
+    "CSV_COLUMNS",
+    "AdaptError",
+    "Fit",
+    "FrameIter",
+    "FrameResult",
+    "FspError",
+    "LandmarksError",
+    "ModelError",
+    "OutputError",
+    "RenderError",
+    "SpeechModel",
+    "Subject",
+    "SubjectFileError",
+    "Synth",
+    "SynthError",
+    "Track",
+    "Tracker",
+    "TrackingError",
+    "Video",
+    "VideoError",
+    "__version__",
+    "adapt",
+    "fit_landmarks",
+    "main",
+    "render",
+    "synth",
+]

@@ -1,0 +1,81 @@
+"""The Python package gives the same numbers as the `fsp` command on the same input."""
+
+import json
+
+import numpy as np
+
+import fsp
+from conftest import read_csv, run_fsp
+
+
+def assert_same_csv(a, b, tol=1e-9):
+    ha, va = read_csv(a)
+    hb, vb = read_csv(b)
+    assert ha == hb == list(fsp.CSV_COLUMNS)
+    assert va.shape == vb.shape and va.shape[0] > 0
+    np.testing.assert_allclose(va, vb, rtol=0, atol=tol, equal_nan=True)
+
+
+def test_track_video_same_as_cli(synth_dir, tmp_path):
+    video, lm = synth_dir / "video.mp4", synth_dir / "landmarks0.json"
+    cli_csv = tmp_path / "cli.csv"
+    run_fsp("track", video, "--landmarks", lm, "--out", cli_csv, "--quiet")
+
+    # The same job from Python, by paths: adapt on frame 0, track the video.
+    subject = fsp.adapt(None, str(video), str(lm))
+    track = fsp.Tracker(subject).track(video)
+    py_csv = tmp_path / "py.csv"
+    track.to_csv(py_csv)
+    assert_same_csv(cli_csv, py_csv)
+    assert py_csv.read_text() == cli_csv.read_text()
+    assert len(track) == 10 and not track.lost.any()
+
+    # ... and from numpy arrays: decoded frames, landmarks read with json.
+    frames = list(fsp.Video(video))
+    doc = json.loads(lm.read_text())
+    pts = np.array(doc["points"])
+    subject2 = fsp.adapt(None, frames[0], pts, scheme=doc["scheme"])
+    np.testing.assert_array_equal(subject2.mean, subject.mean)
+    track2 = fsp.Tracker(subject2).track(iter(frames), fps=fsp.Video(video).fps)
+    arr_csv = tmp_path / "arrays.csv"
+    track2.to_csv(arr_csv)
+    assert_same_csv(cli_csv, arr_csv)
+
+    # The numbers are those of the truth too (a loose check: the tracker works).
+    _, truth = read_csv(synth_dir / "truth.csv")
+    _, cli = read_csv(cli_csv)
+    rmse = np.sqrt(np.mean((cli[:, 2:6] - truth[:, 2:6]) ** 2, axis=0))
+    assert np.all(rmse < 0.6), rmse
+
+
+def test_subject_files_shared_with_cli(synth_dir, tmp_path):
+    video, lm = synth_dir / "video.mp4", synth_dir / "landmarks0.json"
+    cli_subject = tmp_path / "cli_subject.json"
+    run_fsp("adapt", video, "--landmarks", lm, "--out", cli_subject)
+    py_subject = tmp_path / "py_subject.json"
+    fsp.adapt(None, str(video), str(lm)).save(py_subject)
+    assert json.loads(py_subject.read_text()) == json.loads(cli_subject.read_text())
+
+    # A subject written by the CLI, tracked from Python, equals `fsp track --subject`.
+    cli_csv = tmp_path / "cli.csv"
+    run_fsp("track", video, "--subject", cli_subject, "--start", 2, "--end", 7,
+            "--out", cli_csv, "--quiet")
+    subject = fsp.Subject.load(cli_subject)
+    track = fsp.Tracker(subject).track(str(video), start=2, end=7)
+    np.testing.assert_array_equal(track.frame, [2, 3, 4, 5, 6])
+    py_csv = tmp_path / "py.csv"
+    track.to_csv(py_csv)
+    assert_same_csv(cli_csv, py_csv)
+
+
+def test_fit_same_as_cli(synth_dir, tmp_path):
+    video, lm = synth_dir / "video.mp4", synth_dir / "landmarks0.json"
+    out = tmp_path / "fit.json"
+    run_fsp("fit", video, "--landmarks", lm, "--json", out)
+    cli = json.loads(out.read_text())
+    fit = fsp.fit_landmarks(fsp.SpeechModel.default(), str(lm))
+    names = ["jaw_opening", "lip_rounding", "lip_closure", "lip_raising"]
+    np.testing.assert_allclose(fit.fsp, [cli[n] for n in names], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(fit.rotation, [cli["rot_x_deg"], cli["rot_y_deg"],
+                                              cli["rot_z_deg"]], rtol=0, atol=1e-9)
+    assert fit.n_points == cli["n_points"]

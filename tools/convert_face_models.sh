@@ -1,0 +1,19 @@
+#!/usr/bin/env bash
+# Regenerates assets/face_detection_short_range.onnx and assets/face_landmark.onnx from the
+# TFLite models inside the mediapipe==0.10.21 wheel (Apache-2.0), with tf2onnx. Needs about
+# 1.6 GB for TensorFlow in a throw-away venv; fsp itself never needs Python.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+VENV=${VENV:-/tmp/fsp-tfconv}
+[ -x "$VENV/bin/python" ] || python3 -m venv "$VENV"
+"$VENV/bin/pip" install -q tensorflow-cpu==2.22.0 tf2onnx==1.17.0
+WHEEL=$(mktemp -d)
+"$VENV/bin/pip" download -q --no-deps mediapipe==0.10.21 -d "$WHEEL"
+(cd "$WHEEL" && python3 -m zipfile -e mediapipe-*.whl x >/dev/null)
+M="$WHEEL/x/mediapipe/modules"
+"$VENV/bin/python" -m tf2onnx.convert --tflite "$M/face_detection/face_detection_short_range.tflite" \
+  --output assets/face_detection_short_range.onnx --opset 13
+"$VENV/bin/python" -m tf2onnx.convert --tflite "$M/face_landmark/face_landmark.tflite" \
+  --output assets/face_landmark.onnx --opset 13
+rm -rf "$WHEEL"
+sha256sum assets/face_detection_short_range.onnx assets/face_landmark.onnx
