@@ -33,16 +33,6 @@ pub struct Gain {
 }
 
 impl Gain {
-    /// No change.
-    pub fn identity() -> Gain {
-        Gain {
-            coefficients: [1.0, 0.0, 0.0],
-            centre: [0.0; 2],
-            half_size: [1.0; 2],
-            region: [0; 4],
-        }
-    }
-
     /// g at pixel centre (x + 0.5, y + 0.5), clamped to [0.25, 4].
     pub fn at(&self, x: u32, y: u32) -> f64 {
         let u = (f64::from(x) + 0.5 - self.centre[0]) / self.half_size[0];

@@ -8,7 +8,6 @@
 //!    landmarks (when the file has them for later frames) after a lost frame, and return one
 //!    [`FrameRecord`] per frame.
 
-use std::io::Write as _;
 use std::path::{Path, PathBuf};
 
 use base64::Engine as _;
@@ -322,6 +321,37 @@ fn named_to_mediapipe478(names: &[String], points: &[[f64; 2]]) -> Vec<[f64; 2]>
     out
 }
 
+/// What adapting or re-posing on one frame starts from: the frame's landmark points, its image,
+/// the camera, and where they came from.
+struct FrameInput<'a> {
+    points: &'a [[f64; 2]],
+    image: RgbImage,
+    camera: Camera,
+    origin: SubjectOrigin,
+}
+
+fn frame_input<'a>(
+    source: &VideoSource,
+    landmarks: &'a Landmarks,
+    landmarks_path: &Path,
+    frame: usize,
+    focal: Option<f64>,
+) -> Result<FrameInput<'a>> {
+    let info = source.info();
+    let name = source.path().display().to_string();
+    check_landmark_size(landmarks, (info.width, info.height), &name)?;
+    Ok(FrameInput {
+        points: landmarks_at(landmarks, frame)?,
+        image: read_frame(source, frame)?.image,
+        camera: camera_for(info.width, info.height, focal),
+        origin: SubjectOrigin {
+            source: name,
+            frame,
+            landmarks: landmarks_path.display().to_string(),
+        },
+    })
+}
+
 /// Adapts a subject on frame `frame` of `source` from `landmarks`.
 pub fn adapt_on_frame(
     model: &SpeechModel,
@@ -331,24 +361,12 @@ pub fn adapt_on_frame(
     frame: usize,
     focal: Option<f64>,
 ) -> Result<SubjectFile> {
-    let info = source.info();
-    check_landmark_size(
-        landmarks,
-        (info.width, info.height),
-        &source.path().display().to_string(),
-    )?;
-    let points = landmarks_at(landmarks, frame)?;
-    let image = read_frame(source, frame)?.image;
-    let camera = camera_for(info.width, info.height, focal);
-    let subject = adapt_points(model, landmarks, points, &camera)?;
+    let input = frame_input(source, landmarks, landmarks_path, frame, focal)?;
+    let subject = adapt_points(model, landmarks, input.points, &input.camera)?;
     Ok(SubjectFile {
         subject,
-        texture: image,
-        origin: SubjectOrigin {
-            source: source.path().display().to_string(),
-            frame,
-            landmarks: landmarks_path.display().to_string(),
-        },
+        texture: input.image,
+        origin: input.origin,
     })
 }
 
@@ -364,15 +382,12 @@ pub fn repose_on_frame(
     frame: usize,
     focal: Option<f64>,
 ) -> Result<(SubjectFile, LandmarkFit)> {
-    let info = source.info();
-    check_landmark_size(
-        landmarks,
-        (info.width, info.height),
-        &source.path().display().to_string(),
-    )?;
-    let points = landmarks_at(landmarks, frame)?;
-    let image = read_frame(source, frame)?.image;
-    let camera = camera_for(info.width, info.height, focal);
+    let FrameInput {
+        points,
+        image,
+        camera,
+        origin,
+    } = frame_input(source, landmarks, landmarks_path, frame, focal)?;
     let fit = fit_points(
         model,
         Some(&saved.subject.mean),
@@ -401,11 +416,7 @@ pub fn repose_on_frame(
         SubjectFile {
             subject,
             texture: image,
-            origin: SubjectOrigin {
-                source: source.path().display().to_string(),
-                frame,
-                landmarks: landmarks_path.display().to_string(),
-            },
+            origin,
         },
         fit,
     ))
@@ -534,14 +545,16 @@ pub fn track_source(
             if let Some(find) = relocate.as_mut() {
                 if let Some(l) = find(&frame) {
                     let start = crate::photometric::pose_of(&tracker.params());
-                    let fit = fit_points(
-                        model,
-                        Some(&subject.subject.mean),
-                        &l,
-                        &l.frames[0].1.clone().unwrap_or_default(),
-                        &cam,
-                        Some(start),
-                    );
+                    let fit = landmarks_at(&l, frame.index).and_then(|points| {
+                        fit_points(
+                            model,
+                            Some(&subject.subject.mean),
+                            &l,
+                            points,
+                            &cam,
+                            Some(start),
+                        )
+                    });
                     if let Ok(fit) = fit {
                         tracker.reinit(fit.pose, fit.fsp);
                         summary.reinitialised += 1;
@@ -565,13 +578,6 @@ pub fn track_source(
     Ok((records, summary))
 }
 
-/// Writes `text` atomically to `path`, creating nothing on failure (re-exported for callers
-/// that write their own side files).
-pub fn write_text_atomic(path: &Path, text: &str) -> Result<()> {
-    write_atomic(path, text.as_bytes())?;
-    Ok(())
-}
-
 /// Checks that a file can be created at `path` (its folder exists and is writable) before long
 /// work starts; leaves nothing behind.
 pub fn check_writable(path: &Path) -> Result<()> {
@@ -591,8 +597,7 @@ pub fn check_writable(path: &Path) -> Result<()> {
             "it is a folder",
         )));
     }
-    let mut tmp = tempfile::NamedTempFile::new_in(dir).map_err(err)?;
-    tmp.write_all(b"").map_err(err)?;
+    tempfile::NamedTempFile::new_in(dir).map_err(err)?;
     Ok(())
 }
 
