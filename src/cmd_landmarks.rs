@@ -90,23 +90,16 @@ pub fn run(a: LandmarksArgs) -> Result<()> {
     let mut found = 0usize;
     // Like MediaPipe's FaceMesh on a video: detect, then follow the face with the region from
     // the previous frame's landmarks until the landmark network loses it.
-    let mut previous: Option<fsp_detect::FaceLandmarks> = None;
+    let mut follower = fsp_detect::FaceFollower::new(a.face);
     for frame in source.frames(range)? {
         let frame = frame?;
-        let tracked = match &previous {
-            Some(prev) => finder
-                .track(&frame.image, prev)
-                .with_context(|| format!("frame {}", frame.index))?,
-            None => None,
-        };
-        let lm = match tracked {
-            Some(l) => Some(l),
-            None => finder
-                .find(&frame.image, a.face)
-                .with_context(|| format!("frame {}", frame.index))?,
-        };
+        let lm = follower
+            .next(&finder, &frame.image)
+            .with_context(|| format!("frame {}", frame.index))?;
         let p = lm.as_ref().map(|l| l.xy()).filter(|p| inside(&frame, p));
-        previous = if p.is_some() { lm } else { None };
+        if p.is_none() {
+            follower.reset();
+        }
         found += usize::from(p.is_some());
         frames.push((frame.index, p));
         bar.inc(1);
@@ -156,6 +149,7 @@ pub(crate) fn first_face(
     source: &VideoSource,
     start: usize,
     end: usize,
+    face: usize,
     quiet: bool,
 ) -> Result<(usize, Landmarks)> {
     let info = source.info();
@@ -163,7 +157,7 @@ pub(crate) fn first_face(
     for frame in source.frames(FrameRange::new(start, Some(end.max(start + 1))))? {
         let frame = frame?;
         last = frame.index;
-        if let Some(p) = points_of(finder, &frame, 0)? {
+        if let Some(p) = points_of(finder, &frame, face)? {
             if !quiet && frame.index != start {
                 eprintln!("first face found on frame {}", frame.index);
             }
@@ -173,16 +167,25 @@ pub(crate) fn first_face(
             ));
         }
     }
+    let which = if face > 0 {
+        format!("face {face} (counting from 0, largest first)")
+    } else {
+        "no face".to_string()
+    };
     bail!(
-        "no face found in frames {start}..={last} of {}: check that the video shows a face, or give --landmarks L.json",
-        source.path().display()
+        "{which} found in frames {start}..={last} of {}: check that the video shows {}, or give --landmarks L.json",
+        source.path().display(),
+        if face > 0 { "that many faces" } else { "a face" }
     )
 }
 
-/// A relocator for `fsp track` that finds the face again with `finder`.
-pub(crate) fn relocator(finder: &FaceFinder) -> impl FnMut(&Frame) -> Option<Landmarks> + '_ {
+/// A relocator for `fsp track` that finds face `face` again with `finder`.
+pub(crate) fn relocator(
+    finder: &FaceFinder,
+    face: usize,
+) -> impl FnMut(&Frame) -> Option<Landmarks> + '_ {
     move |frame: &Frame| {
-        let p = finder.find(&frame.image, 0).ok().flatten()?;
+        let p = finder.find(&frame.image, face).ok().flatten()?;
         let (w, h) = frame.image.dimensions();
         Some(Landmarks::image(Scheme::MediaPipe468, [w, h], p.xy()))
     }

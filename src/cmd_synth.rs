@@ -198,6 +198,7 @@ pub fn run_demo(a: DemoArgs) -> Result<()> {
         landmarks: Some(dir.join("landmarks0.json")),
         subject: None,
         adapt_frame: None,
+        face: 0,
         out: dir.join("track.csv"),
         json: Some(dir.join("track.json")),
         jacobian: JacobianArg::Analytic,

@@ -67,6 +67,9 @@ pub struct TrackArgs {
     /// Frame to adapt on (default: the first tracked frame, `--start`).
     #[arg(long, value_name = "N")]
     pub adapt_frame: Option<usize>,
+    /// When fsp finds the face itself and there are several: 0 = the largest, 1 = the next, ...
+    #[arg(long, value_name = "K", default_value_t = 0)]
+    pub face: usize,
     /// Per-frame results as CSV.
     #[arg(long, value_name = "FILE", default_value = "track.csv")]
     pub out: PathBuf,
@@ -116,6 +119,9 @@ pub struct AdaptArgs {
     /// Frame of a video to adapt on.
     #[arg(long, value_name = "N", default_value_t = 0)]
     pub frame: usize,
+    /// When fsp finds the face itself and there are several: 0 = the largest, 1 = the next, ...
+    #[arg(long, value_name = "K", default_value_t = 0)]
+    pub face: usize,
     /// Focal length in pixels (default: max(width, height)).
     #[arg(long, value_name = "PX")]
     pub focal: Option<f64>,
@@ -264,6 +270,7 @@ pub(crate) fn track(a: &TrackArgs) -> Result<TrackOutcome> {
             &source,
             adapt_frame,
             a.end.unwrap_or(usize::MAX).min(adapt_frame + SEARCH_FRAMES),
+            a.face,
             a.quiet,
         )?;
         adapt_frame = frame;
@@ -323,7 +330,7 @@ pub(crate) fn track(a: &TrackArgs) -> Result<TrackOutcome> {
         .as_ref()
         .filter(|l| !l.single_image && a.landmarks.is_some());
     let mut from_file = per_frame.map(fsp_track::pipeline::landmarks_file_relocator);
-    let mut from_detector = crate::cmd_landmarks::relocator(&finder);
+    let mut from_detector = crate::cmd_landmarks::relocator(&finder, a.face);
     let relocate: &mut fsp_track::pipeline::Relocator<'_> = match from_file.as_mut() {
         Some(f) => f,
         None => &mut from_detector,
@@ -407,8 +414,14 @@ pub fn run_adapt(a: AdaptArgs) -> Result<()> {
         Some(p) => (load_landmarks(p)?, p.clone()),
         None => {
             let finder = crate::cmd_landmarks::finder()?;
-            let (f, l) =
-                crate::cmd_landmarks::first_face(&finder, &source, a.frame, a.frame + 1, true)?;
+            let (f, l) = crate::cmd_landmarks::first_face(
+                &finder,
+                &source,
+                a.frame,
+                a.frame + 1,
+                a.face,
+                true,
+            )?;
             debug_assert_eq!(f, a.frame);
             (l, PathBuf::from("(found by fsp's face landmarker)"))
         }

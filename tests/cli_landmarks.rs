@@ -3,12 +3,12 @@
 //! frames without a face, and `fsp track VIDEO` with no landmarks given.
 use std::path::{Path, PathBuf};
 
-use assert_cmd::Command;
 use fsp_core::landmarks::Landmarks;
 use fsp_track::output::read_csv;
+use std::process::Command;
 
 fn fsp() -> Command {
-    let mut c = Command::cargo_bin("fsp").unwrap();
+    let mut c = Command::new(env!("CARGO_BIN_EXE_fsp"));
     c.env("WGPU_BACKEND", "vulkan");
     c
 }
@@ -207,4 +207,145 @@ fn track_without_a_face_names_the_frames_searched() {
     assert_eq!(o.status.code(), Some(1), "{err}");
     assert!(err.contains("no face found in frames 0..=2"), "{err}");
     assert!(!csv.exists());
+}
+
+/// The GRID frame `index` of bbaf2n.
+fn grid_frame(index: usize) -> image::RgbImage {
+    let src = fsp_track::video::VideoSource::open(shared("grid-s1/video/bbaf2n.mpg")).unwrap();
+    fsp_track::pipeline::read_frame(&src, index).unwrap().image
+}
+
+fn eye_centre_and_distance(p: &[[f64; 2]]) -> ([f64; 2], f64) {
+    let (a, b) = (p[33], p[263]);
+    (
+        [(a[0] + b[0]) / 2.0, (a[1] + b[1]) / 2.0],
+        (a[0] - b[0]).hypot(a[1] - b[1]),
+    )
+}
+
+#[test]
+fn face_picks_the_largest_first_then_the_next() {
+    // Two copies of the speaker in one image: the face at full size on the left, at 0.7 × on
+    // the right.
+    let frame = grid_frame(0);
+    let face = image::imageops::crop_imm(&frame, 55, 88, 200, 200).to_image();
+    let small = image::imageops::resize(&face, 140, 140, image::imageops::FilterType::Triangle);
+    let mut canvas = image::RgbImage::from_pixel(420, 220, image::Rgb([120, 120, 120]));
+    image::imageops::replace(&mut canvas, &face, 0, 0);
+    image::imageops::replace(&mut canvas, &small, 260, 30);
+    let dir = tempfile::tempdir().unwrap();
+    let png = dir.path().join("two.png");
+    canvas.save(&png).unwrap();
+    let mut points = Vec::new();
+    for k in ["0", "1"] {
+        let out = dir.path().join(format!("face{k}.json"));
+        ok(fsp()
+            .arg("landmarks")
+            .arg(&png)
+            .args(["--face", k, "--quiet", "--out"])
+            .arg(&out));
+        let l = Landmarks::load(&out).unwrap();
+        points.push(l.frames[0].1.clone().unwrap());
+    }
+    let (c0, d0) = eye_centre_and_distance(&points[0]);
+    let (c1, d1) = eye_centre_and_distance(&points[1]);
+    assert!(
+        c0[0] < 200.0 && c1[0] > 260.0,
+        "face 0 at {c0:?}, face 1 at {c1:?}"
+    );
+    assert!(
+        (d1 / d0 - 0.7).abs() < 0.05,
+        "eye distances {d0:.1} and {d1:.1} px"
+    );
+    // The small face's points are the large face's, scaled by 0.7 and moved: the same face.
+    let mean = points[0]
+        .iter()
+        .zip(&points[1])
+        .map(|(a, b)| {
+            let x = 260.0 + 0.7 * a[0];
+            let y = 30.0 + 0.7 * a[1];
+            (x - b[0]).hypot(y - b[1])
+        })
+        .sum::<f64>()
+        / 468.0;
+    assert!(
+        mean / d1 < 0.03,
+        "face 1 vs scaled face 0: {:.2} %",
+        100.0 * mean / d1
+    );
+    // There is no third face.
+    let out = dir.path().join("face2.json");
+    let o = run(fsp()
+        .arg("landmarks")
+        .arg(&png)
+        .args(["--face", "2", "--out"])
+        .arg(&out));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("no face found") && err.contains("face 2"),
+        "{err}"
+    );
+    assert!(!out.exists());
+}
+
+#[test]
+fn track_finds_the_face_again_after_a_cut() {
+    // Frames 0..30 of a GRID clip, 6 frames of grey (the face is gone), then frames 36..60
+    // moved 40 px right and 20 px down (a cut to another framing).
+    let dir = tempfile::tempdir().unwrap();
+    let frames = dir.path().join("frames");
+    std::fs::create_dir(&frames).unwrap();
+    let src = fsp_track::video::VideoSource::open(shared("grid-s1/video/bbaf2n.mpg")).unwrap();
+    let all = fsp_track::video::FrameRange::new(0, Some(60));
+    for (k, f) in src.frames(all).unwrap().enumerate() {
+        let f = f.unwrap().image;
+        let img = if k < 30 {
+            f
+        } else if k < 36 {
+            image::RgbImage::from_pixel(f.width(), f.height(), image::Rgb([100, 100, 100]))
+        } else {
+            let mut moved =
+                image::RgbImage::from_pixel(f.width(), f.height(), image::Rgb([0, 0, 0]));
+            image::imageops::replace(&mut moved, &f, 40, 20);
+            moved
+        };
+        img.save(frames.join(format!("f{k:03}.png"))).unwrap();
+    }
+    let csv = dir.path().join("t.csv");
+    let o = run(fsp()
+        .arg("track")
+        .arg(&frames)
+        .args(["--backend", "cpu", "--out"])
+        .arg(&csv));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    let records = read_csv(&csv).unwrap();
+    assert_eq!(records.len(), 60);
+    let lost: Vec<usize> = records
+        .iter()
+        .filter(|r| r.is_lost())
+        .map(|r| r.frame)
+        .collect();
+    // The grey frames are lost (their values NaN); the frames after them are tracked again.
+    assert!(
+        (30..36).all(|k| lost.contains(&k)),
+        "grey frames not all lost: lost {lost:?}"
+    );
+    assert!(
+        lost.iter().all(|&k| k < 38),
+        "tracking did not resume after the cut: lost {lost:?}"
+    );
+    assert!(records[31].jaw_opening.is_nan());
+    assert!(
+        err.contains("re-initialised") && !err.contains(" 0 re-initialised"),
+        "{err}"
+    );
+    // The head moved right and down in the image: in camera coordinates, +x and +y.
+    let mean = |r: std::ops::Range<usize>, f: fn(&fsp_track::output::FrameRecord) -> f64| {
+        r.clone().map(|k| f(&records[k])).sum::<f64>() / r.len() as f64
+    };
+    let dx = mean(40..60, |r| r.tx) - mean(10..30, |r| r.tx);
+    let dy = mean(40..60, |r| r.ty) - mean(10..30, |r| r.ty);
+    assert!(dx > 5.0 && dy > 2.0, "head moved by ({dx:.1}, {dy:.1}) mm");
 }

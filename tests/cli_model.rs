@@ -1,8 +1,8 @@
 //! End-to-end: the real `fsp` binary's model commands.
-use assert_cmd::Command;
+use std::process::Command;
 
 fn fsp() -> Command {
-    Command::cargo_bin("fsp").unwrap()
+    Command::new(env!("CARGO_BIN_EXE_fsp"))
 }
 
 #[test]

@@ -3,15 +3,15 @@
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
-use assert_cmd::Command;
 use fsp_core::landmarks::Landmarks;
 use fsp_core::SpeechModel;
 use fsp_track::output::{read_csv, read_json, FrameRecord};
 use fsp_track::pipeline::{lip_errors, SubjectFile};
 use fsp_track::synth::{compare_with_truth, parse_truth_csv};
+use std::process::Command;
 
 fn fsp() -> Command {
-    let mut c = Command::cargo_bin("fsp").unwrap();
+    let mut c = Command::new(env!("CARGO_BIN_EXE_fsp"));
     c.env("WGPU_BACKEND", "vulkan");
     c
 }

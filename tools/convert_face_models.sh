@@ -6,7 +6,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 VENV=${VENV:-/tmp/fsp-tfconv}
 [ -x "$VENV/bin/python" ] || python3 -m venv "$VENV"
-"$VENV/bin/pip" install -q tensorflow-cpu==2.22.0 tf2onnx==1.17.0
+"$VENV/bin/pip" install -q tensorflow-cpu==2.22.0 tf2onnx==1.17.0 onnx
 WHEEL=$(mktemp -d)
 "$VENV/bin/pip" download -q --no-deps mediapipe==0.10.21 -d "$WHEEL"
 (cd "$WHEEL" && python3 -m zipfile -e mediapipe-*.whl x >/dev/null)
@@ -15,5 +15,7 @@ M="$WHEEL/x/mediapipe/modules"
   --output assets/face_detection_short_range.onnx --opset 13
 "$VENV/bin/python" -m tf2onnx.convert --tflite "$M/face_landmark/face_landmark.tflite" \
   --output assets/face_landmark.onnx --opset 13
+# PRelu as a·x + (1 − a)·relu(x): the same function, 1.8× faster under tract.
+"$VENV/bin/python" tools/onnx_prelu.py assets/face_landmark.onnx
 rm -rf "$WHEEL"
 sha256sum assets/face_detection_short_range.onnx assets/face_landmark.onnx

@@ -12,6 +12,19 @@ fn main() {
             x.centre, x.size, x.score, x.keypoints[0], x.keypoints[1]
         );
     }
+    // `detect_debug IMAGE N`: N more landmark passes, timed (for profiling).
+    if let (Some(n), Some(x)) = (std::env::args().nth(2), d.first()) {
+        let n: usize = n.parse().expect("N");
+        let l = f.landmarks(&img, x).expect("landmarks");
+        let t0 = std::time::Instant::now();
+        for _ in 0..n {
+            f.track(&img, &l).expect("track");
+        }
+        println!(
+            "{:.1} ms per landmark pass",
+            t0.elapsed().as_secs_f64() * 1e3 / n as f64
+        );
+    }
     if let Some(x) = d.first() {
         let t0 = std::time::Instant::now();
         let l = f.landmarks(&img, x).expect("landmarks");

@@ -388,6 +388,55 @@ impl FaceFinder {
     }
 }
 
+/// Follows one face through consecutive frames as MediaPipe's FaceMesh does on a video: detect,
+/// then take each frame's region from the previous frame's landmarks until the landmark network
+/// says the face is gone, then detect again.
+#[derive(Debug, Clone, Default)]
+pub struct FaceFollower {
+    /// Which face to pick when detecting: 0 = the largest.
+    pub face: usize,
+    previous: Option<FaceLandmarks>,
+}
+
+impl FaceFollower {
+    /// A follower of face `face` (0 = the largest), with nothing followed yet.
+    pub fn new(face: usize) -> FaceFollower {
+        FaceFollower {
+            face,
+            previous: None,
+        }
+    }
+
+    /// The landmarks on the next frame `img`, None when no face is found on it.
+    pub fn next(
+        &mut self,
+        finder: &FaceFinder,
+        img: &RgbImage,
+    ) -> Result<Option<FaceLandmarks>, DetectError> {
+        let tracked = match &self.previous {
+            Some(prev) => finder.track(img, prev)?,
+            None => None,
+        };
+        let lm = match tracked {
+            Some(l) => Some(l),
+            None => finder.find(img, self.face)?,
+        };
+        self.previous.clone_from(&lm);
+        Ok(lm)
+    }
+
+    /// Forgets the followed face (the next frame is detected afresh), e.g. after a cut or when
+    /// the caller rejects the landmarks.
+    pub fn reset(&mut self) {
+        self.previous = None;
+    }
+
+    /// Whether a face is being followed.
+    pub fn following(&self) -> bool {
+        self.previous.is_some()
+    }
+}
+
 /// MediaPipe's region from landmarks: the centre of their bounding box, 1.5 × its larger side,
 /// rotated by the angle of the line from landmark 33 to 263 (the outer eye corners).
 fn roi_of_landmarks(p: &[[f32; 3]]) -> ([f32; 2], f32, f32) {

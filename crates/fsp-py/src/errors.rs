@@ -24,6 +24,12 @@ pyo3::create_exception!(
 );
 pyo3::create_exception!(
     fsp,
+    NoFaceError,
+    LandmarksError,
+    "No face was found on the image or frames searched."
+);
+pyo3::create_exception!(
+    fsp,
     AdaptError,
     FspError,
     "Adapting the model, or fitting it to landmarks, failed."
@@ -60,6 +66,7 @@ pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("FspError", py.get_type::<FspError>())?;
     m.add("VideoError", py.get_type::<VideoError>())?;
     m.add("LandmarksError", py.get_type::<LandmarksError>())?;
+    m.add("NoFaceError", py.get_type::<NoFaceError>())?;
     m.add("AdaptError", py.get_type::<AdaptError>())?;
     m.add("TrackingError", py.get_type::<TrackingError>())?;
     m.add("SubjectFileError", py.get_type::<SubjectFileError>())?;
@@ -77,10 +84,10 @@ pub(crate) fn pipeline(e: PipelineError) -> PyErr {
         PipelineError::Video(_) | PipelineError::FramePastEnd { .. } | PipelineError::NoFrames => {
             VideoError::new_err(msg)
         }
+        PipelineError::NoFace(_) => NoFaceError::new_err(msg),
         PipelineError::Landmarks(_)
         | PipelineError::LandmarkSize { .. }
-        | PipelineError::NoLandmarkFrame(..)
-        | PipelineError::NoFace(_) => LandmarksError::new_err(msg),
+        | PipelineError::NoLandmarkFrame(..) => LandmarksError::new_err(msg),
         PipelineError::Adapt(_) | PipelineError::Fit(_) => AdaptError::new_err(msg),
         PipelineError::Track(_) => TrackingError::new_err(msg),
         PipelineError::Render(_) => RenderError::new_err(msg),

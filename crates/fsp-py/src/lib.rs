@@ -8,6 +8,7 @@
 use pyo3::prelude::*;
 
 mod convert;
+mod detect;
 mod errors;
 mod media;
 mod model;
@@ -29,6 +30,9 @@ fn _fsp(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<media::PySynth>()?;
     m.add_class::<media::PyVideo>()?;
     m.add_class::<media::PyFrameIter>()?;
+    m.add_class::<detect::PyLandmarker>()?;
+    m.add_function(wrap_pyfunction!(detect::landmarks, m)?)?;
+    m.add_function(wrap_pyfunction!(detect::detect_faces, m)?)?;
     m.add_function(wrap_pyfunction!(subject::adapt, m)?)?;
     m.add_function(wrap_pyfunction!(subject::fit_landmarks, m)?)?;
     m.add_function(wrap_pyfunction!(subject::render, m)?)?;

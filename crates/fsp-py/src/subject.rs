@@ -315,16 +315,17 @@ pub(crate) fn landmarks_arg(
 /// >>> subject = fsp.adapt(None, image, points)          # doctest: +SKIP
 /// >>> subject = fsp.adapt(model, "clip.mp4", "clip.landmarks.json", frame=10)  # doctest: +SKIP
 #[pyfunction]
-#[pyo3(signature = (model, image, landmarks, scheme=None, focal=None, *, names=None, frame=0))]
+#[pyo3(signature = (model, image, landmarks=None, scheme=None, focal=None, *, names=None, frame=0, face=0))]
 pub fn adapt(
     py: Python<'_>,
     model: Option<PyRef<'_, PySpeechModel>>,
     image: &Bound<'_, PyAny>,
-    landmarks: &Bound<'_, PyAny>,
+    landmarks: Option<&Bound<'_, PyAny>>,
     scheme: Option<&str>,
     focal: Option<f64>,
     names: Option<Vec<String>>,
     frame: usize,
+    face: usize,
 ) -> PyResult<PySubject> {
     check_focal(focal)?;
     let model = or_default(model);
@@ -333,7 +334,7 @@ pub fn adapt(
             let source = py
                 .detach(|| VideoSource::open(&path))
                 .map_err(errors::video)?;
-            if let (Some(lpath), None, None) = (as_path(landmarks), scheme, &names) {
+            if let (Some(lpath), None, None) = (landmarks.and_then(as_path), scheme, &names) {
                 // Exactly `fsp adapt`.
                 let l = py
                     .detach(|| Landmarks::load(&lpath))
@@ -351,7 +352,19 @@ pub fn adapt(
         None => (image_arg(image, "image")?, FROM_ARRAY.to_string()),
     };
     let size = texture.dimensions();
-    let (l, points, lsource) = landmarks_arg(landmarks, scheme, names, Some(size), frame)?;
+    let (l, points, lsource) = match landmarks {
+        Some(obj) => landmarks_arg(obj, scheme, names, Some(size), frame)?,
+        None => {
+            if scheme.is_some() || names.is_some() {
+                return Err(value(
+                    "scheme and names describe given landmarks: leave them out, or pass landmarks",
+                ));
+            }
+            let points = crate::detect::find_points(py, &texture, face)?;
+            let l = Landmarks::image(Scheme::MediaPipe468, [size.0, size.1], points.clone());
+            (l, points, "(found by fsp's face landmarker)".to_string())
+        }
+    };
     let camera = camera_for(size.0, size.1, focal);
     let subject = py
         .detach(|| adapt_points(&model, &l, &points, &camera))

@@ -177,12 +177,13 @@ impl PyTracker {
     /// :class:`Video`, or any iterable of (H, W, 3) uint8 arrays of the subject's image size.
     /// For a video, ``start``/``end`` choose the frames (end exclusive) and ``landmarks`` (the
     /// path of per-frame landmarks JSON) re-initialises the tracker after a lost frame, as
-    /// ``fsp track --landmarks`` does; times come from the container. For arrays, frame ``i``
-    /// is numbered ``start + i`` at time ``(start + i) / fps``.
+    /// ``fsp track --landmarks`` does; without it (and with ``redetect=True``, the default) fsp
+    /// finds the face again after a lost frame, as ``fsp track`` does; times come from the
+    /// container. For arrays, frame ``i`` is numbered ``start + i`` at time ``(start + i) / fps``.
     ///
     /// >>> track = fsp.Tracker(subject).track("clip.mp4")      # doctest: +SKIP
     /// >>> track.to_csv("clip.csv")                            # doctest: +SKIP
-    #[pyo3(signature = (frames, *, start=0, end=None, landmarks=None, fps=25.0))]
+    #[pyo3(signature = (frames, *, start=0, end=None, landmarks=None, fps=25.0, redetect=true))]
     fn track(
         &self,
         py: Python<'_>,
@@ -191,6 +192,7 @@ impl PyTracker {
         end: Option<usize>,
         landmarks: Option<PathBuf>,
         fps: f64,
+        redetect: bool,
     ) -> PyResult<PyTrack> {
         if let Some(e) = end {
             if e <= start {
@@ -204,7 +206,7 @@ impl PyTracker {
             Err(_) => as_path(frames),
         };
         if let Some(path) = video_path {
-            return self.track_video(py, path, start, end, landmarks);
+            return self.track_video(py, path, start, end, landmarks, redetect);
         }
         if landmarks.is_some() {
             return Err(value(
@@ -344,6 +346,7 @@ impl PyTracker {
         start: usize,
         end: Option<usize>,
         landmarks: Option<PathBuf>,
+        redetect: bool,
     ) -> PyResult<PyTrack> {
         let source = py
             .detach(|| VideoSource::open(&path))
@@ -364,8 +367,14 @@ impl PyTracker {
         let (records, summary) = py
             .detach(|| {
                 // After a lost frame, re-initialise from the file's landmarks of the frame.
+                // Without per-frame landmarks, fsp finds the face again, as `fsp track` does.
                 let mut from_file = reinit.as_ref().map(landmarks_file_relocator);
-                let relocate = from_file.as_mut().map(|f| f as &mut Relocator<'_>);
+                let mut from_detector = crate::detect::relocate;
+                let relocate: Option<&mut Relocator<'_>> = match from_file.as_mut() {
+                    Some(f) => Some(f),
+                    None if redetect => Some(&mut from_detector),
+                    None => None,
+                };
                 track_source(
                     &self.model,
                     &source,

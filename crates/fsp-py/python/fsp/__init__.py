@@ -11,6 +11,9 @@ analysis-by-synthesis. Arrays in and out are numpy arrays; images are (H, W, 3) 
 >>> track.fsp.shape
 (5, 4)
 
+On real video, fsp finds the face and its landmarks itself (``fsp.landmarks``,
+``fsp.Landmarker``): ``fsp.adapt(None, "clip.mp4")`` then ``fsp.Tracker(subject).track("clip.mp4")``.
+
 The ``fsp`` command installed with the package is the Rust CLI (``fsp --help``).
 """
 
@@ -21,8 +24,10 @@ from ._fsp import (
     FrameIter,
     FrameResult,
     FspError,
+    Landmarker,
     LandmarksError,
     ModelError,
+    NoFaceError,
     OutputError,
     RenderError,
     SpeechModel,
@@ -37,7 +42,9 @@ from ._fsp import (
     VideoError,
     __version__,
     adapt,
+    detect_faces,
     fit_landmarks,
+    landmarks,
     main,
     render,
     synth,
@@ -50,8 +57,10 @@ __all__ = [
     "FrameIter",
     "FrameResult",
     "FspError",
+    "Landmarker",
     "LandmarksError",
     "ModelError",
+    "NoFaceError",
     "OutputError",
     "RenderError",
     "SpeechModel",
@@ -66,7 +75,9 @@ __all__ = [
     "VideoError",
     "__version__",
     "adapt",
+    "detect_faces",
     "fit_landmarks",
+    "landmarks",
     "main",
     "render",
     "synth",
