@@ -102,7 +102,8 @@ pub fn run(c: ModelCommand) -> Result<()> {
                 &built.kinds,
                 &built.multipie68,
             )?;
-            let model = built.into_model(Some(table));
+            let mut model = built.into_model(Some(table));
+            mediapipe::refine_inner_lips(&mut model);
             model.save(&out)?;
             let size = std::fs::metadata(&out).map(|m| m.len()).unwrap_or(0);
             eprintln!(

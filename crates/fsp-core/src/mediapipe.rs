@@ -7,6 +7,11 @@
 //! 3. each registered point is carried along the viewing direction (z) onto the skin, as a
 //!    camera would see it (the nearest skin point where the ray finds none).
 //!
+//! 4. the inner-lip points are moved to the inner edges of the lips as seen on the mouth opened
+//!    by one σ of jaw opening ([`refine_inner_lips`]): on the closed neutral mouth the ray of
+//!    step 3 lands on the front of the lower lip, below the edge MediaPipe marks when the mouth
+//!    opens.
+//!
 //! MediaPipe's 10 iris points (468–477) have no counterpart on the tracking mesh.
 use std::path::Path;
 
@@ -167,4 +172,87 @@ pub fn register(
     }
     out.extend(std::iter::repeat_n(None, 10));
     Ok(out)
+}
+
+/// MediaPipe's inner-lip points of the upper lip, subject's right to left (corners excluded).
+pub const INNER_UPPER_LIP: [usize; 9] = [191, 80, 81, 82, 13, 312, 311, 310, 415];
+/// MediaPipe's inner-lip points of the lower lip, subject's right to left (corners excluded).
+pub const INNER_LOWER_LIP: [usize; 9] = [95, 88, 178, 87, 14, 317, 402, 318, 324];
+/// Jaw opening (σ) of the open mouth the inner-lip points are placed on.
+pub const INNER_LIP_OPENING: f32 = 1.0;
+
+/// Moves MediaPipe's inner-lip points (table `mediapipe478` of `model`) onto the inner edges of
+/// the lips: on the model's rest shape with the jaw opened by [`INNER_LIP_OPENING`] σ, each
+/// point keeps its horizontal position and goes to the lip's extreme point along the vertical
+/// line there (the lowest point of the upper lip, the highest of the lower lip, as a frontal
+/// camera sees them: the inner edges MediaPipe marks). The model's id is recomputed. Returns
+/// how many points moved.
+pub fn refine_inner_lips(model: &mut crate::model::SpeechModel) -> usize {
+    use std::collections::HashMap;
+    let mut a: Vec<f32> = model.rest.clone();
+    a[0] += INNER_LIP_OPENING;
+    let shape = model.shape(&a);
+    let key = |t: [u32; 3]| {
+        let mut k = t;
+        k.sort_unstable();
+        k
+    };
+    let index: HashMap<[u32; 3], u32> = model
+        .triangles
+        .iter()
+        .enumerate()
+        .map(|(i, &t)| (key(t), i as u32))
+        .collect();
+    let g = model.lips.clone();
+    // +1 when y grows upwards in the model frame.
+    let up = (shape[g.midline[0] as usize][1] - shape[g.midline[1] as usize][1]).signum();
+    let Some(pos) = model
+        .landmarks
+        .iter()
+        .position(|(n, _)| n == "mediapipe478")
+    else {
+        return 0;
+    };
+    let mut table = model.landmarks[pos].1.clone();
+    let mut moved = 0;
+    for (points, tris, towards) in [
+        (&INNER_UPPER_LIP[..], &g.upper_triangles, -up),
+        (&INNER_LOWER_LIP[..], &g.lower_triangles, up),
+    ] {
+        for &k in points {
+            let Some(p) = table[k] else { continue };
+            let x = model.surface_point(&shape, &p)[0];
+            // The extreme crossing of the line at x with the lip's triangles' edges.
+            let mut best: Option<(f32, SurfacePoint)> = None;
+            for t in tris.iter() {
+                let Some(&ti) = index.get(&key(*t)) else {
+                    continue;
+                };
+                let tri = model.triangles[ti as usize];
+                for e in 0..3 {
+                    let (i, j) = (e, (e + 1) % 3);
+                    let (u, v) = (shape[tri[i] as usize], shape[tri[j] as usize]);
+                    if (u[0] - v[0]).abs() < 1e-6 || (x - u[0]) * (x - v[0]) > 0.0 {
+                        continue;
+                    }
+                    let s = (x - u[0]) / (v[0] - u[0]);
+                    let y = u[1] + s * (v[1] - u[1]);
+                    let score = towards * y;
+                    if best.is_none_or(|(b, _)| score > b) {
+                        let mut bary = [0.0f32; 3];
+                        bary[i] = 1.0 - s;
+                        bary[j] = s;
+                        best = Some((score, SurfacePoint { triangle: ti, bary }));
+                    }
+                }
+            }
+            if let Some((_, q)) = best {
+                table[k] = Some(q);
+                moved += 1;
+            }
+        }
+    }
+    model.landmarks[pos].1 = table;
+    model.id = crate::format::content_id(model);
+    moved
 }

@@ -150,7 +150,9 @@ fn building_twice_gives_identical_bytes_equal_to_the_committed_asset() {
             &b.multipie68,
         )
         .unwrap();
-        fsp_core::format::to_bytes(&b.into_model(Some(t)))
+        let mut m = b.into_model(Some(t));
+        assert_eq!(fsp_core::mediapipe::refine_inner_lips(&mut m), 18);
+        fsp_core::format::to_bytes(&m)
     };
     let (a, b) = (make(), make());
     assert!(a == b, "two builds differ");

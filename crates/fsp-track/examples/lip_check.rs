@@ -48,6 +48,21 @@ fn main() {
                 )
             })
             .collect();
+        if std::env::var("FRAME")
+            .ok()
+            .and_then(|v| v.parse::<usize>().ok())
+            == Some(r.frame)
+        {
+            for x in &d {
+                println!(
+                    "  pt {:3} ({:+.1},{:+.1}) {:.1} %",
+                    x.0,
+                    x.1,
+                    x.2,
+                    100.0 * x.3 / eye
+                );
+            }
+        }
         let (mx, my) = d
             .iter()
             .fold((0.0, 0.0), |a, x| (a.0 + x.1 / 40.0, a.1 + x.2 / 40.0));
