@@ -5,6 +5,15 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+mod cmd_batch;
+/// The pieces of `fsp batch`, for the Python package's Ray runner.
+pub mod batch {
+    pub use crate::cmd_batch::{
+        earlier_row, name_items, read_manifest, track_item, write_summary, Item, Row,
+        SUMMARY_COLUMNS,
+    };
+    pub use crate::cmd_track::BackendArg;
+}
 mod cmd_landmarks;
 mod cmd_model;
 mod cmd_synth;
@@ -24,6 +33,8 @@ pub struct Cli {
 pub enum Command {
     /// Track a video: one row of FSP, head pose and lip measures per frame (CSV, JSON).
     Track(cmd_track::TrackArgs),
+    /// Track many videos (a CSV manifest or a folder), N at a time, with a summary; resumes.
+    Batch(cmd_batch::BatchArgs),
     /// Find the face and MediaPipe's 468 landmarks on frames of a video or an image.
     Landmarks(cmd_landmarks::LandmarksArgs),
     /// Adapt the model to a speaker on one image or video frame and save the subject, to reuse
@@ -60,6 +71,7 @@ where
         Command::Track(a) => cmd_track::run_track(a),
         Command::Adapt(a) => cmd_track::run_adapt(a),
         Command::Landmarks(a) => cmd_landmarks::run(a),
+        Command::Batch(a) => cmd_batch::run(a),
         Command::Fit(a) => cmd_track::run_fit(a),
         Command::Synth(a) => cmd_synth::run_synth(a),
         Command::Demo(a) => cmd_synth::run_demo(a),

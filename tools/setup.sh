@@ -16,8 +16,9 @@ if [ ${#need[@]} -gt 0 ]; then
 fi
 command -v cargo >/dev/null 2>&1 || { echo "error: cargo not found: install Rust from https://rustup.rs" >&2; exit 1; }
 rustup component list --installed 2>/dev/null | grep -q clippy || rustup component add clippy rustfmt >/dev/null 2>&1 || true
-# The Python package's build and test tools (maturin, numpy, pytest) in .venv (git-ignored);
+# The Python package's build and test tools (maturin, numpy, pytest; ray for fsp.ray's tests)
+# in .venv (git-ignored);
 # then `.venv/bin/pip install --no-build-isolation ./crates/fsp-py` installs fsp for Python.
 root="$(cd "$(dirname "$0")/.." && pwd)"
 [ -x "$root/.venv/bin/python" ] || python3 -m venv "$root/.venv"
-"$root/.venv/bin/pip" install -q --disable-pip-version-check maturin numpy pytest
+"$root/.venv/bin/pip" install -q --disable-pip-version-check maturin numpy pytest "ray==2.61.0"

@@ -7,6 +7,7 @@
 
 use pyo3::prelude::*;
 
+mod batch;
 mod convert;
 mod detect;
 mod errors;
@@ -33,6 +34,11 @@ fn _fsp(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<detect::PyLandmarker>()?;
     m.add_function(wrap_pyfunction!(detect::landmarks, m)?)?;
     m.add_function(wrap_pyfunction!(detect::detect_faces, m)?)?;
+    m.add_function(wrap_pyfunction!(batch::batch_manifest, m)?)?;
+    m.add_function(wrap_pyfunction!(batch::batch_items, m)?)?;
+    m.add_function(wrap_pyfunction!(batch::batch_track, m)?)?;
+    m.add_function(wrap_pyfunction!(batch::batch_earlier, m)?)?;
+    m.add_function(wrap_pyfunction!(batch::batch_write_summary, m)?)?;
     m.add_function(wrap_pyfunction!(subject::adapt, m)?)?;
     m.add_function(wrap_pyfunction!(subject::fit_landmarks, m)?)?;
     m.add_function(wrap_pyfunction!(subject::render, m)?)?;

@@ -1,0 +1,177 @@
+//! The pieces of `fsp batch` for `fsp.ray` (and any other scheduler): plan the outputs, track
+//! one video, read back finished ones, write summary.csv. Rows are dicts keyed by
+//! `fsp_cli::batch::SUMMARY_COLUMNS`.
+
+use std::path::{Path, PathBuf};
+
+use fsp_cli::batch::{
+    earlier_row, name_items, read_manifest, track_item, write_summary, BackendArg, Item, Row,
+};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use crate::errors::{self, value};
+
+type ItemTuple = (PathBuf, Option<PathBuf>, Option<PathBuf>, String);
+
+fn to_tuple(i: Item) -> ItemTuple {
+    (i.video, i.landmarks, i.subject, i.name)
+}
+
+/// The videos of a manifest (CSV or folder, as ``fsp batch`` reads it) as
+/// (video, landmarks, subject, name) tuples.
+#[pyfunction]
+pub fn batch_manifest(py: Python<'_>, manifest: PathBuf) -> PyResult<Vec<ItemTuple>> {
+    let items = py
+        .detach(|| read_manifest(&manifest))
+        .map_err(|e| errors::FspError::new_err(format!("{e:#}")))?;
+    Ok(items.into_iter().map(to_tuple).collect())
+}
+
+/// (video, landmarks, subject, name) tuples for a list of videos, named as ``fsp batch`` names
+/// its outputs (the file stem, numbered when shared).
+#[pyfunction]
+#[pyo3(signature = (videos, landmarks=None, subjects=None))]
+pub fn batch_items(
+    videos: Vec<PathBuf>,
+    landmarks: Option<Vec<Option<PathBuf>>>,
+    subjects: Option<Vec<Option<PathBuf>>>,
+) -> PyResult<Vec<ItemTuple>> {
+    for (what, v) in [("landmarks", &landmarks), ("subjects", &subjects)] {
+        if let Some(v) = v {
+            if v.len() != videos.len() {
+                return Err(value(format!(
+                    "{what} has {} entries for {} videos: give one per video (None for none)",
+                    v.len(),
+                    videos.len()
+                )));
+            }
+        }
+    }
+    let mut items: Vec<Item> = videos
+        .into_iter()
+        .enumerate()
+        .map(|(k, video)| Item {
+            video,
+            landmarks: landmarks.as_ref().and_then(|l| l[k].clone()),
+            subject: subjects.as_ref().and_then(|s| s[k].clone()),
+            name: String::new(),
+        })
+        .collect();
+    name_items(&mut items);
+    Ok(items.into_iter().map(to_tuple).collect())
+}
+
+fn backend_arg(s: &str) -> PyResult<BackendArg> {
+    match s {
+        "auto" => Ok(BackendArg::Auto),
+        "gpu" => Ok(BackendArg::Gpu),
+        "cpu" => Ok(BackendArg::Cpu),
+        _ => Err(value(format!(
+            "backend must be \"auto\", \"gpu\" or \"cpu\", got {s:?}"
+        ))),
+    }
+}
+
+fn row_dict<'py>(py: Python<'py>, r: &Row) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("video", r.video.display().to_string())?;
+    d.set_item("output", format!("{}.csv", r.name))?;
+    d.set_item("status", r.status)?;
+    d.set_item("frames", r.frames)?;
+    d.set_item("converged_fraction", r.converged)?;
+    d.set_item("lost", r.lost)?;
+    d.set_item("seconds", r.seconds)?;
+    d.set_item("error", &r.error)?;
+    Ok(d)
+}
+
+fn item(
+    video: PathBuf,
+    name: String,
+    landmarks: Option<PathBuf>,
+    subject: Option<PathBuf>,
+) -> Item {
+    Item {
+        video,
+        landmarks,
+        subject,
+        name,
+    }
+}
+
+/// Tracks one video exactly as ``fsp batch`` does, writing OUT/NAME.csv and NAME.json; returns
+/// its summary row (a failure is a row with status "failed", not an exception).
+#[pyfunction]
+#[pyo3(signature = (video, name, out, landmarks=None, subject=None, backend="auto"))]
+pub fn batch_track<'py>(
+    py: Python<'py>,
+    video: PathBuf,
+    name: String,
+    out: PathBuf,
+    landmarks: Option<PathBuf>,
+    subject: Option<PathBuf>,
+    backend: &str,
+) -> PyResult<Bound<'py, PyDict>> {
+    let backend = backend_arg(backend)?;
+    let it = item(video, name, landmarks, None);
+    let row = py.detach(|| track_item(&it, &out, subject.as_deref(), backend));
+    row_dict(py, &row)
+}
+
+/// The row of a video whose results OUT/NAME.csv exist (status "done earlier"), or None.
+#[pyfunction]
+pub fn batch_earlier<'py>(
+    py: Python<'py>,
+    video: PathBuf,
+    name: String,
+    out: PathBuf,
+) -> PyResult<Option<Bound<'py, PyDict>>> {
+    let csv = out.join(format!("{name}.csv"));
+    if !csv.exists() {
+        return Ok(None);
+    }
+    let row = earlier_row(&item(video, name, None, None), &csv);
+    row_dict(py, &row).map(Some)
+}
+
+fn status(s: &str) -> PyResult<&'static str> {
+    match s {
+        "done" => Ok("done"),
+        "done earlier" => Ok("done earlier"),
+        "failed" => Ok("failed"),
+        _ => Err(value(format!("unknown status {s:?}"))),
+    }
+}
+
+/// Writes OUT/summary.csv (atomically) from rows as returned by :func:`batch_track`.
+#[pyfunction]
+pub fn batch_write_summary(
+    py: Python<'_>,
+    out: PathBuf,
+    rows: Vec<Bound<'_, PyDict>>,
+) -> PyResult<()> {
+    let mut parsed = Vec::with_capacity(rows.len());
+    for d in &rows {
+        let get = |k: &str| -> PyResult<Bound<'_, PyAny>> {
+            d.get_item(k)?
+                .ok_or_else(|| value(format!("summary row without {k:?}")))
+        };
+        let output: String = get("output")?.extract()?;
+        let name = output.strip_suffix(".csv").unwrap_or(&output).to_string();
+        let st: String = get("status")?.extract()?;
+        parsed.push(Some(Row {
+            video: get("video")?.extract()?,
+            name,
+            status: status(&st)?,
+            frames: get("frames")?.extract()?,
+            converged: get("converged_fraction")?.extract()?,
+            lost: get("lost")?.extract()?,
+            seconds: get("seconds")?.extract()?,
+            error: get("error")?.extract()?,
+        }));
+    }
+    let path = Path::new(&out).join("summary.csv");
+    py.detach(|| write_summary(&path, &parsed))
+        .map_err(|e| errors::OutputError::new_err(format!("{e:#}")))
+}

@@ -1,0 +1,460 @@
+//! `fsp batch`: track many videos on one machine, N at a time, with one summary and resume.
+//!
+//! Each video is tracked in this process exactly as `fsp track` would (its own renderer and
+//! tracker per job); a video that fails (or panics) is reported in `summary.csv` and never stops
+//! the others. A video whose result CSV already exists in the output folder is skipped, so an
+//! interrupted batch resumes where it stopped (results are written atomically: an existing
+//! CSV is a finished one).
+use std::collections::{HashMap, VecDeque};
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+use std::time::Instant;
+
+use anyhow::{bail, Context, Result};
+use clap::Args;
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+
+use crate::cmd_track::{track, BackendArg, JacobianArg, TrackArgs};
+
+/// Video file extensions taken from a folder manifest.
+const VIDEO_EXTENSIONS: [&str; 8] = ["mpg", "mpeg", "mp4", "mov", "avi", "mkv", "webm", "m4v"];
+
+/// `fsp batch`.
+#[derive(Debug, Args)]
+pub struct BatchArgs {
+    /// A CSV with a header and a `video` column (optional `landmarks` and `subject` columns;
+    /// relative paths are relative to the CSV's folder), or a folder of videos.
+    pub manifest: PathBuf,
+    /// Output folder: NAME.csv and NAME.json per video (NAME: the video's file stem) and
+    /// summary.csv.
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+    /// Videos tracked at once (default: the number of cores).
+    #[arg(long, short, value_name = "N")]
+    pub jobs: Option<usize>,
+    /// A subject (from `fsp adapt`) for every video without its own: one speaker's clips then
+    /// share one shape, and their FSP are comparable.
+    #[arg(long, value_name = "S.json")]
+    pub subject: Option<PathBuf>,
+    /// Renderer, as for `fsp track`.
+    #[arg(long, value_enum, default_value_t = BackendArg::Auto)]
+    pub backend: BackendArg,
+    /// Track again videos whose results exist.
+    #[arg(long)]
+    pub overwrite: bool,
+    /// No progress bar or summary line.
+    #[arg(long, short)]
+    pub quiet: bool,
+}
+
+/// One video of the manifest.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Item {
+    pub video: PathBuf,
+    pub landmarks: Option<PathBuf>,
+    pub subject: Option<PathBuf>,
+    /// Output name (file stem, made unique).
+    pub name: String,
+}
+
+/// One row of summary.csv.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Row {
+    pub video: PathBuf,
+    /// Output name: NAME.csv, NAME.json.
+    pub name: String,
+    /// `done`, `done earlier` (skipped: its results exist) or `failed`.
+    pub status: &'static str,
+    pub frames: Option<usize>,
+    /// Fraction of the frames where Levenberg–Marquardt converged.
+    pub converged: Option<f64>,
+    pub lost: Option<usize>,
+    pub seconds: Option<f64>,
+    pub error: String,
+}
+
+/// The summary's columns.
+pub const SUMMARY_COLUMNS: [&str; 8] = [
+    "video",
+    "output",
+    "status",
+    "frames",
+    "converged_fraction",
+    "lost",
+    "seconds",
+    "error",
+];
+
+/// Splits one CSV line into fields (double quotes, with "" inside, as CSV writes them).
+fn csv_fields(line: &str) -> Vec<String> {
+    let mut out = Vec::new();
+    let mut cur = String::new();
+    let mut quoted = false;
+    let mut chars = line.chars().peekable();
+    while let Some(c) = chars.next() {
+        match (c, quoted) {
+            ('"', true) if chars.peek() == Some(&'"') => {
+                cur.push('"');
+                chars.next();
+            }
+            ('"', _) => quoted = !quoted,
+            (',', false) => out.push(std::mem::take(&mut cur)),
+            _ => cur.push(c),
+        }
+    }
+    out.push(cur);
+    out.into_iter().map(|f| f.trim().to_string()).collect()
+}
+
+fn csv_quote(s: &str) -> String {
+    if s.contains([',', '"', '\n', '\r']) {
+        format!("\"{}\"", s.replace('"', "\"\"").replace(['\n', '\r'], " "))
+    } else {
+        s.to_string()
+    }
+}
+
+/// Reads a manifest: a CSV file or a folder of videos.
+pub fn read_manifest(path: &Path) -> Result<Vec<Item>> {
+    let mut items = if path.is_dir() {
+        let mut v: Vec<PathBuf> = std::fs::read_dir(path)
+            .with_context(|| format!("reading the folder {}", path.display()))?
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| {
+                p.is_file()
+                    && p.extension().and_then(|e| e.to_str()).is_some_and(|e| {
+                        VIDEO_EXTENSIONS.contains(&e.to_ascii_lowercase().as_str())
+                    })
+            })
+            .collect();
+        v.sort();
+        if v.is_empty() {
+            bail!(
+                "the folder {} holds no videos ({}): give a folder of videos or a CSV manifest",
+                path.display(),
+                VIDEO_EXTENSIONS.join(", ")
+            );
+        }
+        v.into_iter()
+            .map(|video| Item {
+                video,
+                landmarks: None,
+                subject: None,
+                name: String::new(),
+            })
+            .collect::<Vec<_>>()
+    } else {
+        let text = std::fs::read_to_string(path).with_context(|| {
+            format!(
+                "reading the manifest {} (a CSV with a `video` column, or a folder of videos)",
+                path.display()
+            )
+        })?;
+        let base = path.parent().unwrap_or(Path::new("."));
+        let mut lines = text
+            .lines()
+            .enumerate()
+            .filter(|(_, l)| !l.trim().is_empty());
+        let Some((_, header)) = lines.next() else {
+            bail!(
+                "the manifest {} is empty: give a header line with a `video` column, then one video per line",
+                path.display()
+            );
+        };
+        let cols = csv_fields(header.trim_start_matches('\u{feff}'));
+        let col = |n: &str| cols.iter().position(|c| c.eq_ignore_ascii_case(n));
+        let Some(vc) = col("video") else {
+            bail!(
+                "the manifest {} has no `video` column in its header ({}): its first line must name the columns, e.g. `video,landmarks`",
+                path.display(),
+                header.trim()
+            );
+        };
+        let (lc, sc) = (col("landmarks"), col("subject"));
+        let resolve = |s: &str| {
+            let p = PathBuf::from(s);
+            if p.is_absolute() {
+                p
+            } else {
+                base.join(p)
+            }
+        };
+        let mut out = Vec::new();
+        for (i, line) in lines {
+            let f = csv_fields(line);
+            let get = |c: Option<usize>| c.and_then(|c| f.get(c)).filter(|s| !s.is_empty());
+            let Some(v) = get(Some(vc)) else {
+                bail!(
+                    "{} line {}: no video path in the `video` column",
+                    path.display(),
+                    i + 1
+                );
+            };
+            out.push(Item {
+                video: resolve(v),
+                landmarks: get(lc).map(|s| resolve(s)),
+                subject: get(sc).map(|s| resolve(s)),
+                name: String::new(),
+            });
+        }
+        if out.is_empty() {
+            bail!("the manifest {} lists no video", path.display());
+        }
+        out
+    };
+    name_items(&mut items);
+    Ok(items)
+}
+
+/// Gives each item its output name: the video's file stem, numbered (`-2`, `-3`, ...) when
+/// videos share it.
+pub fn name_items(items: &mut [Item]) {
+    let mut seen: HashMap<String, usize> = HashMap::new();
+    for it in items.iter_mut() {
+        let stem = it
+            .video
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_else(|| "video".into());
+        let n = seen.entry(stem.clone()).or_insert(0);
+        *n += 1;
+        it.name = if *n == 1 { stem } else { format!("{stem}-{n}") };
+    }
+}
+
+fn panic_text(p: &(dyn std::any::Any + Send)) -> String {
+    p.downcast_ref::<&str>()
+        .map(|s| s.to_string())
+        .or_else(|| p.downcast_ref::<String>().cloned())
+        .unwrap_or_else(|| "unknown panic".into())
+}
+
+/// Tracks one item as `fsp track` does, writing `out`/NAME.csv and NAME.json; `subject` is used
+/// when the item has none. Never panics: failures (panics included) become a `failed` row.
+pub fn track_item(item: &Item, out: &Path, subject: Option<&Path>, backend: BackendArg) -> Row {
+    let csv = out.join(format!("{}.csv", item.name));
+    let args = TrackArgs {
+        video: item.video.clone(),
+        landmarks: item.landmarks.clone(),
+        subject: item
+            .subject
+            .clone()
+            .or_else(|| subject.map(Path::to_path_buf)),
+        adapt_frame: None,
+        face: 0,
+        out: csv,
+        json: Some(out.join(format!("{}.json", item.name))),
+        jacobian: JacobianArg::Analytic,
+        backend,
+        focal: None,
+        start: 0,
+        end: None,
+        levels: 2,
+        iterations: 10,
+        downscale: None,
+        fsp_prior: fsp_track::tracker::TrackerOptions::default().fsp_prior,
+        quiet: true,
+    };
+    let t0 = Instant::now();
+    let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| track(&args)));
+    let seconds = Some(t0.elapsed().as_secs_f64());
+    let mut row = Row {
+        video: item.video.clone(),
+        name: item.name.clone(),
+        status: "failed",
+        frames: None,
+        converged: None,
+        lost: None,
+        seconds,
+        error: String::new(),
+    };
+    match result {
+        Ok(Ok(out)) => {
+            let n = out.records.len();
+            row.status = "done";
+            row.frames = Some(n);
+            row.lost = Some(out.summary.lost);
+            row.converged =
+                Some(out.records.iter().filter(|r| r.converged).count() as f64 / n.max(1) as f64);
+        }
+        Ok(Err(e)) => row.error = format!("{e:#}"),
+        Err(p) => row.error = format!("internal error (please report): {}", panic_text(&*p)),
+    }
+    row
+}
+
+/// A row for a video finished by an earlier run, read back from its CSV.
+pub fn earlier_row(item: &Item, csv: &Path) -> Row {
+    let (status, frames, converged, lost, error) = match fsp_track::output::read_csv(csv) {
+        Ok(r) => {
+            let n = r.len();
+            (
+                "done earlier",
+                Some(n),
+                Some(r.iter().filter(|x| x.converged).count() as f64 / n.max(1) as f64),
+                Some(r.iter().filter(|x| x.is_lost()).count()),
+                String::new(),
+            )
+        }
+        Err(e) => (
+            "failed",
+            None,
+            None,
+            None,
+            format!("{e}: delete it, or run with --overwrite"),
+        ),
+    };
+    Row {
+        video: item.video.clone(),
+        name: item.name.clone(),
+        status,
+        frames,
+        converged,
+        lost,
+        seconds: None,
+        error,
+    }
+}
+
+/// Writes summary.csv ([`SUMMARY_COLUMNS`]) atomically: one line per row present.
+pub fn write_summary(path: &Path, rows: &[Option<Row>]) -> Result<()> {
+    let mut s = SUMMARY_COLUMNS.join(",");
+    s.push('\n');
+    for r in rows.iter().flatten() {
+        let opt = |v: Option<String>| v.unwrap_or_default();
+        s.push_str(
+            &[
+                csv_quote(&r.video.display().to_string()),
+                csv_quote(&format!("{}.csv", r.name)),
+                r.status.to_string(),
+                opt(r.frames.map(|v| v.to_string())),
+                opt(r.converged.map(|v| format!("{v:.4}"))),
+                opt(r.lost.map(|v| v.to_string())),
+                opt(r.seconds.map(|v| format!("{v:.2}"))),
+                csv_quote(&r.error),
+            ]
+            .join(","),
+        );
+        s.push('\n');
+    }
+    fsp_track::output::write_atomic(path, s.as_bytes())?;
+    Ok(())
+}
+
+pub fn run(a: BatchArgs) -> Result<()> {
+    let items = read_manifest(&a.manifest)?;
+    let jobs = a
+        .jobs
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    if jobs == 0 {
+        bail!("--jobs must be at least 1");
+    }
+    std::fs::create_dir_all(&a.out)
+        .with_context(|| format!("creating the output folder {}", a.out.display()))?;
+    let summary = a.out.join("summary.csv");
+    fsp_track::pipeline::check_writable(&summary)?;
+    let rows: Mutex<Vec<Option<Row>>> = Mutex::new(vec![None; items.len()]);
+    let mut queue = VecDeque::new();
+    for (i, it) in items.iter().enumerate() {
+        let csv = a.out.join(format!("{}.csv", it.name));
+        if csv.exists() && !a.overwrite {
+            rows.lock().expect("rows")[i] = Some(earlier_row(it, &csv));
+        } else {
+            queue.push_back(i);
+        }
+    }
+    let bar = if a.quiet {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::with_draw_target(Some(items.len() as u64), ProgressDrawTarget::stderr())
+    };
+    bar.set_style(
+        ProgressStyle::with_template(
+            "batch [{elapsed_precise}] {wide_bar} {pos}/{len} videos  ETA {eta}  {msg}",
+        )
+        .expect("valid template"),
+    );
+    bar.set_position((items.len() - queue.len()) as u64);
+    bar.enable_steady_tick(std::time::Duration::from_millis(250));
+    write_summary(&summary, &rows.lock().expect("rows"))?;
+    let queue = Mutex::new(queue);
+    let summary_error: Mutex<Option<anyhow::Error>> = Mutex::new(None);
+    std::thread::scope(|s| {
+        for _ in 0..jobs.min(items.len()) {
+            s.spawn(|| loop {
+                let Some(i) = queue.lock().expect("queue").pop_front() else {
+                    break;
+                };
+                let row = track_item(&items[i], &a.out, a.subject.as_deref(), a.backend);
+                if row.status == "failed" {
+                    bar.println(format!("{}: {}", items[i].video.display(), row.error));
+                }
+                let mut r = rows.lock().expect("rows");
+                r[i] = Some(row);
+                // Keep summary.csv current, so that a killed batch leaves an accurate one.
+                if let Err(e) = write_summary(&summary, &r) {
+                    summary_error.lock().expect("error").get_or_insert(e);
+                }
+                bar.inc(1);
+            });
+        }
+    });
+    bar.finish_and_clear();
+    if let Some(e) = summary_error.into_inner().expect("error") {
+        return Err(e);
+    }
+    let rows = rows.into_inner().expect("rows");
+    let count = |st: &str| rows.iter().flatten().filter(|r| r.status == st).count();
+    let (done, earlier, failed) = (count("done"), count("done earlier"), count("failed"));
+    if !a.quiet {
+        eprintln!(
+            "batch: {done} tracked, {earlier} done earlier, {failed} failed; wrote {}",
+            summary.display()
+        );
+    }
+    if failed > 0 && done + earlier == 0 {
+        bail!(
+            "every video failed (see {}); the first error: {}",
+            summary.display(),
+            rows.iter()
+                .flatten()
+                .find(|r| r.status == "failed")
+                .map_or("", |r| r.error.as_str())
+        );
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn csv_fields_handle_quotes() {
+        assert_eq!(csv_fields("a, \"b,c\" ,d"), ["a", "b,c", "d"]);
+        assert_eq!(csv_fields("\"say \"\"hi\"\"\""), ["say \"hi\""]);
+        assert_eq!(csv_quote("x,y"), "\"x,y\"");
+    }
+
+    #[test]
+    fn manifest_csv_resolves_paths_and_names() {
+        let d = tempfile::tempdir().unwrap();
+        let m = d.path().join("m.csv");
+        std::fs::write(
+            &m,
+            "video,landmarks\na/clip.mp4,a/l.json\nb/clip.mp4,\n/abs/other.mpg,\n",
+        )
+        .unwrap();
+        let items = read_manifest(&m).unwrap();
+        assert_eq!(items.len(), 3);
+        assert_eq!(items[0].video, d.path().join("a/clip.mp4"));
+        assert_eq!(items[0].landmarks, Some(d.path().join("a/l.json")));
+        assert_eq!(items[1].landmarks, None);
+        assert_eq!(items[2].video, PathBuf::from("/abs/other.mpg"));
+        let names: Vec<_> = items.iter().map(|i| i.name.as_str()).collect();
+        assert_eq!(names, ["clip", "clip-2", "other"]);
+        std::fs::write(&m, "path\nx.mp4\n").unwrap();
+        let e = read_manifest(&m).unwrap_err().to_string();
+        assert!(e.contains("no `video` column"), "{e}");
+    }
+}

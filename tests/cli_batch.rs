@@ -1,0 +1,199 @@
+//! `fsp batch`: several videos, one broken; the summary; resuming after an interruption.
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+fn fsp() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_fsp"));
+    c.env("WGPU_BACKEND", "vulkan");
+    c
+}
+
+fn ok(c: &mut Command) -> std::process::Output {
+    let o = c.output().unwrap();
+    assert!(
+        o.status.success(),
+        "stdout: {}\nstderr: {}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    o
+}
+
+/// `n` synthetic clips of 8 frames in `dir`/clipK, with a manifest line each.
+fn clips(dir: &Path, n: usize) -> Vec<String> {
+    (0..n)
+        .map(|k| {
+            let d = dir.join(format!("clip{k}"));
+            ok(fsp()
+                .args(["synth", "--frames", "8", "--seed"])
+                .arg(k.to_string())
+                .arg("--out")
+                .arg(&d));
+            format!("clip{k}/video.mp4,clip{k}/landmarks0.json")
+        })
+        .collect()
+}
+
+/// summary.csv as (output, status, frames, error) rows.
+fn summary(out: &Path) -> Vec<(String, String, String, String)> {
+    let s = std::fs::read_to_string(out.join("summary.csv")).unwrap();
+    let mut lines = s.lines();
+    assert_eq!(
+        lines.next().unwrap(),
+        "video,output,status,frames,converged_fraction,lost,seconds,error"
+    );
+    lines
+        .map(|l| {
+            // The error (last column) may be quoted and hold commas.
+            let f: Vec<&str> = l.splitn(8, ',').collect();
+            (
+                f[1].to_string(),
+                f[2].to_string(),
+                f[3].to_string(),
+                f[7].to_string(),
+            )
+        })
+        .collect()
+}
+
+fn mtime(p: &PathBuf) -> std::time::SystemTime {
+    std::fs::metadata(p).unwrap().modified().unwrap()
+}
+
+#[test]
+fn a_broken_video_is_reported_and_the_others_are_tracked_then_resumed() {
+    let d = tempfile::tempdir().unwrap();
+    let mut lines = clips(d.path(), 2);
+    std::fs::write(d.path().join("broken.mp4"), b"this is not a video").unwrap();
+    lines.insert(1, "broken.mp4,".into());
+    let manifest = d.path().join("m.csv");
+    std::fs::write(
+        &manifest,
+        format!("video,landmarks\n{}\n", lines.join("\n")),
+    )
+    .unwrap();
+    let out = d.path().join("out");
+    let o = ok(fsp()
+        .arg("batch")
+        .arg(&manifest)
+        .args(["--jobs", "2", "--backend", "cpu", "--out"])
+        .arg(&out));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("2 tracked, 0 done earlier, 1 failed"), "{err}");
+    let rows = summary(&out);
+    assert_eq!(rows.len(), 3);
+    // Manifest order; the two clips share the stem `video`.
+    assert_eq!(rows[0].0, "video.csv");
+    assert_eq!(rows[1].0, "broken.csv");
+    assert_eq!(rows[2].0, "video-2.csv");
+    assert_eq!((rows[0].1.as_str(), rows[0].2.as_str()), ("done", "8"));
+    assert_eq!((rows[2].1.as_str(), rows[2].2.as_str()), ("done", "8"));
+    assert_eq!(rows[1].1, "failed");
+    assert!(rows[1].3.contains("broken.mp4"), "{:?}", rows[1]);
+    assert!(!out.join("broken.csv").exists());
+    for name in ["video", "video-2"] {
+        let r = fsp_track::output::read_csv(out.join(format!("{name}.csv"))).unwrap();
+        assert_eq!(r.len(), 8);
+        assert!(out.join(format!("{name}.json")).exists());
+    }
+    // Again: the finished videos are skipped, the broken one is tried again.
+    let before = mtime(&out.join("video.csv"));
+    let o = ok(fsp()
+        .arg("batch")
+        .arg(&manifest)
+        .args(["--backend", "cpu", "--out"])
+        .arg(&out));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("0 tracked, 2 done earlier, 1 failed"), "{err}");
+    assert_eq!(mtime(&out.join("video.csv")), before);
+    let rows = summary(&out);
+    assert_eq!(rows[0].1, "done earlier");
+    assert_eq!(rows[0].2, "8");
+}
+
+#[test]
+fn a_killed_batch_resumes_where_it_stopped() {
+    let d = tempfile::tempdir().unwrap();
+    let lines = clips(d.path(), 3);
+    let manifest = d.path().join("m.csv");
+    std::fs::write(
+        &manifest,
+        format!("video,landmarks\n{}\n", lines.join("\n")),
+    )
+    .unwrap();
+    let out = d.path().join("out");
+    let mut child = fsp()
+        .arg("batch")
+        .arg(&manifest)
+        .args(["--jobs", "1", "--quiet", "--backend", "cpu", "--out"])
+        .arg(&out)
+        .spawn()
+        .unwrap();
+    let first = out.join("video.csv");
+    let t0 = Instant::now();
+    while !first.exists() {
+        assert!(
+            t0.elapsed() < Duration::from_secs(300),
+            "no result after 5 minutes"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let before = mtime(&first);
+    // No half-written results: every CSV there is complete.
+    for e in std::fs::read_dir(&out).unwrap() {
+        let p = e.unwrap().path();
+        if p.extension().is_some_and(|x| x == "csv") && p.file_name().unwrap() != "summary.csv" {
+            assert_eq!(
+                fsp_track::output::read_csv(&p).unwrap().len(),
+                8,
+                "{}",
+                p.display()
+            );
+        }
+    }
+    ok(fsp()
+        .arg("batch")
+        .arg(&manifest)
+        .args(["--jobs", "1", "--quiet", "--backend", "cpu", "--out"])
+        .arg(&out));
+    assert_eq!(
+        mtime(&first),
+        before,
+        "the finished video was tracked again"
+    );
+    let rows = summary(&out);
+    assert_eq!(rows.len(), 3);
+    assert_eq!(rows[0].1, "done earlier");
+    assert!(
+        rows.iter().all(|r| r.1.starts_with("done") && r.2 == "8"),
+        "{rows:?}"
+    );
+}
+
+#[test]
+fn bad_manifests_are_clear_errors() {
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("out");
+    let m = d.path().join("m.csv");
+    std::fs::write(&m, "path\nx.mp4\n").unwrap();
+    for (manifest, want) in [
+        (d.path().join("missing.csv"), "reading the manifest"),
+        (m.clone(), "no `video` column"),
+        (d.path().to_path_buf(), "holds no videos"),
+    ] {
+        let o = fsp()
+            .arg("batch")
+            .arg(&manifest)
+            .arg("--out")
+            .arg(&out)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{err}");
+        assert!(err.contains(want), "{err}");
+    }
+    assert!(!out.join("summary.csv").exists());
+}
