@@ -2,9 +2,8 @@
 //!
 //! Each video is tracked in this process exactly as `fsp track` would (its own renderer and
 //! tracker per job); a video that fails (or panics) is reported in `summary.csv` and never stops
-//! the others. A video whose result CSV already exists in the output folder is skipped, so an
-//! interrupted batch resumes where it stopped (results are written atomically: an existing
-//! CSV is a finished one).
+//! the others. A video whose result CSV and JSON already exist in the output folder is skipped,
+//! so an interrupted batch resumes where it stopped (results are written atomically).
 use std::collections::{HashMap, VecDeque};
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
@@ -283,6 +282,12 @@ pub fn track_item(item: &Item, out: &Path, subject: Option<&Path>, backend: Back
     row
 }
 
+/// Whether an earlier run finished NAME: both its CSV and its JSON exist (each is written
+/// atomically, the CSV first).
+pub fn finished(out: &Path, name: &str) -> bool {
+    out.join(format!("{name}.csv")).exists() && out.join(format!("{name}.json")).exists()
+}
+
 /// A row for a video finished by an earlier run, read back from its CSV.
 pub fn earlier_row(item: &Item, csv: &Path) -> Row {
     let (status, frames, converged, lost, error) = match fsp_track::output::read_csv(csv) {
@@ -357,7 +362,7 @@ pub fn run(a: BatchArgs) -> Result<()> {
     let mut queue = VecDeque::new();
     for (i, it) in items.iter().enumerate() {
         let csv = a.out.join(format!("{}.csv", it.name));
-        if csv.exists() && !a.overwrite {
+        if finished(&a.out, &it.name) && !a.overwrite {
             rows.lock().expect("rows")[i] = Some(earlier_row(it, &csv));
         } else {
             queue.push_back(i);

@@ -110,6 +110,16 @@ fn a_broken_video_is_reported_and_the_others_are_tracked_then_resumed() {
     let rows = summary(&out);
     assert_eq!(rows[0].1, "done earlier");
     assert_eq!(rows[0].2, "8");
+    // A CSV without its JSON (a run killed between the two) is not finished: tracked again.
+    std::fs::remove_file(out.join("video-2.json")).unwrap();
+    let o = ok(fsp()
+        .arg("batch")
+        .arg(&manifest)
+        .args(["--backend", "cpu", "--out"])
+        .arg(&out));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("1 tracked, 1 done earlier, 1 failed"), "{err}");
+    assert!(out.join("video-2.json").exists());
 }
 
 #[test]

@@ -46,13 +46,22 @@ def main():
     manifest = os.path.join(tmp, "manifest.csv")
     with open(manifest, "w") as f:
         f.write("video\n" + "\n".join(os.path.abspath(v) for v in videos) + "\n")
-    results = []
-    for jobs in (1, 2):
+    print(f"# {len(videos)} videos from {args.folder}; {os.cpu_count()} cores\n")
+    print("| runner | seconds | videos/min | done | failed |")
+    print("|---|---:|---:|---:|---:|", flush=True)
+
+    def row(name, sec, done, failed):
+        print(f"| {name} | {sec:.0f} | {60 * len(videos) / sec:.1f} | {done} | {failed} |",
+              flush=True)
+
+    def batch(jobs):
         out = os.path.join(tmp, f"jobs{jobs}")
         t0 = time.time()
         subprocess.run([fsp_cmd, "batch", manifest, "--jobs", str(jobs), "--quiet",
                         "--backend", args.backend, "--out", out], check=True)
-        results.append((f"fsp batch --jobs {jobs}", time.time() - t0, *summary(out)))
+        row(f"fsp batch --jobs {jobs}", time.time() - t0, *summary(out))
+
+    batch(2)
     import ray
     import fsp.ray
 
@@ -62,14 +71,10 @@ def main():
     out = os.path.join(tmp, "ray")
     t0 = time.time()
     fsp.ray.track_paths(manifest, out, backend=args.backend, progress=False)
-    results.append((f"fsp.ray, local cluster of 2 CPUs (ray.init {t_init:.1f} s not counted)",
-                    time.time() - t0, *summary(out)))
+    row(f"fsp.ray, local cluster of 2 CPUs (ray.init {t_init:.1f} s not counted)",
+        time.time() - t0, *summary(out))
     ray.shutdown()
-    print(f"# {len(videos)} videos from {args.folder}; {os.cpu_count()} cores\n")
-    print("| runner | seconds | videos/min | done | failed |")
-    print("|---|---:|---:|---:|---:|")
-    for name, sec, done, failed in results:
-        print(f"| {name} | {sec:.0f} | {60 * len(videos) / sec:.1f} | {done} | {failed} |")
+    batch(1)
     shutil.rmtree(tmp)
 
 

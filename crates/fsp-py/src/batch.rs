@@ -5,7 +5,8 @@
 use std::path::{Path, PathBuf};
 
 use fsp_cli::batch::{
-    earlier_row, name_items, read_manifest, track_item, write_summary, BackendArg, Item, Row,
+    earlier_row, finished, name_items, read_manifest, track_item, write_summary, BackendArg, Item,
+    Row,
 };
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -119,7 +120,7 @@ pub fn batch_track<'py>(
     row_dict(py, &row)
 }
 
-/// The row of a video whose results OUT/NAME.csv exist (status "done earlier"), or None.
+/// The row of a video whose results OUT/NAME.csv and NAME.json exist (status "done earlier"), or None.
 #[pyfunction]
 pub fn batch_earlier<'py>(
     py: Python<'py>,
@@ -128,7 +129,7 @@ pub fn batch_earlier<'py>(
     out: PathBuf,
 ) -> PyResult<Option<Bound<'py, PyDict>>> {
     let csv = out.join(format!("{name}.csv"));
-    if !csv.exists() {
+    if !finished(&out, &name) {
         return Ok(None);
     }
     let row = earlier_row(&item(video, name, None, None), &csv);

@@ -7,7 +7,7 @@
 Each video is one Ray task (``num_cpus`` CPUs each) running the same Rust code as ``fsp batch``:
 it writes ``OUT/NAME.csv`` and ``OUT/NAME.json`` (NAME: the video's file stem, numbered when
 shared), and ``OUT/summary.csv`` is rewritten after every finished video. Videos whose
-``NAME.csv`` exists are skipped ("done earlier"), so an interrupted run resumes; a failing video
+``NAME.csv`` and ``NAME.json`` exist are skipped ("done earlier"), so an interrupted run resumes; a failing video
 is a "failed" row and never stops the others.
 
 On a cluster, every node needs this package (``pip install fsp-speech`` in the image, or a Ray
