@@ -13,7 +13,7 @@ use anyhow::{bail, Context, Result};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
-use crate::cmd_track::{track, BackendArg, JacobianArg, TrackArgs};
+use crate::cmd_track::{track, BackendArg, TrackArgs};
 
 /// Video file extensions taken from a folder manifest.
 const VIDEO_EXTENSIONS: [&str; 8] = ["mpg", "mpeg", "mp4", "mov", "avi", "mkv", "webm", "m4v"];
@@ -233,26 +233,17 @@ fn panic_text(p: &(dyn std::any::Any + Send)) -> String {
 pub fn track_item(item: &Item, out: &Path, subject: Option<&Path>, backend: BackendArg) -> Row {
     let csv = out.join(format!("{}.csv", item.name));
     let args = TrackArgs {
-        video: item.video.clone(),
         landmarks: item.landmarks.clone(),
         subject: item
             .subject
             .clone()
             .or_else(|| subject.map(Path::to_path_buf)),
-        adapt_frame: None,
-        face: 0,
-        out: csv,
-        json: Some(out.join(format!("{}.json", item.name))),
-        jacobian: JacobianArg::Analytic,
         backend,
-        focal: None,
-        start: 0,
-        end: None,
-        levels: 2,
-        iterations: 10,
-        downscale: None,
-        fsp_prior: fsp_track::tracker::TrackerOptions::default().fsp_prior,
-        quiet: true,
+        ..TrackArgs::defaults(
+            item.video.clone(),
+            csv,
+            out.join(format!("{}.json", item.name)),
+        )
     };
     let t0 = Instant::now();
     let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| track(&args)));

@@ -12,7 +12,7 @@ use fsp_track::synth::{
     TruthErrors,
 };
 
-use crate::cmd_track::{track, BackendArg, JacobianArg, TrackArgs};
+use crate::cmd_track::{track, BackendArg, TrackArgs};
 
 /// `fsp synth`.
 #[derive(Debug, Args)]
@@ -194,23 +194,14 @@ pub fn run_demo(a: DemoArgs) -> Result<()> {
     run_synth(synth)?;
     let dir = &a.out;
     let args = TrackArgs {
-        video: dir.join("video.mp4"),
         landmarks: Some(dir.join("landmarks0.json")),
-        subject: None,
-        adapt_frame: None,
-        face: 0,
-        out: dir.join("track.csv"),
-        json: Some(dir.join("track.json")),
-        jacobian: JacobianArg::Analytic,
         backend: a.backend,
-        focal: None,
-        start: 0,
-        end: None,
-        levels: 2,
-        iterations: 10,
-        downscale: None,
-        fsp_prior: fsp_track::tracker::TrackerOptions::default().fsp_prior,
         quiet: a.quiet,
+        ..TrackArgs::defaults(
+            dir.join("video.mp4"),
+            dir.join("track.csv"),
+            dir.join("track.json"),
+        )
     };
     let out = track(&args)?;
     let truth = read_truth(&dir.join("truth.csv"))?;

@@ -38,6 +38,16 @@ pub enum BackendArg {
     Cpu,
 }
 
+impl From<BackendKind> for BackendArg {
+    fn from(b: BackendKind) -> BackendArg {
+        match b {
+            BackendKind::Auto => BackendArg::Auto,
+            BackendKind::Gpu => BackendArg::Gpu,
+            BackendKind::Cpu => BackendArg::Cpu,
+        }
+    }
+}
+
 impl From<BackendArg> for BackendKind {
     fn from(b: BackendArg) -> BackendKind {
         match b {
@@ -106,6 +116,31 @@ pub struct TrackArgs {
     /// No progress bar or summary.
     #[arg(long, short)]
     pub quiet: bool,
+}
+
+impl TrackArgs {
+    /// `fsp track VIDEO --out OUT --json JSON --quiet` with every other option at its default.
+    pub(crate) fn defaults(video: PathBuf, out: PathBuf, json: PathBuf) -> TrackArgs {
+        TrackArgs {
+            video,
+            landmarks: None,
+            subject: None,
+            adapt_frame: None,
+            face: 0,
+            out,
+            json: Some(json),
+            jacobian: JacobianArg::Analytic,
+            backend: BackendArg::Auto,
+            focal: None,
+            start: 0,
+            end: None,
+            levels: 2,
+            iterations: 10,
+            downscale: None,
+            fsp_prior: TrackerOptions::default().fsp_prior,
+            quiet: true,
+        }
+    }
 }
 
 /// `fsp adapt`.

@@ -63,17 +63,6 @@ pub fn batch_items(
     Ok(items.into_iter().map(to_tuple).collect())
 }
 
-fn backend_arg(s: &str) -> PyResult<BackendArg> {
-    match s {
-        "auto" => Ok(BackendArg::Auto),
-        "gpu" => Ok(BackendArg::Gpu),
-        "cpu" => Ok(BackendArg::Cpu),
-        _ => Err(value(format!(
-            "backend must be \"auto\", \"gpu\" or \"cpu\", got {s:?}"
-        ))),
-    }
-}
-
 fn row_dict<'py>(py: Python<'py>, r: &Row) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     d.set_item("video", r.video.display().to_string())?;
@@ -114,7 +103,7 @@ pub fn batch_track<'py>(
     subject: Option<PathBuf>,
     backend: &str,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let backend = backend_arg(backend)?;
+    let backend = BackendArg::from(crate::track::parse_backend(backend)?);
     let it = item(video, name, landmarks, None);
     let row = py.detach(|| track_item(&it, &out, subject.as_deref(), backend));
     row_dict(py, &row)

@@ -63,7 +63,7 @@ fn parse_jacobian(s: &str) -> PyResult<JacobianMode> {
     }
 }
 
-fn parse_backend(s: &str) -> PyResult<BackendKind> {
+pub(crate) fn parse_backend(s: &str) -> PyResult<BackendKind> {
     match s {
         "auto" => Ok(BackendKind::Auto),
         "gpu" => Ok(BackendKind::Gpu),

@@ -8,7 +8,10 @@ import pytest
 
 from conftest import run_fsp
 
-ray = pytest.importorskip("ray", reason="fsp.ray needs ray (tools/setup.sh installs it)")
+try:
+    import ray
+except ImportError:  # a failure, not a skip: these tests must run
+    raise ImportError("fsp.ray's tests need ray: run tools/setup.sh (it installs ray into .venv)")
 import fsp.ray  # noqa: E402
 
 
