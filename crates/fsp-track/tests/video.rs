@@ -335,4 +335,31 @@ fn a_truncated_file_is_reported_as_corrupt() {
         .expect_err("2 KiB of an mpg must not decode")
         .to_string();
     assert!(msg.contains("cut.mpg"), "{msg}");
+
+    // Cut at 60 %: MPEG-PS lists the shorter length and every listed frame decodes, but the
+    // decoder fails on the last one; that is truncation, not concealed damage.
+    let cut = dir.path().join("cut60.mpg");
+    std::fs::write(&cut, &grid[..grid.len() * 6 / 10]).unwrap();
+    let result = VideoSource::open(&cut).and_then(|s| {
+        s.frames(FrameRange::all())?
+            .collect::<Result<Vec<_>, _>>()
+            .map(|v| v.len())
+    });
+    let msg = result
+        .expect_err("60 % of an mpg must not pass as a whole clip")
+        .to_string();
+    assert!(msg.contains("cut60.mpg") && msg.contains("decode errors"), "{msg}");
+}
+
+#[test]
+fn damage_concealed_inside_a_complete_clip_is_not_an_error() {
+    // GRID's sgib8n.mpg has a damaged macroblock row in frame 45 of 75; ffmpeg conceals it.
+    let source = VideoSource::open(grid_clip("sgib8n.mpg")).unwrap();
+    let frames = source
+        .frames(FrameRange::all())
+        .unwrap()
+        .collect::<Result<Vec<_>, _>>()
+        .expect("all frames of sgib8n decode");
+    assert_eq!(frames.len(), 75);
+    assert_eq!(frames[74].index, 74);
 }

@@ -12,6 +12,9 @@ use super::{spawn_error, Frame, FrameRange, Kind, Result, VideoError, VideoSourc
 
 /// A range start later than this many seconds is reached by seeking (from this much earlier).
 const SEEK_MARGIN_S: f64 = 3.0;
+/// Decode errors logged at least this many frames before the last decoded frame, with every
+/// listed frame decoded, are concealed damage (a warning), not truncation (an error).
+const CONCEALED_MARGIN: usize = 8;
 
 /// An ffmpeg child decoding to rgb24 on stdout, its `showinfo` frame times parsed from stderr.
 #[derive(Debug)]
@@ -21,7 +24,8 @@ pub(super) struct FfmpegReader {
     /// One entry per decoded frame: its pts in seconds (None when the container has none).
     times: mpsc::Receiver<Option<f64>>,
     peeked: Option<Option<f64>>,
-    log: Option<JoinHandle<Vec<String>>>,
+    /// ffmpeg's last error lines, and how many frames it had shown when it logged the last one.
+    log: Option<JoinHandle<(Vec<String>, usize)>>,
     range: FrameRange,
     /// After a seek, frames are numbered from their time rather than by counting.
     index_from_time: bool,
@@ -80,7 +84,7 @@ impl FfmpegReader {
         let stdout = BufReader::with_capacity(1 << 20, child.stdout.take().expect("piped"));
         let stderr = child.stderr.take().expect("piped");
         let (tx, times) = mpsc::channel();
-        let log = std::thread::spawn(move || read_log(stderr, tx));
+        let log = std::thread::spawn(move || read_log_counted(stderr, tx));
         Ok(FfmpegReader {
             child,
             stdout,
@@ -155,11 +159,13 @@ impl FfmpegReader {
     }
 
     /// Waits for ffmpeg at the end of its output: an error if it failed, gave no frame, or
-    /// reported decode errors (a damaged or truncated file; the frames before were yielded).
+    /// reported decode errors and gave fewer frames than the container lists (a damaged or
+    /// truncated file; the frames before were yielded). Decode errors with every listed frame
+    /// decoded are a warning on stderr: ffmpeg concealed the damaged blocks.
     fn finish(&mut self, source: &VideoSource) -> Option<Result<Frame>> {
         let status = self.child.wait();
         let log = self.log.take().map(|h| h.join().unwrap_or_default());
-        let log = log.unwrap_or_default();
+        let (log, last_error_at) = log.unwrap_or_default();
         let corrupt = |detail: String| {
             Some(Err(VideoError::Corrupt {
                 path: source.path.clone(),
@@ -179,6 +185,28 @@ impl FfmpegReader {
             return corrupt(format!("no frame could be decoded ({})", log.join(" | ")));
         }
         if !log.is_empty() {
+            let expected = match self.range.end {
+                Some(end) => Some(end.saturating_sub(self.range.start)),
+                None => source
+                    .info
+                    .estimated_frames()
+                    .map(|n| (n as usize).saturating_sub(self.range.start)),
+            };
+            // The decoder runs a few frames ahead of the log's frame count.
+            let before_the_end = last_error_at + CONCEALED_MARGIN <= self.yielded;
+            if before_the_end && expected.is_some_and(|n| n > 0 && self.yielded >= n) {
+                // Damaged blocks inside complete frames, away from the end: ffmpeg conceals
+                // them, and refusing the clip would be stricter than its user wants. A cut
+                // file (an MPEG-PS one lists the shorter length) fails at its end: an error.
+                eprintln!(
+                    "warning: {}: ffmpeg reported decode errors but decoded all {} frames \
+                     (damaged blocks concealed): {}",
+                    source.path.display(),
+                    self.yielded,
+                    log.join(" | ")
+                );
+                return None;
+            }
             let listed = source
                 .info
                 .n_frames
@@ -197,7 +225,7 @@ impl FfmpegReader {
         let _ = self.child.kill();
         let _ = self.child.wait();
         let log = self.log.take().map(|h| h.join().unwrap_or_default());
-        let log = log.unwrap_or_default().join(" | ");
+        let log = log.unwrap_or_default().0.join(" | ");
         VideoError::Corrupt {
             path: source.path.clone(),
             detail: format!("{detail} ({log})"),
@@ -238,7 +266,13 @@ fn read_full(r: &mut impl Read, buf: &mut [u8]) -> std::io::Result<usize> {
 /// Parses ffmpeg's log (`-loglevel level+...`): sends each `showinfo` frame's pts_time (None
 /// when it has none) and returns the last error messages.
 pub(super) fn read_log(stderr: impl Read, times: mpsc::Sender<Option<f64>>) -> Vec<String> {
+    read_log_counted(stderr, times).0
+}
+
+/// [`read_log`], also returning how many frames `showinfo` had logged at the last error.
+fn read_log_counted(stderr: impl Read, times: mpsc::Sender<Option<f64>>) -> (Vec<String>, usize) {
     let mut errors: Vec<String> = Vec::new();
+    let (mut shown, mut last_error_at) = (0, 0);
     let mut reader = BufReader::new(stderr);
     let mut line = Vec::new();
     while reader.read_until(b'\n', &mut line).unwrap_or(0) > 0 {
@@ -248,13 +282,15 @@ pub(super) fn read_log(stderr: impl Read, times: mpsc::Sender<Option<f64>>) -> V
             if let (true, Some(at)) = (text.contains(" n:"), text.find("pts_time:")) {
                 let value = text[at + 9..].split_whitespace().next().unwrap_or("");
                 let _ = times.send(value.parse::<f64>().ok());
+                shown += 1;
             }
         } else if text.contains("[error] ") || text.contains("[fatal] ") {
             errors.push(text.replace("[error] ", "").replace("[fatal] ", ""));
+            last_error_at = shown;
             if errors.len() > 4 {
                 errors.remove(0);
             }
         }
     }
-    errors
+    (errors, last_error_at)
 }
