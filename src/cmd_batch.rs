@@ -35,6 +35,10 @@ pub struct BatchArgs {
     /// share one shape, and their FSP are comparable.
     #[arg(long, value_name = "S.json")]
     pub subject: Option<PathBuf>,
+    /// Re-pose and re-texture each video's subject on its first frame with a face (found by
+    /// fsp), keeping the shape, as `fsp track --repose` does; for videos without landmarks.
+    #[arg(long)]
+    pub repose: bool,
     /// Renderer, as for `fsp track`.
     #[arg(long, value_enum, default_value_t = BackendArg::Auto)]
     pub backend: BackendArg,
@@ -230,14 +234,23 @@ fn panic_text(p: &(dyn std::any::Any + Send)) -> String {
 
 /// Tracks one item as `fsp track` does, writing `out`/NAME.csv and NAME.json; `subject` is used
 /// when the item has none. Never panics: failures (panics included) become a `failed` row.
-pub fn track_item(item: &Item, out: &Path, subject: Option<&Path>, backend: BackendArg) -> Row {
+/// `repose`: as `fsp track --repose` (ignored for an item without a subject).
+pub fn track_item(
+    item: &Item,
+    out: &Path,
+    subject: Option<&Path>,
+    repose: bool,
+    backend: BackendArg,
+) -> Row {
     let csv = out.join(format!("{}.csv", item.name));
+    let subject = item
+        .subject
+        .clone()
+        .or_else(|| subject.map(Path::to_path_buf));
     let args = TrackArgs {
         landmarks: item.landmarks.clone(),
-        subject: item
-            .subject
-            .clone()
-            .or_else(|| subject.map(Path::to_path_buf)),
+        repose: repose && subject.is_some(),
+        subject,
         backend,
         ..TrackArgs::defaults(
             item.video.clone(),
@@ -381,7 +394,7 @@ pub fn run(a: BatchArgs) -> Result<()> {
                 let Some(i) = queue.lock().expect("queue").pop_front() else {
                     break;
                 };
-                let row = track_item(&items[i], &a.out, a.subject.as_deref(), a.backend);
+                let row = track_item(&items[i], &a.out, a.subject.as_deref(), a.repose, a.backend);
                 if row.status == "failed" {
                     bar.println(format!("{}: {}", items[i].video.display(), row.error));
                 }

@@ -74,6 +74,11 @@ pub struct TrackArgs {
     /// re-textured on this clip's adaptation frame, keeping its shape.
     #[arg(long, value_name = "S.json")]
     pub subject: Option<PathBuf>,
+    /// With --subject and without --landmarks: find the face on the adaptation frame and
+    /// re-pose and re-texture the subject there, keeping its shape (clips of one speaker
+    /// recorded apart). Without it the clip starts from the subject's saved pose and texture.
+    #[arg(long, requires = "subject")]
+    pub repose: bool,
     /// Frame to adapt on (default: the first tracked frame, `--start`).
     #[arg(long, value_name = "N")]
     pub adapt_frame: Option<usize>,
@@ -125,6 +130,7 @@ impl TrackArgs {
             video,
             landmarks: None,
             subject: None,
+            repose: false,
             adapt_frame: None,
             face: 0,
             out,
@@ -298,7 +304,7 @@ pub(crate) fn track(a: &TrackArgs) -> Result<TrackOutcome> {
     let mut adapt_frame = a.adapt_frame.unwrap_or(a.start);
     let mut lpath = a.landmarks.clone().unwrap_or_default();
     let finder = crate::cmd_landmarks::finder()?;
-    if landmarks.is_none() && a.subject.is_none() {
+    if landmarks.is_none() && (a.subject.is_none() || a.repose) {
         // Find the face automatically on the first frame that shows one.
         let (frame, l) = crate::cmd_landmarks::first_face(
             &finder,

@@ -14,4 +14,7 @@ echo "== the Python package: wheel into .venv (crates/fsp-py), pytest"
 rc=0; .venv/bin/python -m pytest -q crates/fsp-py/tests || rc=$?
 # pytest exits 5 when it collected no tests: a failure too.
 [ "$rc" -eq 0 ] || { echo "error: pytest failed (exit code $rc)" >&2; exit 1; }
+echo "== the evaluation's CI subset (eval/run.sh --ci: 7 GRID clips, fsp beside MediaPipe, AUC floors)"
+bash eval/run.sh --ci > target/eval-ci.log 2>&1 || { tail -40 target/eval-ci.log >&2; echo "error: eval/run.sh --ci failed (log: target/eval-ci.log)" >&2; exit 1; }
+grep -A7 "^| test " target/eval-ci/benchmarks.md; tail -1 target/eval-ci.log
 echo "== all checks passed in $(( $(date +%s) - start )) s"

@@ -93,7 +93,7 @@ fn item(
 /// Tracks one video exactly as ``fsp batch`` does, writing OUT/NAME.csv and NAME.json; returns
 /// its summary row (a failure is a row with status "failed", not an exception).
 #[pyfunction]
-#[pyo3(signature = (video, name, out, landmarks=None, subject=None, backend="auto"))]
+#[pyo3(signature = (video, name, out, landmarks=None, subject=None, backend="auto", repose=false))]
 pub fn batch_track<'py>(
     py: Python<'py>,
     video: PathBuf,
@@ -102,10 +102,11 @@ pub fn batch_track<'py>(
     landmarks: Option<PathBuf>,
     subject: Option<PathBuf>,
     backend: &str,
+    repose: bool,
 ) -> PyResult<Bound<'py, PyDict>> {
     let backend = BackendArg::from(crate::track::parse_backend(backend)?);
     let it = item(video, name, landmarks, None);
-    let row = py.detach(|| track_item(&it, &out, subject.as_deref(), backend));
+    let row = py.detach(|| track_item(&it, &out, subject.as_deref(), repose, backend));
     row_dict(py, &row)
 }
 

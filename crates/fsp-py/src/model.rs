@@ -145,6 +145,51 @@ impl PySpeechModel {
         Ok(rows(py, &x))
     }
 
+    /// The model's points for the landmarks of ``scheme`` on X(a) (default: the mean shape):
+    /// (k, 3) float32 in mm, NaN rows for landmarks the model has no counterpart of. They are
+    /// linear in ``a``, so ``landmark_points(s, e_k) - landmark_points(s)`` is mode k's basis
+    /// there (how a fit of the landmarks with more modes than the tracker's is set up).
+    ///
+    /// >>> model = fsp.SpeechModel.default()
+    /// >>> model.landmark_points("mediapipe468").shape
+    /// (468, 3)
+    #[pyo3(signature = (scheme, a=None))]
+    fn landmark_points<'py>(
+        &self,
+        py: Python<'py>,
+        scheme: &str,
+        a: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, PyArray2<f32>>> {
+        let m = &self.inner;
+        let Some(map) = m.landmark_map(scheme) else {
+            return Err(errors::value(format!(
+                "the model has no landmarks of scheme {scheme:?}; use one of {:?}",
+                m.landmarks.iter().map(|l| &l.0).collect::<Vec<_>>()
+            )));
+        };
+        let k = if scheme == "mediapipe468" {
+            468
+        } else {
+            map.len()
+        };
+        let a: Vec<f32> = match a {
+            Some(a) => vec_upto(a, "a", m.n_modes())?
+                .into_iter()
+                .map(|v| v as f32)
+                .collect(),
+            None => Vec::new(),
+        };
+        let shape = py.detach(|| m.shape(&a));
+        let x: Vec<[f32; 3]> = map[..k]
+            .iter()
+            .map(|sp| match sp {
+                Some(sp) => m.surface_point(&shape, sp),
+                None => [f32::NAN; 3],
+            })
+            .collect();
+        Ok(rows(py, &x))
+    }
+
     fn __repr__(&self) -> String {
         format!(
             "SpeechModel(id={:?}, {} vertices, modes {:?})",

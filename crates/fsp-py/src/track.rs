@@ -6,15 +6,16 @@ use std::sync::Arc;
 use fsp_core::camera::Pose;
 use fsp_core::landmarks::Landmarks;
 use fsp_core::SpeechModel;
-use fsp_track::output::{write_csv, FrameRecord, CSV_COLUMNS};
+use fsp_track::output::{read_csv, read_json, write_csv, FrameRecord, CSV_COLUMNS};
 use fsp_track::photometric::JacobianMode;
 use fsp_track::pipeline::{
-    check_landmark_size, landmarks_file_relocator, make_backend, track_source, BackendKind,
-    Relocator, SubjectFile, TrackSummary,
+    check_landmark_size, landmarks_file_relocator, make_backend, project_landmarks, track_source,
+    BackendKind, Relocator, SubjectFile, TrackSummary,
 };
 use fsp_track::tracker::{auto_downscale, FrameResult, Tracker, TrackerOptions};
 use fsp_track::video::{FrameRange, VideoSource};
-use numpy::{PyArray1, PyArray2};
+use numpy::ndarray::Array3;
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
@@ -599,6 +600,80 @@ impl PyTrack {
             }
         }
         Ok(d)
+    }
+
+    /// Reads a CSV written by ``fsp track`` (or :meth:`to_csv`) or its JSON (by extension).
+    ///
+    /// >>> track = fsp.Track.load("out/bbaf2n.csv")            # doctest: +SKIP
+    #[staticmethod]
+    fn load(py: Python<'_>, path: PathBuf) -> PyResult<Self> {
+        let json = path
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("json"));
+        let records = py
+            .detach(|| {
+                if json {
+                    read_json(&path).map(|(_, r)| r)
+                } else {
+                    read_csv(&path)
+                }
+            })
+            .map_err(errors::output)?;
+        let summary = TrackSummary {
+            frames: records.len(),
+            lost: records.iter().filter(|r| r.is_lost()).count(),
+            reinitialised: 0,
+        };
+        Ok(PyTrack {
+            records,
+            summary,
+            backend: "file".to_string(),
+        })
+    }
+
+    /// The landmarks of ``scheme`` (``"mediapipe468"``, ``"mediapipe478"``, ``"multipie68"``)
+    /// projected from ``subject``'s model at each frame's FSP and pose: an (n, k, 2) float64
+    /// array of pixels, NaN on lost frames and for points the model has no counterpart of.
+    /// The fitted model read as a landmark detector, comparable point by point with one.
+    #[pyo3(signature = (subject, scheme="mediapipe468"))]
+    fn landmarks<'py>(
+        &self,
+        py: Python<'py>,
+        subject: PyRef<'_, PySubject>,
+        scheme: &str,
+    ) -> PyResult<Bound<'py, PyArray3<f64>>> {
+        let s = &subject.file.subject;
+        let model = &subject.model;
+        let Some(k) = model.landmark_map(scheme).map(|m| match scheme {
+            "mediapipe468" => 468,
+            _ => m.len(),
+        }) else {
+            return Err(value(format!(
+                "the model has no landmarks of scheme {scheme:?}; use one of {:?}",
+                model.landmarks.iter().map(|l| &l.0).collect::<Vec<_>>()
+            )));
+        };
+        let out = py.detach(|| {
+            let mut out = Array3::<f64>::from_elem((self.records.len(), k, 2), f64::NAN);
+            for (i, r) in self.records.iter().enumerate() {
+                if r.is_lost() {
+                    continue;
+                }
+                let pose = Pose {
+                    rotation: [r.rot_x_deg, r.rot_y_deg, r.rot_z_deg].map(f64::to_radians),
+                    translation: [r.tx, r.ty, r.tz],
+                };
+                let fsp = [r.jaw_opening, r.lip_rounding, r.lip_closure, r.lip_raising];
+                let p = project_landmarks(model, &s.mean, &fsp, &pose, &s.camera, scheme)
+                    .expect("scheme checked");
+                for (j, q) in p.iter().enumerate() {
+                    out[[i, j, 0]] = q[0];
+                    out[[i, j, 1]] = q[1];
+                }
+            }
+            out
+        });
+        Ok(out.into_pyarray(py))
     }
 
     /// Writes ``fsp track``'s CSV (atomically).

@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 import fsp
+from conftest import run_fsp
 
 
 @pytest.fixture(scope="module")
@@ -147,3 +148,53 @@ def test_long_calls_release_the_gil(seq, subject):
     # While Rust tracks, this thread keeps running (about one tick per 5 ms).
     assert done["s"] > 0.2
     assert ticks > 0.3 * done["s"] / 0.005, (ticks, done)
+
+
+def test_track_load_reads_back_csv_and_json(tmp_path, track, synth_dir):
+    path = tmp_path / "t.csv"
+    track.to_csv(path)
+    back = fsp.Track.load(path)
+    assert len(back) == len(track)
+    np.testing.assert_array_equal(back.fsp, track.fsp)
+    np.testing.assert_array_equal(back.rotation, track.rotation)
+    # The CLI's CSV and JSON of one run read back to the same track.
+    video, lm = synth_dir / "video.mp4", synth_dir / "landmarks0.json"
+    run_fsp("track", video, "--landmarks", lm, "--out", tmp_path / "c.csv",
+            "--json", tmp_path / "c.json", "--end", 4, "--quiet")
+    c, j = fsp.Track.load(tmp_path / "c.csv"), fsp.Track.load(tmp_path / "c.json")
+    assert len(c) == len(j) == 4
+    np.testing.assert_allclose(j.fsp, c.fsp, rtol=1e-12)
+    with pytest.raises(fsp.OutputError, match="missing.csv"):
+        fsp.Track.load(tmp_path / "missing.csv")
+    bad = tmp_path / "bad.csv"
+    bad.write_text("frame,nothing\n1,2\n")
+    with pytest.raises(fsp.OutputError, match="bad.csv"):
+        fsp.Track.load(bad)
+
+
+def test_track_landmarks_land_on_the_truth(seq, subject, track):
+    # The synthetic truth's landmarks of frame 0 come from the full ICT mesh the generator
+    # renders, not from the tracking model: the projected track must land within a few pixels.
+    pts = track.landmarks(subject, seq.landmark_scheme)
+    assert pts.shape == (len(track), len(seq.landmarks), 2)
+    err = np.linalg.norm(pts[0] - seq.landmarks, axis=1)
+    assert np.nanmedian(err) < 3.0, np.nanmedian(err)
+    # They move with the track: frame 0 and the last frame differ.
+    assert np.nanmax(np.abs(pts[-1] - pts[0])) > 0.1
+    with pytest.raises(ValueError, match="no landmarks of scheme"):
+        track.landmarks(subject, "dlib5")
+
+
+def test_landmark_points_are_linear_in_the_modes(model):
+    mu = model.landmark_points("mediapipe468")
+    assert mu.shape == (468, 3) and not np.isnan(mu).any()
+    e0 = model.landmark_points("mediapipe468", [1.0])
+    two = model.landmark_points("mediapipe468", [2.0, 0.0, -1.0])
+    e2 = model.landmark_points("mediapipe468", [0.0, 0.0, 1.0])
+    np.testing.assert_allclose(two, mu + 2 * (e0 - mu) - (e2 - mu), atol=1e-3)
+    # The jaw mode moves the chin (152) down (+y: the model's y axis points down), the
+    # forehead (10) hardly.
+    assert (e0 - mu)[152, 1] > 1.0 and abs((e0 - mu)[10, 1]) < 0.1
+    assert model.landmark_points("multipie68").shape == (68, 3)
+    with pytest.raises(ValueError, match="no landmarks of scheme"):
+        model.landmark_points("dlib5")

@@ -348,7 +348,10 @@ fn a_truncated_file_is_reported_as_corrupt() {
     let msg = result
         .expect_err("60 % of an mpg must not pass as a whole clip")
         .to_string();
-    assert!(msg.contains("cut60.mpg") && msg.contains("decode errors"), "{msg}");
+    assert!(
+        msg.contains("cut60.mpg") && msg.contains("decode errors"),
+        "{msg}"
+    );
 }
 
 #[test]

@@ -17,7 +17,13 @@ On real video, fsp finds the face and its landmarks itself (``fsp.landmarks``,
 The ``fsp`` command installed with the package is the Rust CLI (``fsp --help``).
 """
 
-from ._fsp import (
+import os as _os
+
+# Mesa's device-select Vulkan layer prints "error: XDG_RUNTIME_DIR is invalid ..." on headless
+# machines while ordering GPUs; fsp picks its adapter itself (WGPU_BACKEND, WGPU_ADAPTER_NAME).
+_os.environ.setdefault("NODEVICE_SELECT", "1")
+
+from ._fsp import (  # noqa: E402
     CSV_COLUMNS,
     AdaptError,
     Fit,

@@ -25,23 +25,25 @@ from . import _fsp
 __all__ = ["track_paths"]
 
 
-def _track(video, name, out, landmarks, subject, backend):
+def _track(video, name, out, landmarks, subject, backend, repose):
     # Runs in a Ray worker.
     from fsp import _fsp as native
 
     return native.batch_track(video, name, out, landmarks=landmarks, subject=subject,
-                              backend=backend)
+                              backend=backend, repose=repose)
 
 
 def track_paths(paths, out, *, landmarks=None, subjects=None, subject=None, backend="auto",
-                overwrite=False, num_cpus=1, progress=True):
+                repose=False, overwrite=False, num_cpus=1, progress=True):
     """Tracks every video of ``paths`` as Ray tasks; returns the summary rows (dicts with the
     columns of summary.csv), in input order.
 
     ``paths``: a list of video paths, or the path of a manifest (a CSV with a ``video`` column
     and optional ``landmarks``/``subject`` columns, or a folder of videos) as ``fsp batch``
     reads it. ``landmarks`` / ``subjects``: per-video lists (None for none) for a list of
-    paths. ``subject``: a subject file for every video without its own. ``overwrite``: track
+    paths. ``subject``: a subject file for every video without its own. ``repose``: re-pose
+    and re-texture each video's subject on its first frame with a face, keeping the shape
+    (``fsp batch --repose``). ``overwrite``: track
     again videos whose results exist. Needs ``ray.init()`` first (it is called with defaults
     when Ray is not initialised).
     """
@@ -66,7 +68,8 @@ def track_paths(paths, out, *, landmarks=None, subjects=None, subject=None, back
         if earlier is not None:
             rows[i] = earlier
             continue
-        ref = task.remote(video, name, out, lm, subj if subj is not None else subject, backend)
+        ref = task.remote(video, name, out, lm, subj if subj is not None else subject, backend,
+                          repose)
         pending[ref] = i
     _fsp.batch_write_summary(out, [r for r in rows if r is not None])
     t0, total, finished = time.time(), len(pending), 0

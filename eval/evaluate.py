@@ -1,0 +1,552 @@
+#!/usr/bin/env python3
+"""fsp on real speech, side by side with MediaPipe: word-level phonetic discrimination (ROC AUC),
+model fidelity, landmark agreement, speed and memory. One run prints the whole table and writes
+it as Markdown.
+
+Usage (eval/run.sh sets up both Pythons and calls this):
+    evaluate.py --mp-python .venv-eval/bin/python --task face_landmarker.task
+                [--grid DIR ...] [--video FILE ...] [--clips N | --ci eval/ci.json]
+                [--work DIR] [--out docs/benchmarks.md] [--jobs N] [--speed-clips N]
+
+--grid DIR: a folder of GRID clips of one speaker (``video/*.mpg`` + ``align/*.align``, or the
+clips and .align files side by side); repeat it for more speakers. Each speaker's clips are
+tracked with one subject, adapted on frame 0 of its first clip (sorted by name) and re-posed on
+each clip's first frame (``fsp batch --subject S --repose``). --video FILE: a video without
+alignments (fidelity, agreement and speed only), tracked on its own.
+
+Runs in a Python with numpy and fsp (the fsp-speech wheel); MediaPipe runs in --mp-python
+(mediapipe==0.10.21) through eval/mp_worker.py. Tracking results and MediaPipe outputs are
+cached under --work, so a second run only recomputes the tables.
+"""
+
+import argparse
+import csv
+import datetime
+import json
+import os
+import platform
+import re
+import shutil
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.dirname(HERE)
+
+# --- word classes (eval/README.md gives the phonetics) -------------------------------------
+LETTERS_NO_LABIAL = list("acdeghijklnoqrstuxyz")
+BILABIAL = {"bin", "blue", "by", "place", "please", "b", "p"}
+NO_LABIAL = {"lay", "set", "green", "red", "white", "at", "in", "with", "again", "now", "soon",
+             "zero", "one", "two", "three", "six", "eight", "nine", *LETTERS_NO_LABIAL}
+LABIODENTAL = {"four", "five", "v"}
+ROUNDED = {"two", "blue", "q", "u", "soon", "o"}
+SPREAD = {"three", "green", "please", "e", "b", "c", "d", "g", "p", "t", "v", "bin", "in"}
+OPEN = {"at", "by", "i", "five", "nine", "white", "y", "now", "r"}
+CLOSE = {"three", "green", "e", "please", "b", "c", "d", "g", "p", "t", "v", "two", "blue", "q",
+         "u", "soon", "bin", "in"}
+# name: (positives, negatives, window, fsp signal)
+TESTS = {
+    "closure": (BILABIAL, NO_LABIAL, "onset", "lip_closure"),
+    "labiodental": (LABIODENTAL, BILABIAL, "onset", "lip_raising"),
+    "rounding": (ROUNDED, SPREAD, "middle", "lip_rounding"),
+    "jaw": (OPEN, CLOSE, "middle", "jaw_opening"),
+}
+TARGETS = {"closure": 0.90, "labiodental": 0.80, "rounding": 0.85, "jaw": 0.85}
+FSP = ["jaw_opening", "lip_rounding", "lip_closure", "lip_raising"]
+SKIP_WORDS = {"sil", "sp"}
+
+# MediaPipe FaceMesh indices.
+LIPS = [61, 146, 91, 181, 84, 17, 314, 405, 321, 375, 291, 409, 270, 269, 267, 0, 37, 39, 40,
+        185, 78, 95, 88, 178, 87, 14, 317, 402, 318, 324, 308, 415, 310, 311, 312, 13, 82, 81,
+        80, 191]
+EYES = (33, 263)
+
+
+def log(msg):
+    print(msg, file=sys.stderr, flush=True)
+
+
+# --- data -----------------------------------------------------------------------------------
+def grid_clips(folder):
+    """[(name, video, align)] of a GRID speaker folder."""
+    vdir = os.path.join(folder, "video") if os.path.isdir(os.path.join(folder, "video")) else folder
+    adir = os.path.join(folder, "align") if os.path.isdir(os.path.join(folder, "align")) else folder
+    out = []
+    for f in sorted(os.listdir(vdir)):
+        stem, ext = os.path.splitext(f)
+        if ext.lower() not in (".mpg", ".mp4", ".mov", ".avi", ".mkv"):
+            continue
+        al = os.path.join(adir, stem + ".align")
+        if os.path.exists(al):
+            out.append((stem, os.path.join(vdir, f), al))
+    if not out:
+        sys.exit(f"error: {folder}: no clip with a matching .align file (expected video/NAME.mpg"
+                 " and align/NAME.align, or both side by side)")
+    return out
+
+
+def read_align(path):
+    """[(start_s, end_s, word)] without sil/sp (GRID times: 1/1000 of a 25 fps frame)."""
+    words = []
+    with open(path) as f:
+        for n, line in enumerate(f, 1):
+            parts = line.split()
+            if not parts:
+                continue
+            if len(parts) != 3:
+                sys.exit(f"error: {path}:{n}: expected 'start end word', got {line.strip()!r}")
+            s, e, w = int(parts[0]) / 25000.0, int(parts[1]) / 25000.0, parts[2].lower()
+            if w not in SKIP_WORDS:
+                words.append((s, e, w))
+    return words
+
+
+def window_frames(t, start, end, kind):
+    """Indices of frames (times t) in a word's scoring window."""
+    if kind == "onset":
+        lo, hi = start - 0.060, start + 0.100
+    else:
+        d = end - start
+        lo, hi = start + 0.2 * d, end - 0.2 * d
+    idx = np.nonzero((t >= lo - 1e-9) & (t <= hi + 1e-9))[0]
+    if idx.size == 0:  # a window shorter than a frame: the nearest frame
+        idx = np.array([int(np.argmin(np.abs(t - 0.5 * (lo + hi))))])
+    return idx
+
+
+def auc(pos, neg):
+    """ROC AUC of scores pos against neg (ties count half)."""
+    pos, neg = np.asarray(pos, float), np.asarray(neg, float)
+    if pos.size == 0 or neg.size == 0:
+        return float("nan")
+    gt = (pos[:, None] > neg[None, :]).sum()
+    eq = (pos[:, None] == neg[None, :]).sum()
+    return float((gt + 0.5 * eq) / (pos.size * neg.size))
+
+
+# --- running the two systems ------------------------------------------------------------------
+def run_fsp_batch(fsp_bin, speakers, videos, work, jobs):
+    """Tracks every clip with `fsp batch`; returns {name: csv path}."""
+    out = os.path.join(work, "fsp")
+    os.makedirs(out, exist_ok=True)
+    rows = []
+    for k, clips in enumerate(speakers):
+        subject = os.path.join(work, f"speaker{k}.json")
+        if not os.path.exists(subject):
+            log(f"adapting speaker {k} on frame 0 of {clips[0][1]}")
+            subprocess.run([fsp_bin, "adapt", clips[0][1], "--out", subject], check=True,
+                           stdout=subprocess.DEVNULL)
+        rows += [(v, subject) for _, v, _ in clips]
+    rows += [(v, "") for v in videos]
+    manifest = os.path.join(work, "manifest.csv")
+    with open(manifest, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["video", "subject"])
+        w.writerows([os.path.abspath(v), os.path.abspath(s) if s else ""] for v, s in rows)
+    cmd = [fsp_bin, "batch", manifest, "--out", out, "--repose", "--jobs", str(jobs)]
+    log(f"tracking {len(rows)} videos: {' '.join(cmd)}")
+    r = subprocess.run(cmd)
+    summary = {}
+    with open(os.path.join(out, "summary.csv")) as f:
+        for row in csv.DictReader(f):
+            summary[os.path.splitext(os.path.basename(row["video"]))[0]] = row
+    if r.returncode not in (0, 1):
+        sys.exit(f"error: fsp batch exited with {r.returncode}")
+    return out, summary
+
+
+def run_mediapipe(mp_python, task, video, cache):
+    if not os.path.exists(cache):
+        cmd = [mp_python, os.path.join(HERE, "mp_worker.py"), video, "--facemesh",
+               "--landmarker", task, "--out", cache + ".tmp.npz"]
+        r = subprocess.run(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        if r.returncode != 0:
+            sys.exit(f"error: MediaPipe failed on {video}:\n{r.stderr[-2000:]}")
+        os.replace(cache + ".tmp.npz", cache)
+    d = np.load(cache)
+    return {k: d[k] for k in d.files}
+
+
+def timed(cmd):
+    """Runs cmd; (wall seconds, peak RSS MiB of the process, stdout)."""
+    t0 = time.perf_counter()
+    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    out = p.stdout.read()
+    _, status, ru = os.wait4(p.pid, 0)
+    wall = time.perf_counter() - t0
+    p.returncode = os.waitstatus_to_exitcode(status)
+    if p.returncode != 0:
+        sys.exit(f"error: {' '.join(cmd)} exited with {p.returncode}")
+    return wall, ru.ru_maxrss / 1024.0, out
+
+
+def speed_runs(fsp_bin, mp_python, task, clips, work):
+    """Whole-process ms per frame and peak memory, the systems alternating clip by clip."""
+    rows = []
+    for name, video, n_frames in clips:
+        tmp = os.path.join(work, "speed")
+        os.makedirs(tmp, exist_ok=True)
+        res = {}
+        wall, rss, _ = timed([fsp_bin, "track", video, "--out", os.path.join(tmp, name + ".csv"),
+                              "--quiet"])
+        res["fsp track"] = (wall, rss, None)
+        for kind, args in (("MediaPipe FaceMesh", ["--facemesh"]),
+                           ("MediaPipe FaceLandmarker", ["--landmarker", task])):
+            wall, rss, out = timed([mp_python, os.path.join(HERE, "mp_worker.py"), video] + args)
+            info = json.loads(out.strip().splitlines()[-1])
+            inner = info["facemesh_s"] if "--facemesh" in args else info["landmarker_s"]
+            res[kind] = (wall, rss, inner / max(info["frames"], 1))
+        rows.append((name, n_frames, res))
+    return rows
+
+
+# --- signals ----------------------------------------------------------------------------------
+def read_track(path):
+    with open(path) as f:
+        rows = list(csv.DictReader(f))
+    col = {k: np.array([float(r[k]) if r[k] != "" else np.nan for r in rows])
+           for k in rows[0] if k not in ("converged",)}
+    col["converged"] = np.array([r["converged"] == "1" for r in rows])
+    return col
+
+
+def mp_signals(mp):
+    m = mp["mesh"][:, :, :2].astype(float)
+    eye = np.linalg.norm(m[:, EYES[0]] - m[:, EYES[1]], axis=1)
+    sig = {
+        "inner-lip gap 13-14": np.linalg.norm(m[:, 13] - m[:, 14], axis=1) / eye,
+        "mouth width 61-291": np.linalg.norm(m[:, 61] - m[:, 291], axis=1) / eye,
+    }
+    for j, name in enumerate(mp["blend_names"]):
+        name = str(name)
+        if name.startswith(("mouth", "jaw", "cheekPuff")):
+            sig[name] = mp["blend"][:, j].astype(float)
+    return sig
+
+
+def word_scores(signal, t, words, test):
+    pos, neg, kind, _ = TESTS[test]
+    p, n = [], []
+    for s, e, w in words:
+        if w not in pos and w not in neg:
+            continue
+        v = signal[window_frames(t, s, e, kind)]
+        if np.all(np.isnan(v)):
+            continue
+        x = float(np.nanmax(v))
+        if w in pos:
+            p.append(x)
+        if w in neg:
+            n.append(x)
+    return p, n
+
+
+# --- model fidelity ---------------------------------------------------------------------------
+def procrustes(src, dst):
+    """Per frame similarity (s, R, t) with dst ≈ s R src + t; src (F,n,3), dst (F,n,3)."""
+    ms, md = src.mean(1, keepdims=True), dst.mean(1, keepdims=True)
+    a, b = src - ms, dst - md
+    u, sv, vt = np.linalg.svd(np.einsum("fni,fnj->fij", b, a))
+    d = np.sign(np.linalg.det(u @ vt))
+    fix = np.ones((len(d), 3))
+    fix[:, 2] = d
+    r = (u * fix[:, None, :]) @ vt
+    s = (sv * fix).sum(1) / (a ** 2).sum((1, 2))
+    t = md[:, 0] - s[:, None] * np.einsum("fij,fj->fi", r, ms[:, 0])
+    return s, r, t
+
+
+def fidelity(mesh, mu, phi):
+    """1 - residual / total variance of the 40 lip landmarks in the head's frame.
+
+    mesh: (F, 468, 3) MediaPipe pixels (x right, y down, z away from the camera); mu (468, 3)
+    and phi (k, 468, 3) the model's landmark points and mode bases (mm; also right-handed with
+    y down, so a rotation, scale and shift take one to the other). Per frame a similarity
+    pose and k mode weights are fitted to all 468 points, with one constant shape offset per
+    clip (the speaker's identity, which the model's mean does not have); the lips are then taken
+    into the head's frame (the pose undone). Returns (fidelity, frames used).
+    """
+    ok = ~np.isnan(mesh).any((1, 2))
+    L = mesh[ok].astype(float)
+    if len(L) < 3:
+        return float("nan"), 0
+    k = phi.shape[0]
+    A = phi.reshape(k, -1).T  # (468*3, k)
+    a = np.zeros((len(L), k))
+    c = np.zeros_like(mu)
+    for _ in range(15):
+        shape = mu + c + np.einsum("fk,knj->fnj", a, phi)
+        s, r, t = procrustes(shape, L)
+        P = np.einsum("fji,fnj->fni", r, L - t[:, None, :]) / s[:, None, None]  # head frame
+        c = (P - mu - np.einsum("fk,knj->fnj", a, phi)).mean(0)
+        y = (P - mu - c).reshape(len(L), -1)
+        a = np.linalg.lstsq(A, y.T, rcond=None)[0].T
+    resid = P - (mu + c + np.einsum("fk,knj->fnj", a, phi))
+    lip = P[:, LIPS]
+    total = ((lip - lip.mean(0)) ** 2).sum()
+    return float(1.0 - (resid[:, LIPS] ** 2).sum() / total), int(len(L))
+
+
+# --- the report ---------------------------------------------------------------------------------
+def machine():
+    cpu = platform.processor() or "?"
+    try:
+        with open("/proc/cpuinfo") as f:
+            m = re.search(r"model name\s*:\s*(.*)", f.read())
+            cpu = m.group(1).strip() if m else cpu
+    except OSError:
+        pass
+    return f"{platform.system()} {platform.machine()}, {cpu}, {os.cpu_count()} cores, no GPU used"
+
+
+def versions(fsp_bin, mp_python):
+    v = {}
+    v["fsp"] = subprocess.run([fsp_bin, "--version"], capture_output=True, text=True).stdout.strip()
+    try:
+        v["fsp commit"] = subprocess.run(["git", "-C", ROOT, "rev-parse", "--short", "HEAD"],
+                                         capture_output=True, text=True).stdout.strip() or "?"
+    except OSError:
+        v["fsp commit"] = "?"
+    v["mediapipe"] = subprocess.run(
+        [mp_python, "-c", "import mediapipe; print(mediapipe.__version__)"],
+        capture_output=True, text=True).stdout.strip()
+    v["python"] = platform.python_version()
+    ff = subprocess.run(["ffmpeg", "-version"], capture_output=True, text=True).stdout
+    v["ffmpeg"] = ff.split("\n")[0].replace("ffmpeg version ", "").split(" ")[0]
+    return v
+
+
+def fmt(x, d=3):
+    return "—" if x is None or (isinstance(x, float) and np.isnan(x)) else f"{x:.{d}f}"
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--grid", action="append", default=[], metavar="DIR",
+                    help="GRID clips of one speaker (repeat for more speakers)")
+    ap.add_argument("--video", action="append", default=[], metavar="FILE",
+                    help="a video without alignments (fidelity, agreement, speed)")
+    ap.add_argument("--clips", type=int, help="only the first N clips of each speaker")
+    ap.add_argument("--ci", metavar="JSON", help="CI subset: clips and AUC floors from this file")
+    ap.add_argument("--mp-python", required=True, help="a Python with mediapipe==0.10.21")
+    ap.add_argument("--task", required=True, help="face_landmarker.task")
+    ap.add_argument("--fsp", default=os.path.join(ROOT, "target", "debug", "fsp"))
+    ap.add_argument("--work", default=os.path.join(ROOT, "target", "eval"))
+    ap.add_argument("--out", help="write the report (Markdown) here")
+    ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
+    ap.add_argument("--speed-clips", type=int, default=2,
+                    help="GRID clips (plus each --video) timed whole-process")
+    a = ap.parse_args()
+    import fsp
+
+    for p in (a.fsp, a.mp_python, a.task):
+        if not os.path.exists(p):
+            sys.exit(f"error: {p} does not exist (eval/run.sh builds and downloads what is needed)")
+    floors = None
+    if a.ci:
+        with open(a.ci) as f:
+            ci = json.load(f)
+        floors = ci["floors"]
+    if not a.grid:
+        sys.exit("error: give at least one --grid DIR of GRID clips with .align files")
+    speakers = []
+    for g in a.grid:
+        clips = grid_clips(g)
+        if a.ci:
+            clips = [c for c in clips if c[0] in set(ci["clips"])]
+            if not clips:
+                sys.exit(f"error: {g}: none of the CI clips {ci['clips']} is there")
+        elif a.clips:
+            clips = clips[: a.clips]
+        speakers.append(clips)
+    if a.ci and os.path.isdir(a.work):
+        shutil.rmtree(a.work)  # the CI subset always tracks afresh: nothing cached may hide a drop
+    os.makedirs(a.work, exist_ok=True)
+    t_start = time.time()
+
+    # 1. fsp tracks everything (cached: fsp batch resumes).
+    out_dir, summary = run_fsp_batch(a.fsp, speakers, a.video, a.work, a.jobs)
+
+    # 2. MediaPipe on every clip (cached).
+    every = [(n, v, al) for clips in speakers for n, v, al in clips]
+    every += [(os.path.splitext(os.path.basename(v))[0], v, None) for v in a.video]
+    mp_dir = os.path.join(a.work, "mediapipe")
+    os.makedirs(mp_dir, exist_ok=True)
+    mp = {}
+    for i, (n, v, _) in enumerate(every):
+        if i % 10 == 0:
+            log(f"MediaPipe: {i}/{len(every)}")
+        mp[n] = run_mediapipe(a.mp_python, a.task, v, os.path.join(mp_dir, n + ".npz"))
+
+    # 3. Word-level discrimination.
+    failed = [n for n, *_ in every if summary.get(n, {}).get("status", "failed") == "failed"]
+    scores = {t: {"fsp": ([], [])} for t in TESTS}
+    n_words = 0
+    for spk, clips in enumerate(speakers):
+        for n, v, al in clips:
+            if n in failed:
+                continue
+            tr = read_track(os.path.join(out_dir, n + ".csv"))
+            words = read_align(al)
+            n_words += len(words)
+            t = tr["time_s"]
+            sig = mp_signals(mp[n])
+            f = len(t)
+            tm = np.arange(len(mp[n]["mesh"])) / float(mp[n]["fps"])
+            for test, (_, _, _, fname) in TESTS.items():
+                p, q = word_scores(tr[fname], t[:f], words, test)
+                scores[test]["fsp"][0].extend(p)
+                scores[test]["fsp"][1].extend(q)
+                for sname, s in sig.items():
+                    d = scores[test].setdefault(sname, ([], []))
+                    p, q = word_scores(s, tm, words, test)
+                    d[0].extend(p)
+                    d[1].extend(q)
+    disc = {}
+    for test in TESTS:
+        fs = auc(*scores[test]["fsp"])
+        best = (None, -1.0, "+")
+        for sname, (p, q) in scores[test].items():
+            if sname == "fsp":
+                continue
+            for sign, val in (("+", auc(p, q)), ("−", auc([-x for x in p], [-x for x in q]))):
+                if not np.isnan(val) and val > best[1]:
+                    best = (sname, val, sign)
+        gap = next(((p, q) for s, (p, q) in scores[test].items() if s == "inner-lip gap 13-14"))
+        disc[test] = {"fsp": fs, "n_pos": len(scores[test]["fsp"][0]),
+                      "n_neg": len(scores[test]["fsp"][1]), "best": best,
+                      "gap": max(auc(*gap), auc([-x for x in gap[0]], [-x for x in gap[1]]))}
+
+    # 4. Fidelity (MediaPipe landmarks fitted by the model, 4 and 6 modes) and agreement.
+    model = fsp.SpeechModel.default()
+    mu = model.landmark_points("mediapipe468").astype(float)
+    phi = np.stack([model.landmark_points("mediapipe468", np.eye(model.n_modes)[k]) - mu
+                    for k in range(model.n_modes)]).astype(float)
+    groups = {"GRID": [n for clips in speakers for n, *_ in clips if n not in failed]}
+    for v in a.video:
+        n = os.path.splitext(os.path.basename(v))[0]
+        if n not in failed:
+            groups[n] = [n]
+    fid, agree = {}, {}
+    subjects = {}
+    for g, names in groups.items():
+        num = {4: 0.0, 6: 0.0}
+        dists = []
+        for n in names:
+            mesh = mp[n]["mesh"]
+            for k in (4, 6):
+                f, used = fidelity(mesh, mu, phi[:k])
+                num[k] += f * used
+            num.setdefault("frames", 0)
+            num["frames"] += int((~np.isnan(mesh).any((1, 2))).sum())
+            meta = json.load(open(os.path.join(out_dir, n + ".json")))["meta"]
+            sfile = meta["subject"].get("file")
+            if sfile:
+                subj = subjects.setdefault(sfile, fsp.Subject.load(sfile))
+            else:  # tracked on its own: the subject it adapted, re-made from the same frame
+                subj = fsp.adapt(None, meta["video"], frame=meta["subject"]["adapted_on"]["frame"])
+            tr = fsp.Track.load(os.path.join(out_dir, n + ".csv"))
+            pl = tr.landmarks(subj, "mediapipe468")[:, LIPS]
+            m = mesh[: len(pl)].astype(float)
+            eye = np.linalg.norm(m[:, EYES[0], :2] - m[:, EYES[1], :2], axis=1)
+            d = np.linalg.norm(pl - m[:, LIPS, :2], axis=2).mean(1) / eye
+            dists.extend(d[~np.isnan(d)].tolist())
+        fid[g] = {k: num[k] / max(num["frames"], 1) for k in (4, 6)}
+        agree[g] = (float(np.mean(dists)) if dists else float("nan"),
+                    float(np.percentile(dists, 95)) if dists else float("nan"), len(dists))
+
+    # 5. Speed and memory, whole process against whole process.
+    speed_list = [(n, v, len(mp[n]["mesh"])) for n, v, _ in speakers[0][: a.speed_clips]]
+    speed_list += [(os.path.splitext(os.path.basename(v))[0], v,
+                    len(mp[os.path.splitext(os.path.basename(v))[0]]["mesh"])) for v in a.video]
+    log(f"timing {len(speed_list)} clips, whole process")
+    speed = speed_runs(a.fsp, a.mp_python, a.task, speed_list, a.work)
+
+    # 6. The report.
+    ver = versions(a.fsp, a.mp_python)
+    lines = []
+    add = lines.append
+    add("# fsp on real speech, beside MediaPipe")
+    add("")
+    add(f"Written by `eval/run.sh` on {datetime.date.today().isoformat()}: "
+        f"{machine()}.  ")
+    add("Versions: " + ", ".join(f"{k} {v}" for k, v in ver.items()) + ".  ")
+    n_clips = sum(len(c) for c in speakers)
+    add(f"Data: {n_clips} GRID clips of {len(speakers)} speaker(s) ({', '.join(a.grid)}), "
+        f"{n_words} aligned words" + (f"; {', '.join(a.video)}" if a.video else "") +
+        f". Failed to track: {', '.join(failed) if failed else 'none'}. "
+        f"Whole run {time.time() - t_start:.0f} s.")
+    add("")
+    add("## Word-level phonetic discrimination (ROC AUC over words, ties count half)")
+    add("")
+    add("fsp's signal has its sign fixed by the model's convention; MediaPipe's column is its best "
+        "signal for that test over both signs (chosen on these words, which favours it).")
+    add("")
+    add("| test | words (+/−) | fsp | target | MediaPipe best signal | its AUC | MediaPipe lip gap |")
+    add("|---|---|---|---|---|---|---|")
+    for test, d in disc.items():
+        sname, val, sign = d["best"]
+        if sname is None:
+            sname, val, sign = "(no words)", float("nan"), ""
+        add(f"| {test} (`{TESTS[test][3]}`) | {d['n_pos']}/{d['n_neg']} | **{fmt(d['fsp'])}** | "
+            f"≥ {TARGETS[test]:.2f} | {sign}{sname} | {fmt(val)} | {fmt(d['gap'])} |")
+    add("")
+    add("## Model fidelity: lip-landmark variance explained (MediaPipe FaceMesh landmarks)")
+    add("")
+    add("Per frame: a similarity pose and the first k modes fitted to the 468 landmarks (one "
+        "constant identity offset per clip); the 40 lip landmarks in the head's frame; "
+        "fidelity = 1 − residual variance / variance about the clip's mean. Target: ≥ 0.80 with 4.")
+    add("")
+    add("| data | frames | 4 modes (FSP) | 6 modes |")
+    add("|---|---|---|---|")
+    for g in groups:
+        nf = sum(int((~np.isnan(mp[n]["mesh"]).any((1, 2))).sum()) for n in groups[g])
+        add(f"| {g} | {nf} | {fmt(fid[g][4])} | {fmt(fid[g][6])} |")
+    add("")
+    add("## Agreement: fsp's projected lip landmarks against MediaPipe FaceMesh's")
+    add("")
+    add("Mean distance over the 40 lip points, divided by the outer-eye-corner distance (33–263).")
+    add("")
+    add("| data | frames | mean | 95th percentile |")
+    add("|---|---|---|---|")
+    for g, (m, p95, nf) in agree.items():
+        add(f"| {g} | {nf} | {fmt(100 * m, 2)} % | {fmt(100 * p95, 2)} % |")
+    add("")
+    add("## Speed and memory, whole process against whole process")
+    add("")
+    add("Each run is one process from start to exit on one clip (decoding, model loading, face "
+        "detection and, for fsp, adaptation included), the systems alternating clip by clip. "
+        "The last column is the time inside the model's calls alone.")
+    add("")
+    add("| clip | frames | system | ms/frame | peak memory | ms/frame in calls |")
+    add("|---|---|---|---|---|---|")
+    for name, nf, res in speed:
+        for kind, (wall, rss, inner) in res.items():
+            add(f"| {name} | {nf} | {kind} | {1000 * wall / nf:.1f} | {rss:.0f} MiB | "
+                f"{fmt(1000 * inner, 1) if inner is not None else '—'} |")
+    add("")
+    report = "\n".join(lines) + "\n"
+    print(report)
+    if a.out:
+        os.makedirs(os.path.dirname(os.path.abspath(a.out)), exist_ok=True)
+        with open(a.out + ".tmp", "w") as f:
+            f.write(report)
+        os.replace(a.out + ".tmp", a.out)
+        log(f"wrote {a.out}")
+    with open(os.path.join(a.work, "results.json"), "w") as f:
+        json.dump({"auc": {t: d["fsp"] for t, d in disc.items()},
+                   "mediapipe_best": {t: d["best"] for t, d in disc.items()},
+                   "fidelity": fid, "agreement": agree}, f, indent=1)
+    if floors:
+        low = [f"{t}: AUC {disc[t]['fsp']:.3f} < floor {fl}" for t, fl in floors.items()
+               if not disc[t]["fsp"] >= fl]
+        if low:
+            sys.exit("error: the evaluation fell below its floors (eval/ci.json): " + "; ".join(low))
+        log("all AUCs at or above their floors in " + a.ci)
+
+
+if __name__ == "__main__":
+    main()
