@@ -304,7 +304,8 @@ def machine():
 
 def versions(fsp_bin, mp_python):
     v = {}
-    v["fsp"] = subprocess.run([fsp_bin, "--version"], capture_output=True, text=True).stdout.strip()
+    v["fsp"] = subprocess.run([fsp_bin, "--version"], capture_output=True,
+                              text=True).stdout.strip().removeprefix("fsp ")
     try:
         v["fsp commit"] = subprocess.run(["git", "-C", ROOT, "rev-parse", "--short", "HEAD"],
                                          capture_output=True, text=True).stdout.strip() or "?"
