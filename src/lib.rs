@@ -79,10 +79,28 @@ where
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            eprintln!("error: {}", error_text(&e));
             ExitCode::from(1)
         }
     }
+}
+
+/// `e` and its causes joined by ": " (as `{e:#}`), leaving out a cause whose text the message
+/// already holds: most of fsp's errors print their source and also return it from `source()`,
+/// and `{e:#}` then repeats it.
+pub fn error_text(e: &anyhow::Error) -> String {
+    let mut text = String::new();
+    for cause in e.chain() {
+        let s = cause.to_string();
+        if text.contains(&s) {
+            continue;
+        }
+        if !text.is_empty() {
+            text.push_str(": ");
+        }
+        text.push_str(&s);
+    }
+    text
 }
 
 /// Writes a PNG atomically (through `fsp_track::output::write_atomic`).
@@ -101,6 +119,29 @@ pub(crate) fn save_png_atomic(
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn error_text_prints_each_cause_once() {
+        /// Prints its source and returns it from `source()`, as thiserror's `{source}` does.
+        #[derive(Debug)]
+        struct Write(std::io::Error);
+        impl std::fmt::Display for Write {
+            fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                write!(f, "cannot write x.csv: {}", self.0)
+            }
+        }
+        impl std::error::Error for Write {
+            fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+                Some(&self.0)
+            }
+        }
+        let io = std::io::Error::new(std::io::ErrorKind::NotFound, "no such folder");
+        let e = anyhow::Error::new(Write(io)).context("saving the results");
+        assert_eq!(
+            super::error_text(&e),
+            "saving the results: cannot write x.csv: no such folder"
+        );
+    }
+
     #[test]
     fn clap_definition_is_valid() {
         use clap::CommandFactory;

@@ -698,3 +698,37 @@ fn synth_renders_another_identity_from_ict() {
     );
     assert!(err.contains("out of range"), "{err}");
 }
+
+#[test]
+fn without_a_vulkan_driver_auto_falls_back_to_the_cpu_with_one_warning() {
+    let d = synth_dir();
+    let out = tempfile::tempdir().unwrap();
+    let none = out.path().join("no-icd.json");
+    let csv = out.path().join("t.csv");
+    let o = fsp()
+        .arg("track")
+        .arg(d.join("video.mp4"))
+        .args(["--end", "3", "--quiet", "--landmarks"])
+        .arg(d.join("landmarks0.json"))
+        .arg("--out")
+        .arg(&csv)
+        .arg("--json")
+        .arg(out.path().join("t.json"))
+        // The Vulkan loader then finds no driver at all: wgpu has no adapter.
+        .env("VK_ICD_FILENAMES", &none)
+        .env("VK_DRIVER_FILES", &none)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    let warnings: Vec<&str> = err.lines().filter(|l| l.starts_with("warning:")).collect();
+    assert_eq!(warnings.len(), 1, "{err}");
+    assert!(
+        warnings[0].contains("CPU renderer") && warnings[0].contains("mesa-vulkan-drivers"),
+        "{err}"
+    );
+    assert_eq!(read_csv(&csv).unwrap().len(), 3);
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.path().join("t.json")).unwrap()).unwrap();
+    assert_eq!(v["meta"]["options"]["backend"], "cpu (no GPU adapter)");
+}

@@ -115,7 +115,7 @@ struct Cursor<'a> {
 }
 impl Cursor<'_> {
     fn take(&mut self, n: usize) -> Result<&[u8], FormatError> {
-        let end = self.at + n;
+        let end = self.at.saturating_add(n);
         if end > self.b.len() {
             return Err(FormatError::Header(
                 "arrays shorter than the header says".into(),
@@ -127,14 +127,14 @@ impl Cursor<'_> {
     }
     fn f32s(&mut self, n: usize) -> Result<Vec<f32>, FormatError> {
         Ok(self
-            .take(4 * n)?
+            .take(n.saturating_mul(4))?
             .chunks_exact(4)
             .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
             .collect())
     }
     fn u32s(&mut self, n: usize) -> Result<Vec<u32>, FormatError> {
         Ok(self
-            .take(4 * n)?
+            .take(n.saturating_mul(4))?
             .chunks_exact(4)
             .map(|c| u32::from_le_bytes([c[0], c[1], c[2], c[3]]))
             .collect())
@@ -145,10 +145,36 @@ fn triples<T: Copy>(v: Vec<T>) -> Vec<[T; 3]> {
     v.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect()
 }
 
+/// Checks that the header's landmark tables and lip geometry point at triangles and vertices
+/// the model has (using the model indexes with them).
+fn check_indices(h: &Header, nv: usize, nt: usize) -> Result<(), FormatError> {
+    let bad = |what: &str| FormatError::Header(format!("{what} index out of range"));
+    for (scheme, table) in &h.landmarks {
+        if table.iter().flatten().any(|p| p.triangle as usize >= nt) {
+            return Err(bad(&format!("landmark table {scheme:?}: triangle")));
+        }
+    }
+    let l = &h.lips;
+    let vertices = l
+        .upper_triangles
+        .iter()
+        .chain(&l.lower_triangles)
+        .flatten()
+        .chain(&l.corners)
+        .chain(&l.midline)
+        .chain(&l.lower_incisors);
+    if vertices.into_iter().any(|&v| v as usize >= nv) {
+        return Err(bad("lip geometry vertex"));
+    }
+    Ok(())
+}
+
 /// Parses a model file's bytes, checking magic, version, length and checksum.
 pub fn read(bytes: &[u8]) -> Result<SpeechModel, FormatError> {
     if bytes.len() < 20 {
-        if bytes.len() >= 8 && &bytes[..8] != MAGIC {
+        // Too short for the header: a cut model file if what there is begins like one.
+        let n = bytes.len().min(MAGIC.len());
+        if !bytes.is_empty() && bytes[..n] != MAGIC[..n] {
             return Err(FormatError::Magic);
         }
         return Err(FormatError::Truncated {
@@ -183,15 +209,29 @@ pub fn read(bytes: &[u8]) -> Result<SpeechModel, FormatError> {
     let h: Header =
         serde_json::from_slice(c.take(hl)?).map_err(|e| FormatError::Header(e.to_string()))?;
     let nv = h.n_vertices;
-    let mean = triples(c.f32s(nv * 3)?);
+    let too_big = || FormatError::Header("n_vertices or n_triangles too large".into());
+    let nv3 = nv.checked_mul(3).ok_or_else(too_big)?;
+    let nt3 = h.n_triangles.checked_mul(3).ok_or_else(too_big)?;
+    let mean = triples(c.f32s(nv3)?);
     let mut basis = Vec::new();
     for _ in 0..h.modes.len() {
-        basis.push(triples(c.f32s(nv * 3)?));
+        basis.push(triples(c.f32s(nv3)?));
     }
-    let triangles = triples(c.u32s(h.n_triangles * 3)?);
+    if mean
+        .iter()
+        .chain(basis.iter().flatten())
+        .flatten()
+        .any(|v| !v.is_finite())
+    {
+        return Err(FormatError::Header(
+            "the mean or the basis holds non-finite numbers".into(),
+        ));
+    }
+    let triangles = triples(c.u32s(nt3)?);
     if triangles.iter().flatten().any(|&i| i as usize >= nv) {
         return Err(FormatError::Header("triangle index out of range".into()));
     }
+    check_indices(&h, nv, triangles.len())?;
     let kinds = c
         .take(nv)?
         .iter()

@@ -186,6 +186,8 @@ pub enum LandmarksError {
         w: u32,
         h: u32,
     },
+    #[error("{context}: every point lies in [0, 1] × [0, 1] of the {w}x{h} image: the coordinates look normalised; multiply x by the width and y by the height to give pixels")]
+    Normalised { context: String, w: u32, h: u32 },
     #[error("image_size {0}x{1} is empty: give the image's width and height in pixels")]
     EmptyImage(u32, u32),
     #[error("frame numbers must increase: frame {got} follows frame {previous}; sort the frames")]
@@ -222,6 +224,36 @@ struct RawLandmarks {
     points: Option<Vec<[f64; 2]>>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     frames: Option<Vec<RawFrame>>,
+}
+
+/// A [`LandmarksError::Json`] for serde's error `e` on `text`, with a hint where the text holds
+/// what JSON cannot spell (NaN, Infinity, written by Python's `json.dump`) or a null coordinate.
+fn json_error(text: &str, e: &serde_json::Error) -> LandmarksError {
+    let (line, column) = (e.line(), e.column());
+    let full = e.to_string();
+    let mut message = full
+        .strip_suffix(&format!(" at line {line} column {column}"))
+        .unwrap_or(&full)
+        .to_string();
+    // The text from the error's position on (serde's column is 1-based, in bytes).
+    let rest = text
+        .split('\n')
+        .nth(line.saturating_sub(1))
+        .and_then(|l| l.get(column.saturating_sub(1)..))
+        .unwrap_or("");
+    let non_finite = ["NaN", "Infinity", "-Infinity", "-NaN"]
+        .iter()
+        .any(|w| rest.starts_with(w));
+    if non_finite || message.starts_with("invalid type: null, expected f64") {
+        message.push_str(
+            " (a coordinate is NaN, Infinity or null: write finite pixel coordinates, and \"points\": null for a frame without a face)",
+        );
+    }
+    LandmarksError::Json {
+        line,
+        column,
+        message,
+    }
 }
 
 impl Landmarks {
@@ -269,11 +301,7 @@ impl Landmarks {
 
     /// Parses and validates landmarks JSON.
     pub fn from_json_str(text: &str) -> Result<Landmarks, LandmarksError> {
-        let raw: RawLandmarks = serde_json::from_str(text).map_err(|e| LandmarksError::Json {
-            line: e.line(),
-            column: e.column(),
-            message: e.to_string(),
-        })?;
+        let raw: RawLandmarks = serde_json::from_str(text).map_err(|e| json_error(text, &e))?;
         let scheme = Scheme::from_name(&raw.scheme)?;
         let (frames, single_image) = match (raw.points, raw.frames) {
             (Some(points), None) => (vec![(0, Some(points))], true),
@@ -428,6 +456,16 @@ impl Landmarks {
                     expected,
                     got: points.len(),
                 });
+            }
+            // A face covering at most one pixel of an image larger than a thumbnail is a file
+            // of coordinates normalised to [0, 1] (MediaPipe's raw output), not pixels.
+            let unit = |v: f64| (0.0..=1.0).contains(&v);
+            if w > 16
+                && h > 16
+                && points.len() >= 3
+                && points.iter().all(|&[x, y]| unit(x) && unit(y))
+            {
+                return Err(LandmarksError::Normalised { context, w, h });
             }
             for (point, &[x, y]) in points.iter().enumerate() {
                 if !x.is_finite() || !y.is_finite() {

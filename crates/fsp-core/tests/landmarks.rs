@@ -258,3 +258,59 @@ fn mediapipe_fixtures_load() {
         assert_eq!(lm.frame(0).unwrap().len(), 468);
     }
 }
+
+#[test]
+fn coordinates_normalised_to_the_unit_square_are_refused() {
+    // MediaPipe's raw output is in [0, 1]: inside any image, and a face of one pixel.
+    let unit = grid(68, 1.0, 1.0);
+    let e = Landmarks::image(Scheme::MultiPie68, [360, 288], unit.clone())
+        .validate()
+        .unwrap_err();
+    assert!(matches!(e, LandmarksError::Normalised { .. }), "{e}");
+    let e = e.to_string();
+    assert!(
+        e.contains("look normalised") && e.contains("multiply x by the width"),
+        "{e}"
+    );
+    let frames = vec![(0, Some(grid(68, 360.0, 288.0))), (1, Some(unit.clone()))];
+    let e = Landmarks::video(Scheme::MultiPie68, [360, 288], frames)
+        .validate()
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("frame 1"), "{e}");
+    // A thumbnail-sized image is not judged, nor are one or two points.
+    Landmarks::image(Scheme::MultiPie68, [16, 16], unit)
+        .validate()
+        .unwrap();
+    let text = r#"{"scheme":"named","image_size":[640,480],"names":["chin","nose_tip"],"points":[[0.5,0.5],[1,1]]}"#;
+    Landmarks::from_json_str(text).unwrap();
+}
+
+#[test]
+fn nan_infinity_and_null_coordinates_are_explained() {
+    for bad in ["NaN", "Infinity", "-Infinity", "null"] {
+        let e = err(&format!(
+            r#"{{"scheme":"named","image_size":[10,10],"names":["chin"],"points":[[1, {bad}]]}}"#
+        ));
+        assert!(
+            e.contains("malformed landmarks JSON") && e.contains("a coordinate is NaN"),
+            "{bad}: {e}"
+        );
+        assert!(
+            e.contains("\"points\": null for a frame without a face"),
+            "{e}"
+        );
+    }
+    // On another line than the first, too.
+    let e = err(
+        "{\"scheme\":\"named\",\"image_size\":[10,10],\n\"names\":[\"chin\"],\"points\":[[NaN,1]]}",
+    );
+    assert!(
+        e.contains("line 2") && e.contains("a coordinate is NaN"),
+        "{e}"
+    );
+    // Other errors get no such hint, and their position once.
+    let e = err(r#"{"scheme": "multipie68", "image_size": [10, 10], "points": [[1, 2],"#);
+    assert!(!e.contains("NaN"), "{e}");
+    assert_eq!(e.matches("column").count(), 1, "{e}");
+}

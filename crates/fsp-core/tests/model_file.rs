@@ -130,3 +130,92 @@ fn no_skin_triangle_crosses_the_mouth_opening() {
 fn default_is_the_builtin_model() {
     assert_eq!(&SpeechModel::default(), SpeechModel::builtin());
 }
+
+/// `bytes` as the payload of a well-formed file: magic, version, length and the right checksum.
+fn envelope(payload: &[u8]) -> Vec<u8> {
+    use sha2::Digest;
+    let mut b = format::MAGIC.to_vec();
+    b.extend(FORMAT_VERSION.to_le_bytes());
+    b.extend((payload.len() as u64).to_le_bytes());
+    b.extend(payload);
+    b.extend(sha2::Sha256::digest(payload));
+    b
+}
+
+/// The built-in model's payload with its header JSON changed by `edit`.
+fn edited_payload(edit: impl FnOnce(&mut serde_json::Value)) -> Vec<u8> {
+    let payload = &DEFAULT_MODEL_BYTES[20..DEFAULT_MODEL_BYTES.len() - 32];
+    let hl = u32::from_le_bytes(payload[..4].try_into().unwrap()) as usize;
+    let mut header: serde_json::Value = serde_json::from_slice(&payload[4..4 + hl]).unwrap();
+    edit(&mut header);
+    let json = serde_json::to_vec(&header).unwrap();
+    let mut p = (json.len() as u32).to_le_bytes().to_vec();
+    p.extend(json);
+    p.extend(&payload[4 + hl..]);
+    p
+}
+
+#[test]
+fn a_short_file_that_is_not_a_model_is_foreign_not_truncated() {
+    for b in [&b"hi\n"[..], b"P6", b"FSPMOD\0"] {
+        let e = format::read(b).unwrap_err();
+        assert!(matches!(e, FormatError::Magic), "{b:?}: {e}");
+    }
+    assert!(matches!(
+        format::read(b"FSPMO").unwrap_err(),
+        FormatError::Truncated { .. }
+    ));
+}
+
+#[test]
+fn the_built_in_payload_in_a_fresh_envelope_reads() {
+    // The header JSON is written anew, so the content id differs; nothing else does.
+    let p = edited_payload(|_| {});
+    let mut m = format::read(&envelope(&p)).unwrap();
+    m.id = SpeechModel::builtin().id.clone();
+    assert!(&m == SpeechModel::builtin(), "the model changed");
+}
+
+#[test]
+fn sizes_that_overflow_are_refused() {
+    // n_vertices × 3 × 4 bytes overflows: an error, not a panic or a wrapped size.
+    for nv in [u64::MAX / 3 + 1, u64::MAX / 12 + 1, u64::MAX] {
+        let p = edited_payload(|h| h["n_vertices"] = nv.into());
+        let e = format::read(&envelope(&p)).unwrap_err();
+        assert!(matches!(e, FormatError::Header(_)), "{nv}: {e}");
+    }
+    let p = edited_payload(|h| h["n_triangles"] = (u64::MAX / 4).into());
+    assert!(matches!(
+        format::read(&envelope(&p)).unwrap_err(),
+        FormatError::Header(_)
+    ));
+    // A header length past the payload.
+    let mut p = edited_payload(|_| {});
+    p[..4].copy_from_slice(&u32::MAX.to_le_bytes());
+    assert!(matches!(
+        format::read(&envelope(&p)).unwrap_err(),
+        FormatError::Header(_)
+    ));
+}
+
+#[test]
+fn landmark_and_lip_indices_out_of_range_are_refused() {
+    let n_triangles = SpeechModel::builtin().triangles.len();
+    let p = edited_payload(|h| h["landmarks"][0][1][0]["triangle"] = n_triangles.into());
+    let e = format::read(&envelope(&p)).unwrap_err();
+    assert!(e.to_string().contains("landmark table"), "{e}");
+    let nv = SpeechModel::builtin().n_vertices();
+    let p = edited_payload(|h| h["lips"]["corners"][1] = nv.into());
+    let e = format::read(&envelope(&p)).unwrap_err();
+    assert!(e.to_string().contains("lip geometry"), "{e}");
+}
+
+#[test]
+fn non_finite_vertices_are_refused() {
+    let mut p = edited_payload(|_| {});
+    let hl = u32::from_le_bytes(p[..4].try_into().unwrap()) as usize;
+    // The first mean coordinate.
+    p[4 + hl..8 + hl].copy_from_slice(&f32::NAN.to_le_bytes());
+    let e = format::read(&envelope(&p)).unwrap_err();
+    assert!(e.to_string().contains("non-finite"), "{e}");
+}

@@ -369,9 +369,15 @@ pub fn read_json(path: impl AsRef<Path>) -> Result<(TrackMeta, Vec<FrameRecord>)
         path: path.to_path_buf(),
         source,
     })?;
-    let doc: JsonIn = serde_json::from_str(&text).map_err(|e| OutputError::Json {
+    parse_json(&text).map_err(|message| OutputError::Json {
         path: path.to_path_buf(),
-        message: e.to_string(),
-    })?;
+        message,
+    })
+}
+
+/// Parses the text of a file written by [`write_json`] (null becomes NaN); the error is a
+/// message without the path.
+pub fn parse_json(text: &str) -> Result<(TrackMeta, Vec<FrameRecord>), String> {
+    let doc: JsonIn = serde_json::from_str(text).map_err(|e| e.to_string())?;
     Ok((doc.meta, doc.frames))
 }

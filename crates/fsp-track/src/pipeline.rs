@@ -196,17 +196,19 @@ impl SubjectFile {
         let png = base64::engine::general_purpose::STANDARD
             .decode(raw.texture_png.trim())
             .map_err(|e| format!("has a damaged texture ({e}); adapt again"))?;
-        let texture = image::load_from_memory_with_format(&png, image::ImageFormat::Png)
-            .map_err(|e| format!("has a damaged texture ({e}); adapt again"))?
-            .into_rgb8();
-        if texture.dimensions() != (s.camera.width, s.camera.height) {
+        let damaged = |e: image::ImageError| format!("has a damaged texture ({e}); adapt again");
+        let reader =
+            || image::ImageReader::with_format(std::io::Cursor::new(&png), image::ImageFormat::Png);
+        // The size first, from the PNG header: a damaged file must not make fsp decode (and
+        // allocate) a texture of any size it claims.
+        let size = reader().into_dimensions().map_err(damaged)?;
+        if size != (s.camera.width, s.camera.height) {
             return Err(format!(
-                "has a {:?} texture for a {}x{} camera: the file is damaged; adapt again",
-                texture.dimensions(),
-                s.camera.width,
-                s.camera.height
+                "has a {size:?} texture for a {}x{} camera: the file is damaged; adapt again",
+                s.camera.width, s.camera.height
             ));
         }
+        let texture = reader().decode().map_err(damaged)?.into_rgb8();
         Ok(SubjectFile {
             subject: raw.subject,
             texture,
@@ -453,7 +455,17 @@ pub fn make_backend(kind: BackendKind) -> Result<(BackendChoice, String)> {
                 BackendChoice::Cpu,
                 format!("cpu (the only GPU adapter is software: {})", ctx.info.name),
             )),
-            Err(_) => Ok((BackendChoice::Cpu, "cpu (no GPU adapter)".into())),
+            Err(e) => {
+                // One line per process (a batch makes many trackers).
+                static WARNED: std::sync::Once = std::sync::Once::new();
+                WARNED.call_once(|| {
+                    eprintln!(
+                        "warning: tracking with the CPU renderer: {e} (--backend cpu chooses it \
+                         without this warning)"
+                    )
+                });
+                Ok((BackendChoice::Cpu, "cpu (no GPU adapter)".into()))
+            }
         },
     }
 }
@@ -594,10 +606,29 @@ pub fn check_writable(path: &Path) -> Result<()> {
     if path.is_dir() {
         return Err(err(std::io::Error::new(
             std::io::ErrorKind::IsADirectory,
-            "it is a folder",
+            "it is a folder, not a file",
         )));
     }
-    tempfile::NamedTempFile::new_in(dir).map_err(err)?;
+    if !dir.is_dir() {
+        // Name the part of the path that is wrong rather than the probe file's name.
+        let existing = dir
+            .ancestors()
+            .find(|a| !a.as_os_str().is_empty() && a.exists());
+        let message = match existing {
+            Some(a) if !a.is_dir() => format!("{} is a file, not a folder", a.display()),
+            _ => format!("the folder {} does not exist", dir.display()),
+        };
+        return Err(err(std::io::Error::new(
+            std::io::ErrorKind::NotFound,
+            message,
+        )));
+    }
+    tempfile::NamedTempFile::new_in(dir).map_err(|e| {
+        // tempfile appends the random name of its probe file; leave it out.
+        let text = e.to_string();
+        let text = text.split(" at path ").next().unwrap_or(&text).to_string();
+        err(std::io::Error::new(e.kind(), text))
+    })?;
     Ok(())
 }
 

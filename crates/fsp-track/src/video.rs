@@ -46,7 +46,7 @@ pub enum VideoError {
         expected: (u32, u32),
         got: (u32, u32),
     },
-    #[error("cannot read image {path}: {source}")]
+    #[error("cannot read image {path}: {}", image_problem(.source))]
     Image {
         path: PathBuf,
         source: image::ImageError,
@@ -290,6 +290,14 @@ fn probe(path: PathBuf) -> Result<VideoSource> {
     let stderr = String::from_utf8_lossy(&out.stderr).trim().to_string();
     if !out.status.success() {
         let detail = last_line(&stderr);
+        if let Some(kind) = container_signature(&path) {
+            // An mp4 cut short loses its index (the moov atom is written last).
+            let detail = format!(
+                "it starts as {kind} but ffprobe cannot read it ({detail}), as happens when a \
+                 download or copy was cut short"
+            );
+            return Err(VideoError::Corrupt { path, detail });
+        }
         return Err(VideoError::NotAVideo { path, detail });
     }
     let json: serde_json::Value =
@@ -323,6 +331,45 @@ fn probe(path: PathBuf) -> Result<VideoSource> {
         stream_start,
     };
     Ok(VideoSource { path, info, kind })
+}
+
+/// What is wrong with an image that does not decode, and the fix.
+fn image_problem(e: &image::ImageError) -> String {
+    use image::ImageError as E;
+    match e {
+        E::Limits(_) => {
+            format!("{e}: it is too large to decode (more than 512 MiB of pixels); scale it down")
+        }
+        E::Unsupported(_) => format!("{e}: convert it to an 8-bit png or a jpg"),
+        E::Decoding(_) | E::IoError(_) => {
+            format!("{e}: the file is damaged, truncated or not a png/jpg image; export it again")
+        }
+        _ => e.to_string(),
+    }
+}
+
+/// The container a file's first bytes announce (MP4/MOV, Matroska/WebM, AVI, MPEG-PS), if any:
+/// such a file that ffprobe cannot read is damaged or cut, not something else.
+fn container_signature(path: &Path) -> Option<&'static str> {
+    use std::io::Read;
+    let mut head = Vec::with_capacity(12);
+    std::fs::File::open(path)
+        .ok()?
+        .take(12)
+        .read_to_end(&mut head)
+        .ok()?;
+    let h = head.as_slice();
+    if h.len() >= 8 && &h[4..8] == b"ftyp" {
+        Some("an MP4/MOV file")
+    } else if h.starts_with(&[0x1a, 0x45, 0xdf, 0xa3]) {
+        Some("a Matroska/WebM file")
+    } else if h.len() >= 12 && h.starts_with(b"RIFF") && &h[8..12] == b"AVI " {
+        Some("an AVI file")
+    } else if h.starts_with(&[0, 0, 1, 0xba]) {
+        Some("an MPEG program stream")
+    } else {
+        None
+    }
 }
 
 fn last_line(s: &str) -> String {

@@ -1,7 +1,7 @@
 //! Result writers: CSV/JSON schemas, lost frames, round trips and atomic writes.
 
 use fsp_track::output::{
-    read_csv, read_json, to_csv_string, write_csv, write_json, CameraMeta, FrameRecord,
+    parse_json, read_csv, read_json, to_csv_string, write_csv, write_json, CameraMeta, FrameRecord,
     OutputError, TrackMeta, CSV_COLUMNS,
 };
 
@@ -194,4 +194,27 @@ fn read_csv_errors_name_the_line() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("none.csv"), "{e}");
+}
+
+#[test]
+fn parse_json_reads_what_write_json_wrote() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("fsp.json");
+    write_json(&path, &meta(), &records()).unwrap();
+    let text = std::fs::read_to_string(&path).unwrap();
+    let (m, back) = parse_json(&text).unwrap();
+    assert_eq!(m, meta());
+    assert!(same(&back, &records()));
+    let e = parse_json(r#"{"meta": 1, "frames": []}"#).unwrap_err();
+    assert!(e.contains("invalid type"), "{e}");
+    let e = read_json(dir.path().join("none.json"))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("none.json"), "{e}");
+    std::fs::write(&path, "{").unwrap();
+    let e = read_json(&path).unwrap_err().to_string();
+    assert!(
+        e.contains("fsp.json") && e.contains("not an fsp result JSON"),
+        "{e}"
+    );
 }
