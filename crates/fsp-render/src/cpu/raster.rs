@@ -155,20 +155,36 @@ pub fn render(
     let mut sample_tri = vec![NO_TRIANGLE; sw * sh];
     let mut sample_bary = vec![[0.0f32; 3]; sw * sh];
     let sf = s as f64;
+    // Per vertex, once (each is shared by about six triangles): viewport-relative positions in
+    // sample units (sample centres at integer + 0.5), snapped to the subpixel grid for the
+    // coverage tests (exact edge tests) and unsnapped for the barycentrics; None for a vertex
+    // that cannot be drawn.
+    let snap = |v: f32, o: u32| ((v as f64 - o as f64) * SUBPIXEL).round() / SUBPIXEL * sf;
+    let exact = |v: f32, o: u32| (v as f64 - o as f64) * sf;
+    let screen: Vec<Option<([f64; 2], [f64; 2], f64)>> = positions
+        .iter()
+        .map(|q| {
+            let bad = q[2].is_nan() || q[2] <= 0.0 || !q[0].is_finite() || !q[1].is_finite();
+            (!bad).then(|| {
+                (
+                    [snap(q[0], vp.x0), snap(q[1], vp.y0)],
+                    [exact(q[0], vp.x0), exact(q[1], vp.y0)],
+                    q[2] as f64,
+                )
+            })
+        })
+        .collect();
     for (t, tri) in triangles.iter().enumerate() {
-        let p = tri.map(|v| positions[v as usize]);
-        if p.iter()
-            .any(|v| v[2].is_nan() || v[2] <= 0.0 || !v[0].is_finite() || !v[1].is_finite())
-        {
+        let (Some(a), Some(b), Some(c)) = (
+            screen[tri[0] as usize],
+            screen[tri[1] as usize],
+            screen[tri[2] as usize],
+        ) else {
             continue;
-        }
-        // Viewport-relative, snapped, in sample units (sample centres at integer + 0.5).
-        // Coverage uses the snapped vertices (exact edge tests); barycentrics the unsnapped ones.
-        let snap = |v: f32, o: u32| ((v as f64 - o as f64) * SUBPIXEL).round() / SUBPIXEL * sf;
-        let exact = |v: f32, o: u32| (v as f64 - o as f64) * sf;
-        let mut v: [[f64; 2]; 3] = p.map(|q| [snap(q[0], vp.x0), snap(q[1], vp.y0)]);
-        let mut u: [[f64; 2]; 3] = p.map(|q| [exact(q[0], vp.x0), exact(q[1], vp.y0)]);
-        let mut z: [f64; 3] = p.map(|q| q[2] as f64);
+        };
+        let mut v: [[f64; 2]; 3] = [a.0, b.0, c.0];
+        let mut u: [[f64; 2]; 3] = [a.1, b.1, c.1];
+        let mut z: [f64; 3] = [a.2, b.2, c.2];
         let mut order = [0usize, 1, 2];
         let area = edge(v[0], v[1], v[2]);
         if area == 0.0 {
