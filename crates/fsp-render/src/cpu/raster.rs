@@ -196,13 +196,17 @@ pub fn render(
             z.swap(1, 2);
             order.swap(1, 2);
         }
+        // The sample centres (integer + 0.5) inside the snapped vertices' bounding box: no
+        // other sample can pass the edge tests, which are exact here (the snapped coordinates
+        // and the sample centres are multiples of 1/SUBPIXEL, exact in f64 for coordinates
+        // below 2^20 samples).
         let lo = |k: usize| {
             (v.iter().map(|q| q[k]).fold(f64::INFINITY, f64::min) - 0.5)
-                .floor()
+                .ceil()
                 .max(0.0)
         };
         let hi = |k: usize, max: usize| {
-            ((v.iter().map(|q| q[k]).fold(f64::NEG_INFINITY, f64::max) - 0.5).ceil() as i64)
+            ((v.iter().map(|q| q[k]).fold(f64::NEG_INFINITY, f64::max) - 0.5).floor() as i64)
                 .min(max as i64 - 1)
         };
         let (x0, y0) = (lo(0) as i64, lo(1) as i64);
