@@ -185,17 +185,6 @@ pub fn render(
         let mut v: [[f64; 2]; 3] = [a.0, b.0, c.0];
         let mut u: [[f64; 2]; 3] = [a.1, b.1, c.1];
         let mut z: [f64; 3] = [a.2, b.2, c.2];
-        let mut order = [0usize, 1, 2];
-        let area = edge(v[0], v[1], v[2]);
-        if area == 0.0 {
-            continue;
-        }
-        if area < 0.0 {
-            v.swap(1, 2);
-            u.swap(1, 2);
-            z.swap(1, 2);
-            order.swap(1, 2);
-        }
         // The sample centres (integer + 0.5) inside the snapped vertices' bounding box: no
         // other sample can pass the edge tests, which are exact here (the snapped coordinates
         // and the sample centres are multiples of 1/SUBPIXEL, exact in f64 for coordinates
@@ -211,6 +200,20 @@ pub fn render(
         };
         let (x0, y0) = (lo(0) as i64, lo(1) as i64);
         let (x1, y1) = (hi(0, sw), hi(1, sh));
+        if x1 < x0 || y1 < y0 {
+            continue; // between sample centres (most triangles of a dense mesh at small sizes)
+        }
+        let mut order = [0usize, 1, 2];
+        let area = edge(v[0], v[1], v[2]);
+        if area == 0.0 {
+            continue;
+        }
+        if area < 0.0 {
+            v.swap(1, 2);
+            u.swap(1, 2);
+            z.swap(1, 2);
+            order.swap(1, 2);
+        }
         let tl = [
             top_left(v[1], v[2]),
             top_left(v[2], v[0]),
