@@ -143,3 +143,8 @@ subject = {
 }
 seed("subject_file", "tiny.json", json.dumps(subject))
 print(f"seeds written under {CORPUS}")
+
+# ---- manifest_csv ----
+seed("manifest_csv", "three-columns.csv",
+     "\ufeffvideo,landmarks,subject\nclips/a.mp4,a.json,\n\"b, c.mpg\",,s.json\n\n/abs/d.mov,,\n")
+seed("manifest_csv", "video-only.csv", "Video\nx.mp4\n")

@@ -11,6 +11,7 @@ use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
 use clap::Args;
+use fsp_track::output::{parse_manifest, ManifestError};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 use crate::cmd_track::{track, BackendArg, TrackArgs};
@@ -88,27 +89,6 @@ pub const SUMMARY_COLUMNS: [&str; 8] = [
     "error",
 ];
 
-/// Splits one CSV line into fields (double quotes, with "" inside, as CSV writes them).
-fn csv_fields(line: &str) -> Vec<String> {
-    let mut out = Vec::new();
-    let mut cur = String::new();
-    let mut quoted = false;
-    let mut chars = line.chars().peekable();
-    while let Some(c) = chars.next() {
-        match (c, quoted) {
-            ('"', true) if chars.peek() == Some(&'"') => {
-                cur.push('"');
-                chars.next();
-            }
-            ('"', _) => quoted = !quoted,
-            (',', false) => out.push(std::mem::take(&mut cur)),
-            _ => cur.push(c),
-        }
-    }
-    out.push(cur);
-    out.into_iter().map(|f| f.trim().to_string()).collect()
-}
-
 fn csv_quote(s: &str) -> String {
     if s.contains([',', '"', '\n', '\r']) {
         format!("\"{}\"", s.replace('"', "\"\"").replace(['\n', '\r'], " "))
@@ -154,26 +134,6 @@ pub fn read_manifest(path: &Path) -> Result<Vec<Item>> {
             )
         })?;
         let base = path.parent().unwrap_or(Path::new("."));
-        let mut lines = text
-            .lines()
-            .enumerate()
-            .filter(|(_, l)| !l.trim().is_empty());
-        let Some((_, header)) = lines.next() else {
-            bail!(
-                "the manifest {} is empty: give a header line with a `video` column, then one video per line",
-                path.display()
-            );
-        };
-        let cols = csv_fields(header.trim_start_matches('\u{feff}'));
-        let col = |n: &str| cols.iter().position(|c| c.eq_ignore_ascii_case(n));
-        let Some(vc) = col("video") else {
-            bail!(
-                "the manifest {} has no `video` column in its header ({}): its first line must name the columns, e.g. `video,landmarks`",
-                path.display(),
-                header.trim()
-            );
-        };
-        let (lc, sc) = (col("landmarks"), col("subject"));
         let resolve = |s: &str| {
             let p = PathBuf::from(s);
             if p.is_absolute() {
@@ -182,27 +142,24 @@ pub fn read_manifest(path: &Path) -> Result<Vec<Item>> {
                 base.join(p)
             }
         };
-        let mut out = Vec::new();
-        for (i, line) in lines {
-            let f = csv_fields(line);
-            let get = |c: Option<usize>| c.and_then(|c| f.get(c)).filter(|s| !s.is_empty());
-            let Some(v) = get(Some(vc)) else {
-                bail!(
-                    "{} line {}: no video path in the `video` column",
-                    path.display(),
-                    i + 1
-                );
-            };
-            out.push(Item {
-                video: resolve(v),
-                landmarks: get(lc).map(|s| resolve(s)),
-                subject: get(sc).map(|s| resolve(s)),
+        let rows = parse_manifest(&text).map_err(|e| match e {
+            ManifestError::NoVideo(line) => {
+                anyhow::anyhow!(
+                    "{} line {line}: no video path in the `video` column",
+                    path.display()
+                )
+            }
+            e => anyhow::anyhow!("the manifest {} {e}", path.display()),
+        })?;
+        let out: Vec<Item> = rows
+            .iter()
+            .map(|r| Item {
+                video: resolve(&r.video),
+                landmarks: r.landmarks.as_deref().map(resolve),
+                subject: r.subject.as_deref().map(resolve),
                 name: String::new(),
-            });
-        }
-        if out.is_empty() {
-            bail!("the manifest {} lists no video", path.display());
-        }
+            })
+            .collect();
         out
     };
     name_items(&mut items);
@@ -437,6 +394,7 @@ pub fn run(a: BatchArgs) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use fsp_track::output::csv_fields;
 
     #[test]
     fn csv_fields_handle_quotes() {
