@@ -476,10 +476,14 @@ def main():
         f"{machine()}.  ")
     add("Versions: " + ", ".join(f"{k} {v}" for k, v in ver.items()) + ".  ")
     n_clips = sum(len(c) for c in speakers)
-    add(f"Data: {n_clips} GRID clips of {len(speakers)} speaker(s) ({', '.join(a.grid)}), "
-        f"{n_words} aligned words" + (f"; {', '.join(a.video)}" if a.video else "") +
+    rel = lambda p: os.path.relpath(os.path.abspath(p), ROOT)  # noqa: E731
+    fresh = sum(1 for r in summary.values() if r["status"] == "done")
+    add(f"Data: {n_clips} GRID clips of {len(speakers)} speaker(s) "
+        f"({', '.join(map(rel, a.grid))}), {n_words} aligned words" +
+        (f"; {', '.join(map(rel, a.video))}" if a.video else "") +
         f". Failed to track: {', '.join(failed) if failed else 'none'}. "
-        f"Whole run {time.time() - t_start:.0f} s.")
+        f"This run: {time.time() - t_start:.0f} s, {fresh} of {len(summary)} videos tracked in it "
+        f"(the others' results reused from {rel(a.work)}).")
     add("")
     add("## Word-level phonetic discrimination (ROC AUC over words, ties count half)")
     add("")
