@@ -88,19 +88,36 @@ def grid_clips(folder):
     return out
 
 
+class AlignError(ValueError):
+    """A GRID .align file that cannot be read."""
+
+
 def read_align(path):
-    """[(start_s, end_s, word)] without sil/sp (GRID times: 1/1000 of a 25 fps frame)."""
+    """[(start_s, end_s, word)] without sil/sp (GRID times: 1/1000 of a 25 fps frame).
+
+    Raises AlignError naming the file and line for a malformed line (or undecodable bytes).
+    """
+    try:
+        with open(path, encoding="utf-8") as f:
+            return parse_align(f.read(), path)
+    except UnicodeDecodeError as e:
+        raise AlignError(f"{path}: not a text file ({e})") from None
+
+
+def parse_align(text, path="<align>"):
+    """read_align on the text of a file."""
     words = []
-    with open(path) as f:
-        for n, line in enumerate(f, 1):
-            parts = line.split()
-            if not parts:
-                continue
-            if len(parts) != 3:
-                sys.exit(f"error: {path}:{n}: expected 'start end word', got {line.strip()!r}")
-            s, e, w = int(parts[0]) / 25000.0, int(parts[1]) / 25000.0, parts[2].lower()
-            if w not in SKIP_WORDS:
-                words.append((s, e, w))
+    for n, line in enumerate(text.splitlines(), 1):
+        parts = line.split()
+        if not parts:
+            continue
+        if (len(parts) != 3 or not all(re.fullmatch(r"[0-9]+", x) for x in parts[:2])
+                or int(parts[1]) < int(parts[0])):
+            raise AlignError(f"{path}:{n}: expected 'START END WORD' with integer times "
+                             f"(1/25000 s), START <= END; got {line.strip()!r}")
+        s, e, w = int(parts[0]) / 25000.0, int(parts[1]) / 25000.0, parts[2].lower()
+        if w not in SKIP_WORDS:
+            words.append((s, e, w))
     return words
 
 
@@ -363,6 +380,10 @@ def main():
         elif a.clips:
             clips = clips[: a.clips]
         speakers.append(clips)
+    try:  # every alignment is read before the long work, so a bad one fails at once
+        aligns = {al: read_align(al) for clips in speakers for _, _, al in clips}
+    except (AlignError, OSError) as e:
+        sys.exit(f"error: {e}")
     if a.ci and os.path.isdir(a.work):
         shutil.rmtree(a.work)  # the CI subset always tracks afresh: nothing cached may hide a drop
     os.makedirs(a.work, exist_ok=True)
@@ -391,7 +412,7 @@ def main():
             if n in failed:
                 continue
             tr = read_track(os.path.join(out_dir, n + ".csv"))
-            words = read_align(al)
+            words = aligns[al]
             n_words += len(words)
             t = tr["time_s"]
             sig = mp_signals(mp[n])

@@ -230,12 +230,21 @@ fn manifests_parse_with_quotes_bom_and_optional_columns() {
     assert_eq!(rows[0].video, "a, b.mp4");
     assert_eq!(rows[0].subject.as_deref(), Some("s.json"));
     assert_eq!(rows[0].landmarks, None);
-    assert_eq!((rows[1].line, rows[1].landmarks.as_deref()), (4, Some("l.json")));
+    assert_eq!(
+        (rows[1].line, rows[1].landmarks.as_deref()),
+        (4, Some("l.json"))
+    );
     assert_eq!(parse_manifest(" \n"), Err(ManifestError::Empty));
     assert!(matches!(
         parse_manifest("path\nx.mp4\n"),
         Err(ManifestError::NoVideoColumn(h)) if h == "path"
     ));
-    assert_eq!(parse_manifest("video\nx.mp4\n,y\n"), Err(ManifestError::NoVideo(3)));
-    assert_eq!(parse_manifest("video,landmarks\n"), Err(ManifestError::NoRows));
+    assert_eq!(
+        parse_manifest("video\nx.mp4\n,y\n"),
+        Err(ManifestError::NoVideo(3))
+    );
+    assert_eq!(
+        parse_manifest("video,landmarks\n"),
+        Err(ManifestError::NoRows)
+    );
 }
