@@ -503,8 +503,8 @@ def main():
         f"({', '.join(map(rel, a.grid))}), {n_words} aligned words" +
         (f"; {', '.join(map(rel, a.video))}" if a.video else "") +
         f". Failed to track: {', '.join(failed) if failed else 'none'}. "
-        f"This run: {time.time() - t_start:.0f} s, {fresh} of {len(summary)} videos tracked in it "
-        f"(the others' results reused from {rel(a.work)}).")
+        f"This run: {time.time() - t_start:.0f} s, {fresh} of {len(summary)} videos tracked in it" +
+        (f" (the others' results reused from {rel(a.work)})." if fresh < len(summary) else "."))
     add("")
     add("## Word-level phonetic discrimination (ROC AUC over words, ties count half)")
     add("")
