@@ -72,6 +72,9 @@ def log(msg):
 # --- data -----------------------------------------------------------------------------------
 def grid_clips(folder):
     """[(name, video, align)] of a GRID speaker folder."""
+    if not os.path.isdir(folder):
+        sys.exit(f"error: --grid {folder}: no such folder (give a folder of GRID clips with "
+                 "video/NAME.mpg and align/NAME.align)")
     vdir = os.path.join(folder, "video") if os.path.isdir(os.path.join(folder, "video")) else folder
     adir = os.path.join(folder, "align") if os.path.isdir(os.path.join(folder, "align")) else folder
     out = []
