@@ -224,15 +224,6 @@ def speed_runs(fsp_bin, mp_python, task, clips, work):
 
 
 # --- signals ----------------------------------------------------------------------------------
-def read_track(path):
-    with open(path) as f:
-        rows = list(csv.DictReader(f))
-    col = {k: np.array([float(r[k]) if r[k] != "" else np.nan for r in rows])
-           for k in rows[0] if k not in ("converged",)}
-    col["converged"] = np.array([r["converged"] == "1" for r in rows])
-    return col
-
-
 def mp_signals(mp):
     m = mp["mesh"][:, :, :2].astype(float)
     eye = np.linalg.norm(m[:, EYES[0]] - m[:, EYES[1]], axis=1)
@@ -414,15 +405,14 @@ def main():
         for n, v, al in clips:
             if n in failed:
                 continue
-            tr = read_track(os.path.join(out_dir, n + ".csv"))
+            tr = fsp.Track.load(os.path.join(out_dir, n + ".csv")).columns()
             words = aligns[al]
             n_words += len(words)
             t = tr["time_s"]
             sig = mp_signals(mp[n])
-            f = len(t)
             tm = np.arange(len(mp[n]["mesh"])) / float(mp[n]["fps"])
             for test, (_, _, _, fname) in TESTS.items():
-                p, q = word_scores(tr[fname], t[:f], words, test)
+                p, q = word_scores(tr[fname], t, words, test)
                 scores[test]["fsp"][0].extend(p)
                 scores[test]["fsp"][1].extend(q)
                 for sname, s in sig.items():
@@ -440,7 +430,7 @@ def main():
             for sign, val in (("+", auc(p, q)), ("−", auc([-x for x in p], [-x for x in q]))):
                 if not np.isnan(val) and val > best[1]:
                     best = (sname, val, sign)
-        gap = next(((p, q) for s, (p, q) in scores[test].items() if s == "inner-lip gap 13-14"))
+        gap = scores[test]["inner-lip gap 13-14"]
         disc[test] = {"fsp": fs, "n_pos": len(scores[test]["fsp"][0]),
                       "n_neg": len(scores[test]["fsp"][1]), "best": best,
                       "gap": max(auc(*gap), auc([-x for x in gap[0]], [-x for x in gap[1]]))}
@@ -458,14 +448,13 @@ def main():
     fid, agree = {}, {}
     subjects = {}
     for g, names in groups.items():
-        num = {4: 0.0, 6: 0.0}
+        num = {4: 0.0, 6: 0.0, "frames": 0}
         dists = []
         for n in names:
             mesh = mp[n]["mesh"]
             for k in (4, 6):
                 f, used = fidelity(mesh, mu, phi[:k])
                 num[k] += f * used
-            num.setdefault("frames", 0)
             num["frames"] += int((~np.isnan(mesh).any((1, 2))).sum())
             meta = json.load(open(os.path.join(out_dir, n + ".json")))["meta"]
             sfile = meta["subject"].get("file")

@@ -136,6 +136,17 @@ impl SpeechModel {
             .map(|(_, v)| v.as_slice())
     }
 
+    /// [`landmark_map`](Self::landmark_map) with exactly the scheme's points: the first 468 of
+    /// the 478 for `mediapipe468`.
+    pub fn scheme_points(&self, scheme: &str) -> Option<&[Option<SurfacePoint>]> {
+        let map = self.landmark_map(scheme)?;
+        Some(if scheme == "mediapipe468" {
+            &map[..468.min(map.len())]
+        } else {
+            map
+        })
+    }
+
     /// Surface points of landmarks given by feature name (the `named` scheme): each name of
     /// [`crate::landmarks::FEATURE_NAMES`] is taken at its MediaPipe landmark's place; unknown
     /// names give `None`.

@@ -20,6 +20,20 @@ pub(crate) fn builtin() -> Arc<SpeechModel> {
         .clone()
 }
 
+/// The model's points of landmark scheme `scheme` ([`SpeechModel::scheme_points`]), or a
+/// ValueError naming the schemes it has.
+pub(crate) fn scheme_points<'m>(
+    m: &'m SpeechModel,
+    scheme: &str,
+) -> PyResult<&'m [Option<fsp_core::model::SurfacePoint>]> {
+    m.scheme_points(scheme).ok_or_else(|| {
+        errors::value(format!(
+            "the model has no landmarks of scheme {scheme:?}; use one of {:?}",
+            m.landmarks.iter().map(|l| &l.0).collect::<Vec<_>>()
+        ))
+    })
+}
+
 /// `model` or the built-in one.
 pub(crate) fn or_default(model: Option<PyRef<'_, PySpeechModel>>) -> Arc<SpeechModel> {
     model.map_or_else(builtin, |m| m.inner.clone())
@@ -161,17 +175,7 @@ impl PySpeechModel {
         a: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyArray2<f32>>> {
         let m = &self.inner;
-        let Some(map) = m.landmark_map(scheme) else {
-            return Err(errors::value(format!(
-                "the model has no landmarks of scheme {scheme:?}; use one of {:?}",
-                m.landmarks.iter().map(|l| &l.0).collect::<Vec<_>>()
-            )));
-        };
-        let k = if scheme == "mediapipe468" {
-            468
-        } else {
-            map.len()
-        };
+        let map = scheme_points(m, scheme)?;
         let a: Vec<f32> = match a {
             Some(a) => vec_upto(a, "a", m.n_modes())?
                 .into_iter()
@@ -180,7 +184,7 @@ impl PySpeechModel {
             None => Vec::new(),
         };
         let shape = py.detach(|| m.shape(&a));
-        let x: Vec<[f32; 3]> = map[..k]
+        let x: Vec<[f32; 3]> = map
             .iter()
             .map(|sp| match sp {
                 Some(sp) => m.surface_point(&shape, sp),

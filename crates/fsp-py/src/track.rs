@@ -644,15 +644,7 @@ impl PyTrack {
     ) -> PyResult<Bound<'py, PyArray3<f64>>> {
         let s = &subject.file.subject;
         let model = &subject.model;
-        let Some(k) = model.landmark_map(scheme).map(|m| match scheme {
-            "mediapipe468" => 468,
-            _ => m.len(),
-        }) else {
-            return Err(value(format!(
-                "the model has no landmarks of scheme {scheme:?}; use one of {:?}",
-                model.landmarks.iter().map(|l| &l.0).collect::<Vec<_>>()
-            )));
-        };
+        let k = crate::model::scheme_points(model, scheme)?.len();
         let out = py.detach(|| {
             let mut out = Array3::<f64>::from_elem((self.records.len(), k, 2), f64::NAN);
             for (i, r) in self.records.iter().enumerate() {

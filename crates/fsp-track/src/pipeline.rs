@@ -642,19 +642,14 @@ pub fn project_landmarks(
     camera: &Camera,
     scheme: &str,
 ) -> Option<Vec<[f64; 2]>> {
-    let map = model.landmark_map(scheme)?;
-    let n = match scheme {
-        "mediapipe468" => 468,
-        _ => map.len(),
-    };
+    let map = model.scheme_points(scheme)?;
     let shape: Vec<[f32; 3]> = model
         .shape_with_mean_f64(mean, fsp)
         .iter()
         .map(|p| p.map(|c| c as f32))
         .collect();
     Some(
-        map[..n]
-            .iter()
+        map.iter()
             .map(|sp| match sp {
                 Some(sp) => pose.project(camera, model.surface_point(&shape, sp).map(f64::from)),
                 None => [f64::NAN; 2],
