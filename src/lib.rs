@@ -16,6 +16,9 @@ pub mod batch {
 }
 mod cmd_landmarks;
 mod cmd_model;
+mod cmd_export;
+mod cmd_plot;
+mod cmd_render;
 mod cmd_synth;
 mod cmd_track;
 
@@ -49,6 +52,15 @@ pub enum Command {
     /// Inspect or rebuild the speech model.
     #[command(subcommand)]
     Model(cmd_model::ModelCommand),
+    /// Plot FSP tracks over time (paper Fig. 5), several speakers aligned on words (Fig. 6).
+    Plot(cmd_plot::PlotArgs),
+    /// Render a tracked video side by side with the model (paper Fig. 7), audio kept.
+    Render(cmd_render::RenderArgs),
+    /// Animate a still photo with a track's FSP and head motion (paper Fig. 7, bottom).
+    Animate(cmd_render::AnimateArgs),
+    /// Export a track for animation tools: glTF 2.0 binary, or ARKit blendshape CSV.
+    #[command(subcommand)]
+    Export(cmd_export::ExportCommand),
 }
 
 /// Runs the CLI with the given arguments (the first is the program name) and returns the exit
@@ -75,6 +87,10 @@ where
         Command::Fit(a) => cmd_track::run_fit(a),
         Command::Synth(a) => cmd_synth::run_synth(a),
         Command::Demo(a) => cmd_synth::run_demo(a),
+        Command::Plot(a) => cmd_plot::run(a),
+        Command::Render(a) => cmd_render::run_render(a),
+        Command::Animate(a) => cmd_render::run_animate(a),
+        Command::Export(c) => cmd_export::run(c),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
