@@ -402,6 +402,10 @@ pub(crate) fn track(a: &TrackArgs) -> Result<TrackOutcome> {
         );
     }
     let cam = subject.subject.camera;
+    let mut subject_meta = subject_meta;
+    // The subject the clip was tracked with (shape, pose, texture): `fsp render`, `fsp export
+    // gltf --mesh subject` and Python read it back with `SubjectFile::from_track_meta`.
+    subject_meta["embedded"] = subject.to_embedded();
     write_csv(&a.out, &records)?;
     if let Some(j) = &a.json {
         let meta = TrackMeta {

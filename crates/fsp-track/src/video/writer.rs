@@ -20,6 +20,8 @@ pub struct VideoWriterOptions {
     pub preset: String,
     /// Mux the first audio stream of this file (if it has one), cut to the video's length.
     pub audio_from: Option<PathBuf>,
+    /// Where in `audio_from` the audio starts (s): the time of the first frame written.
+    pub audio_offset_s: f64,
 }
 
 impl Default for VideoWriterOptions {
@@ -28,6 +30,7 @@ impl Default for VideoWriterOptions {
             crf: 18,
             preset: "medium".to_string(),
             audio_from: None,
+            audio_offset_s: 0.0,
         }
     }
 }
@@ -77,6 +80,9 @@ impl VideoWriter {
         if let Some(audio) = &options.audio_from {
             if !audio.exists() {
                 return Err(VideoError::Missing(audio.clone()));
+            }
+            if options.audio_offset_s > 0.0 {
+                cmd.args(["-ss", &format!("{:.6}", options.audio_offset_s)]);
             }
             cmd.arg("-i").arg(audio);
             cmd.args([
