@@ -442,6 +442,60 @@ pub fn animated_pose(photo: &Pose, first: &Pose, now: &Pose) -> Pose {
     Pose::from_matrix(&r, t)
 }
 
+/// The 2-D affine map `q ≈ M·[p, 1]` fitted to point pairs (p, q) by least squares, as
+/// rows `[[a, b, c], [d, e, f]]`; `None` when the points are degenerate.
+pub fn fit_affine(pairs: impl Iterator<Item = ([f64; 2], [f64; 2])>) -> Option<[[f64; 3]; 2]> {
+    let mut ata = nalgebra::Matrix3::<f64>::zeros();
+    let mut atb = nalgebra::Matrix3x2::<f64>::zeros();
+    for (p, q) in pairs {
+        let x = nalgebra::Vector3::new(p[0], p[1], 1.0);
+        ata += x * x.transpose();
+        for k in 0..2 {
+            for r in 0..3 {
+                atb[(r, k)] += x[r] * q[k];
+            }
+        }
+    }
+    let sol = ata.lu().solve(&atb)?;
+    let m = [
+        [sol[(0, 0)], sol[(1, 0)], sol[(2, 0)]],
+        [sol[(0, 1)], sol[(1, 1)], sol[(2, 1)]],
+    ];
+    m.iter().flatten().all(|v| v.is_finite()).then_some(m)
+}
+
+/// `img` moved by the affine map `m` (output pixel q shows the input at m⁻¹·q; bilinear,
+/// edge pixels repeated outside).
+fn warp_affine(img: &RgbaImage, m: &[[f64; 3]; 2]) -> RgbaImage {
+    let det = m[0][0] * m[1][1] - m[0][1] * m[1][0];
+    if det.abs() < 1e-9 {
+        return img.clone();
+    }
+    let inv = [
+        [m[1][1] / det, -m[0][1] / det],
+        [-m[1][0] / det, m[0][0] / det],
+    ];
+    let (w, h) = img.dimensions();
+    let mut out = RgbaImage::new(w, h);
+    for (x, y, px) in out.enumerate_pixels_mut() {
+        let (dx, dy) = (x as f64 + 0.5 - m[0][2], y as f64 + 0.5 - m[1][2]);
+        let u = inv[0][0] * dx + inv[0][1] * dy - 0.5;
+        let v = inv[1][0] * dx + inv[1][1] * dy - 0.5;
+        let (u, v) = (u.clamp(0.0, w as f64 - 1.0), v.clamp(0.0, h as f64 - 1.0));
+        let (x0, y0) = (u.floor() as u32, v.floor() as u32);
+        let (x1, y1) = ((x0 + 1).min(w - 1), (y0 + 1).min(h - 1));
+        let (fx, fy) = (u - x0 as f64, v - y0 as f64);
+        let g = |xx, yy| img.get_pixel(xx, yy).0;
+        let (a, b, c, d) = (g(x0, y0), g(x1, y0), g(x0, y1), g(x1, y1));
+        for k in 0..4 {
+            let top = a[k] as f64 * (1.0 - fx) + b[k] as f64 * fx;
+            let bottom = c[k] as f64 * (1.0 - fx) + d[k] as f64 * fx;
+            px.0[k] = (top * (1.0 - fy) + bottom * fy).round() as u8;
+        }
+    }
+    out
+}
+
 /// Frames per second of a track: `--fps`, the JSON's, else the median step of `time_s`.
 fn track_fps(fps: Option<f64>, meta: Option<&TrackMeta>, records: &[FrameRecord]) -> Result<f64> {
     if let Some(f) = fps {
@@ -490,6 +544,18 @@ pub fn run_animate(a: AnimateArgs) -> Result<()> {
     let background = rgba(&photo.texture);
     let face = TexturedFace::new(model, &photo.subject, &background);
     let good: Vec<&FrameRecord> = records.iter().filter(|r| !r.is_lost()).collect();
+    // Where the photo shows each vertex (its uvs: the adapted rest shape projected).
+    let rest_px: Vec<[f64; 2]> = photo
+        .subject
+        .uv
+        .iter()
+        .map(|t| {
+            [
+                t[0] as f64 * camera.width as f64,
+                t[1] as f64 * camera.height as f64,
+            ]
+        })
+        .collect();
     let pose_of = |r: &FrameRecord| {
         let p = params(r);
         Pose {
@@ -528,14 +594,32 @@ pub fn run_animate(a: AnimateArgs) -> Result<()> {
         v[3..6].copy_from_slice(&pose.translation);
         v[6..].copy_from_slice(&p[6..]);
         let img = match face.screen_positions(&camera, &v) {
-            Some(s) => images::textured_cpu(
-                &s,
-                &model.triangles,
-                &[face.layer()],
-                &[1.0],
-                &background,
-                a.supersample,
-            )?,
+            Some(s) => {
+                // The photo moves with the head (hair, ears, the eyes behind the mesh's eye
+                // holes), the face's mesh is drawn over it.
+                let moved = if a.no_head_motion {
+                    background.clone()
+                } else {
+                    let to = s.iter().map(|p| [p[0] as f64, p[1] as f64]);
+                    let pairs = rest_px
+                        .iter()
+                        .copied()
+                        .zip(to)
+                        .filter(|(_, q)| q[0].is_finite());
+                    match fit_affine(pairs) {
+                        Some(m) => warp_affine(&background, &m),
+                        None => background.clone(),
+                    }
+                };
+                images::textured_cpu(
+                    &s,
+                    &model.triangles,
+                    &[face.layer()],
+                    &[1.0],
+                    &moved,
+                    a.supersample,
+                )?
+            }
             None => background.clone(),
         };
         writer.write_frame(&image::DynamicImage::ImageRgba8(img).into_rgb8())?;
@@ -544,11 +628,66 @@ pub fn run_animate(a: AnimateArgs) -> Result<()> {
     bar.finish_and_clear();
     writer.finish()?;
     eprintln!(
-        "wrote {} ({} frames at {fps} fps, {}x{})",
+        "wrote {} ({} frames at {fps:.3} fps, {}x{})",
         a.out.display(),
         records.len(),
         camera.width,
         camera.height
     );
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fit_affine_recovers_a_known_map_and_refuses_collinear_points() {
+        let m = [[1.1, -0.2, 5.0], [0.15, 0.95, -3.0]];
+        let pts = [[0.0, 0.0], [10.0, 0.0], [0.0, 7.0], [4.0, 9.0], [-3.0, 2.0]];
+        let apply = |p: [f64; 2]| {
+            [
+                m[0][0] * p[0] + m[0][1] * p[1] + m[0][2],
+                m[1][0] * p[0] + m[1][1] * p[1] + m[1][2],
+            ]
+        };
+        let got = fit_affine(pts.iter().map(|&p| (p, apply(p)))).unwrap();
+        for r in 0..2 {
+            for c in 0..3 {
+                assert!((got[r][c] - m[r][c]).abs() < 1e-9, "{got:?}");
+            }
+        }
+        let line = [[0.0, 0.0], [1.0, 1.0], [2.0, 2.0]];
+        assert!(fit_affine(line.iter().map(|&p| (p, p))).is_none());
+    }
+
+    #[test]
+    fn animated_pose_is_the_photo_pose_on_the_first_frame_and_follows_a_turn() {
+        let photo = Pose {
+            rotation: [0.1, -0.05, 0.02],
+            translation: [3.0, -4.0, 550.0],
+        };
+        let first = Pose {
+            rotation: [0.0, 0.2, 0.0],
+            translation: [10.0, 0.0, 700.0],
+        };
+        let same = animated_pose(&photo, &first, &first);
+        for k in 0..3 {
+            assert!((same.rotation[k] - photo.rotation[k]).abs() < 1e-9);
+            assert!((same.translation[k] - photo.translation[k]).abs() < 1e-9);
+        }
+        // The track's head turns 0.1 rad more about its own y axis and moves 70 mm right:
+        // the photo's head turns as much and moves 55 mm (its face is nearer).
+        let now = Pose {
+            rotation: [0.0, 0.3, 0.0],
+            translation: [80.0, 0.0, 700.0],
+        };
+        let p = animated_pose(&photo, &first, &now);
+        assert!((p.translation[0] - (3.0 + 70.0 * 550.0 / 700.0)).abs() < 1e-9);
+        let (r0, r1) = (photo.rotation_matrix(), p.rotation_matrix());
+        // Relative rotation R0ᵀ·R1 is 0.1 rad about y.
+        let rel = mat_mul(&transpose(&r0), &r1);
+        assert!((rel[0][2] - 0.1f64.sin()).abs() < 1e-9, "{rel:?}");
+        assert!((rel[1][1] - 1.0).abs() < 1e-9);
+    }
 }
