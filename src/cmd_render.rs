@@ -358,10 +358,8 @@ pub fn run_render(a: RenderArgs) -> Result<()> {
         alpha: 0.45,
         ..WireStyle::default()
     };
-    let mut canvas = image::RgbImage::new(w * n, h);
     let mut drawn = 0usize;
-    for frame in source.frames(FrameRange::new(first, Some(last + 1)))? {
-        let frame = frame?;
+    let draw = |frame: &fsp_track::video::Frame| -> Result<image::RgbImage> {
         let crop = image::imageops::crop_imm(&frame.image, x0, y0, w / scale, h / scale);
         let img = rgba(&crop.to_image());
         let img = if scale > 1 {
@@ -370,6 +368,7 @@ pub fn run_render(a: RenderArgs) -> Result<()> {
             img
         };
         let screen = screens.get(&frame.index);
+        let mut canvas = image::RgbImage::new(w * n, h);
         for (k, panel) in a.layout.iter().enumerate() {
             let full = match (panel, screen) {
                 (Panel::Original, _) => img.clone(),
@@ -391,9 +390,20 @@ pub fn run_render(a: RenderArgs) -> Result<()> {
             let part = image::DynamicImage::ImageRgba8(full).into_rgb8();
             image::imageops::replace(&mut canvas, &part, (k as u32 * w) as i64, 0);
         }
-        writer.write_frame(&canvas)?;
-        drawn += 1;
-        bar.set_position(drawn as u64);
+        Ok(canvas)
+    };
+    let mut frames = source.frames(FrameRange::new(first, Some(last + 1)))?;
+    loop {
+        // A batch of frames drawn on all cores, written in order.
+        let batch: Vec<_> = frames.by_ref().take(BATCH).collect::<Result<_, _>>()?;
+        if batch.is_empty() {
+            break;
+        }
+        for canvas in par_map(&batch, &draw)? {
+            writer.write_frame(&canvas)?;
+            drawn += 1;
+            bar.set_position(drawn as u64);
+        }
     }
     bar.finish_and_clear();
     if drawn != last + 1 - first {
@@ -416,6 +426,38 @@ pub fn run_render(a: RenderArgs) -> Result<()> {
             .join(", ")
     );
     Ok(())
+}
+
+/// Frames drawn at a time by [`par_map`].
+const BATCH: usize = 16;
+
+/// `f` over `items` on all cores (scoped threads, contiguous shares), results in order; the
+/// first error wins.
+fn par_map<T: Sync, R: Send>(items: &[T], f: &(dyn Fn(&T) -> Result<R> + Sync)) -> Result<Vec<R>> {
+    let threads = std::thread::available_parallelism()
+        .map(|n| n.get())
+        .unwrap_or(1)
+        .min(items.len())
+        .max(1);
+    let share = items.len().div_ceil(threads);
+    let parts: Vec<Result<Vec<R>>> = std::thread::scope(|scope| {
+        let handles: Vec<_> = items
+            .chunks(share)
+            .map(|chunk| scope.spawn(move || chunk.iter().map(f).collect::<Result<Vec<R>>>()))
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| {
+                h.join()
+                    .unwrap_or_else(|_| Err(anyhow::anyhow!("a drawing thread panicked")))
+            })
+            .collect()
+    });
+    let mut out = Vec::with_capacity(items.len());
+    for p in parts {
+        out.extend(p?);
+    }
+    Ok(out)
 }
 
 fn mat_mul(a: &Mat3, b: &Mat3) -> Mat3 {
@@ -544,6 +586,17 @@ pub fn run_animate(a: AnimateArgs) -> Result<()> {
     let background = rgba(&photo.texture);
     let face = TexturedFace::new(model, &photo.subject, &background);
     let good: Vec<&FrameRecord> = records.iter().filter(|r| !r.is_lost()).collect();
+    // The skin that speech does not move (under 0.5 mm at 1σ of every FSP): what the head's
+    // motion is read from, for moving the photo.
+    let rigid: Vec<usize> = (0..model.mean.len())
+        .filter(|&i| model.kinds[i] == fsp_core::builder::VertexKind::Skin)
+        .filter(|&i| {
+            model.basis.iter().take(4).all(|b| {
+                let d = b[i];
+                (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt() < 0.5
+            })
+        })
+        .collect();
     // Where the photo shows each vertex (its uvs: the adapted rest shape projected).
     let rest_px: Vec<[f64; 2]> = photo
         .subject
@@ -578,11 +631,17 @@ pub fn run_animate(a: AnimateArgs) -> Result<()> {
     let bar = crate::cmd_track::progress_bar(a.quiet, "animating");
     bar.set_length(records.len() as u64);
     // A lost frame holds the last good one (the first good one before any).
-    let mut held = good[0];
-    for (i, r) in records.iter().enumerate() {
-        if !r.is_lost() {
-            held = r;
-        }
+    let mut last_good = good[0];
+    let held: Vec<&FrameRecord> = records
+        .iter()
+        .map(|r| {
+            if !r.is_lost() {
+                last_good = r;
+            }
+            last_good
+        })
+        .collect();
+    let draw = |held: &&FrameRecord| -> Result<image::RgbImage> {
         let pose = if a.no_head_motion {
             photo.subject.pose
         } else {
@@ -600,12 +659,9 @@ pub fn run_animate(a: AnimateArgs) -> Result<()> {
                 let moved = if a.no_head_motion {
                     background.clone()
                 } else {
-                    let to = s.iter().map(|p| [p[0] as f64, p[1] as f64]);
-                    let pairs = rest_px
+                    let pairs = rigid
                         .iter()
-                        .copied()
-                        .zip(to)
-                        .filter(|(_, q)| q[0].is_finite());
+                        .map(|&i| (rest_px[i], [s[i][0] as f64, s[i][1] as f64]));
                     match fit_affine(pairs) {
                         Some(m) => warp_affine(&background, &m),
                         None => background.clone(),
@@ -622,8 +678,15 @@ pub fn run_animate(a: AnimateArgs) -> Result<()> {
             }
             None => background.clone(),
         };
-        writer.write_frame(&image::DynamicImage::ImageRgba8(img).into_rgb8())?;
-        bar.set_position(i as u64 + 1);
+        Ok(image::DynamicImage::ImageRgba8(img).into_rgb8())
+    };
+    let mut done = 0;
+    for batch in held.chunks(BATCH) {
+        for img in par_map(batch, &draw)? {
+            writer.write_frame(&img)?;
+            done += 1;
+            bar.set_position(done as u64);
+        }
     }
     bar.finish_and_clear();
     writer.finish()?;
