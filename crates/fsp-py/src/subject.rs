@@ -64,6 +64,29 @@ impl PySubject {
         Ok(PySubject { file, model })
     }
 
+    /// The subject a track JSON of ``fsp track --json`` or ``fsp batch`` carries (the one the
+    /// clip was tracked with; its texture is the face cut from the adaptation frame). Enough to
+    /// draw it or compute :meth:`fsp.Track.landmarks`; for tracking other clips of the speaker
+    /// save a subject with ``fsp adapt``.
+    ///
+    /// >>> subject = fsp.Subject.from_track("out/bbaf2n.json")     # doctest: +SKIP
+    #[staticmethod]
+    #[pyo3(signature = (path, model=None))]
+    fn from_track(
+        py: Python<'_>,
+        path: PathBuf,
+        model: Option<PyRef<'_, PySpeechModel>>,
+    ) -> PyResult<PySubject> {
+        let model = or_default(model);
+        let (meta, _) = py
+            .detach(|| fsp_track::output::read_json(&path))
+            .map_err(errors::output)?;
+        let file = SubjectFile::from_track_meta(&meta, &model).map_err(|e| {
+            errors::SubjectFileError::new_err(format!("the track {} {e}", path.display()))
+        })?;
+        Ok(PySubject { file, model })
+    }
+
     /// The model the subject was adapted from.
     #[getter]
     fn model(&self) -> PySpeechModel {

@@ -79,3 +79,28 @@ def test_fit_same_as_cli(synth_dir, tmp_path):
     np.testing.assert_allclose(fit.rotation, [cli["rot_x_deg"], cli["rot_y_deg"],
                                               cli["rot_z_deg"]], rtol=0, atol=1e-9)
     assert fit.n_points == cli["n_points"]
+
+
+def test_subject_from_a_track_json_is_the_one_tracked_with(synth_dir, tmp_path):
+    video, lm = synth_dir / "video.mp4", synth_dir / "landmarks0.json"
+    subject_file = tmp_path / "s.json"
+    run_fsp("adapt", video, "--landmarks", lm, "--out", subject_file)
+    out_json = tmp_path / "t.json"
+    run_fsp("track", video, "--subject", subject_file, "--end", 3, "--out", tmp_path / "t.csv",
+            "--json", out_json, "--quiet")
+    saved = fsp.Subject.load(subject_file)
+    embedded = fsp.Subject.from_track(out_json)
+    np.testing.assert_array_equal(embedded.mean, saved.mean)
+    track = fsp.Track.load(out_json)
+    np.testing.assert_array_equal(track.landmarks(embedded), track.landmarks(saved))
+    # A track without one (a CSV's JSON twin stripped of it) names the fix.
+    doc = json.loads(out_json.read_text())
+    del doc["meta"]["subject"]["embedded"]
+    stripped = tmp_path / "stripped.json"
+    stripped.write_text(json.dumps(doc))
+    try:
+        fsp.Subject.from_track(stripped)
+    except fsp.SubjectFileError as e:
+        assert "holds no subject" in str(e) and "--subject" in str(e)
+    else:
+        raise AssertionError("a track without a subject was accepted")
