@@ -148,3 +148,29 @@ print(f"seeds written under {CORPUS}")
 seed("manifest_csv", "three-columns.csv",
      "\ufeffvideo,landmarks,subject\nclips/a.mp4,a.json,\n\"b, c.mpg\",,s.json\n\n/abs/d.mov,,\n")
 seed("manifest_csv", "video-only.csv", "Video\nx.mp4\n")
+
+# ---- align_grid ----
+seed("align_grid", "bbaf2n.align",
+     "0 23750 sil\n23750 29500 bin\n29500 34000 blue\n34000 35500 at\n35500 41000 f\n"
+     "41000 47250 two\n47250 53000 now\n53000 74500 sil\n")
+seed("align_grid", "blank-lines.align", "\ufeff0 100 sil\n\n100 100 sp\r\n100 250 x\n")
+
+# ---- textgrid ----
+for name in ("bbaf2n.long.TextGrid", "bbaf2n.short.TextGrid"):
+    fixture = ROOT / "tests/fixtures/plot" / name
+    if fixture.exists():
+        seed("textgrid", name, fixture.read_bytes())
+long_tg = ('File type = "ooTextFile"\nObject class = "TextGrid"\n\nxmin = 0 \nxmax = 1 \n'
+           'tiers? <exists> \nsize = 2 \nitem []: \n    item [1]:\n        class = "IntervalTier" \n'
+           '        name = "words" \n        xmin = 0 \n        xmax = 1 \n        intervals: size = 2 \n'
+           '        intervals [1]:\n            xmin = 0 \n            xmax = 0.5 \n'
+           '            text = "say ""hi""" \n        intervals [2]:\n            xmin = 0.5 \n'
+           '            xmax = 1 \n            text = "" \n    item [2]:\n        class = "TextTier" \n'
+           '        name = "p" \n        xmin = 0 \n        xmax = 1 \n        points: size = 1 \n'
+           '        points [1]:\n            number = 0.7 \n            mark = "x" \n')
+seed("textgrid", "long.TextGrid", long_tg)
+seed("textgrid", "long-utf16.TextGrid", b"\xff\xfe" + long_tg.replace("hi", "h\u0129").encode("utf-16-le"))
+seed("textgrid", "short.TextGrid",
+     'File type = "ooTextFile"\nObject class = "TextGrid"\n0\n1\n<exists>\n1\n"IntervalTier"\n"w"\n'
+     '0\n1\n2\n0\n0.5\n"a"\n0.5\n1\n"sil"\n')
+print("align seeds written")

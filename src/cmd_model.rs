@@ -43,6 +43,22 @@ pub enum ModelCommand {
         #[arg(long, value_name = "FILE", default_value = "assets/fsp-model.bin")]
         out: PathBuf,
     },
+    /// Rebuild the FSP → ARKit blendshape map that `fsp export arkit` embeds (deterministic).
+    ///
+    /// The fit: the built-in model's mean minus ICT's neutral, and each FSP mode's 1σ
+    /// displacement, on all tracking-mesh vertices, by unweighted least squares onto
+    /// ICT-FaceKit's 29 speech expression blendshapes (ARKit names; _L/_R kept as Left/Right,
+    /// cheekPuff's halves as one). The model's corpus shapes are combinations of these
+    /// expressions, so the fit is exact to rounding (the residuals are printed and stored);
+    /// weights(a) = clamp(mean + Σ_k a_k c_k, 0, 1).
+    ArkitMap {
+        /// The ICT-FaceKit Light folder the model was built from.
+        #[arg(long, value_name = "DIR", default_value = "../shared/data/ict-facekit")]
+        ict: PathBuf,
+        /// Output table.
+        #[arg(long, value_name = "FILE", default_value = "assets/arkit-map.json")]
+        out: PathBuf,
+    },
 }
 
 /// The model in `path`, or the built-in one.
@@ -113,6 +129,26 @@ pub fn run(c: ModelCommand) -> Result<()> {
                 model.id
             );
             print!("{}", info_table(&model));
+            Ok(())
+        }
+        ModelCommand::ArkitMap { ict, out } => {
+            eprintln!("reading ICT-FaceKit Light from {} …", ict.display());
+            let data = IctData::load(&ict)?;
+            let model = SpeechModel::builtin();
+            let map = fsp_track::export::ArkitMap::fit(model, &data)
+                .map_err(|e| anyhow::anyhow!("fitting the ARKit map: {e}"))?;
+            fsp_track::output::write_atomic(&out, map.to_json_string().as_bytes())?;
+            eprintln!(
+                "wrote {} (model {}); relative fit residuals: mean {:.2e}, {}",
+                out.display(),
+                map.model_id,
+                map.mean_fit_relative_residual,
+                map.modes
+                    .iter()
+                    .map(|m| format!("{} {:.2e}", m.name, m.fit_relative_residual))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            );
             Ok(())
         }
     }

@@ -14,9 +14,9 @@ pub mod batch {
     };
     pub use crate::cmd_track::BackendArg;
 }
+mod cmd_export;
 mod cmd_landmarks;
 mod cmd_model;
-mod cmd_export;
 mod cmd_plot;
 mod cmd_render;
 mod cmd_synth;

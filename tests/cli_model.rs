@@ -1,5 +1,12 @@
 //! End-to-end: the real `fsp` binary's model commands.
+mod common;
+
+use std::path::{Path, PathBuf};
 use std::process::Command;
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
 
 fn fsp() -> Command {
     Command::new(env!("CARGO_BIN_EXE_fsp"))
@@ -122,6 +129,15 @@ fn model_figure_writes_a_png_and_refuses_unwritable_paths() {
     );
     let img = image::open(&p).unwrap();
     assert_eq!((img.width(), img.height()), (960, 1120));
+    // The golden is the figure the README shows.
+    let golden = root().join("docs/model-fig1.png");
+    if let Err(e) = common::golden::compare(
+        &golden,
+        &img.to_rgb8(),
+        Path::new(env!("CARGO_TARGET_TMPDIR")),
+    ) {
+        panic!("{e}");
+    }
     let bad = dir.path().join("no/such/dir/fig.png");
     let out = fsp()
         .args(["model", "figure", "--out"])

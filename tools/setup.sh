@@ -7,6 +7,8 @@ command -v ffmpeg >/dev/null 2>&1 || need+=(ffmpeg)
 dpkg -s mesa-vulkan-drivers >/dev/null 2>&1 || need+=(mesa-vulkan-drivers)
 dpkg -s libvulkan1 >/dev/null 2>&1 || need+=(libvulkan1)
 command -v python3 >/dev/null 2>&1 || need+=(python3)
+command -v blender >/dev/null 2>&1 || need+=(blender)  # the glTF export test imports into Blender
+dpkg -s python3-numpy >/dev/null 2>&1 || need+=(python3-numpy)  # Debian's Blender lacks it; its glTF importer needs it
 python3 -c "import ensurepip, venv" >/dev/null 2>&1 || need+=(python3-venv)
 if [ ${#need[@]} -gt 0 ]; then
   SUDO=""; [ "$(id -u)" -ne 0 ] && SUDO="sudo"

@@ -1,6 +1,8 @@
 //! fsp-track: Levenberg–Marquardt (paper eqs. 12–14), landmark fitting (§3.2) and photometric
 //! tracking (§4).
 
+pub mod align;
+pub mod export;
 pub mod illumination;
 pub mod landmark_fit;
 pub mod lm;
