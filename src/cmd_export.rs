@@ -80,8 +80,8 @@ fn is_json(path: &Path) -> bool {
         .is_some_and(|e| e.eq_ignore_ascii_case("json"))
 }
 
-/// The track's records, and its meta when it is a JSON.
-fn read_track(path: &Path) -> Result<(Option<TrackMeta>, Vec<FrameRecord>)> {
+/// The track's records, and its meta when it is a JSON (also `fsp render` and `fsp animate`).
+pub(crate) fn read_track(path: &Path) -> Result<(Option<TrackMeta>, Vec<FrameRecord>)> {
     let fix = "give a track made by `fsp track` or `fsp batch` (its .csv or .json)";
     if !path.exists() {
         bail!("the track {} does not exist: {fix}", path.display());

@@ -15,7 +15,7 @@ use fsp_core::landmarks::Landmarks;
 use fsp_core::SpeechModel;
 use fsp_render::cpu::Light;
 use fsp_render::images::{self, WireStyle};
-use fsp_track::output::{read_csv, read_json, FrameRecord, TrackMeta};
+use fsp_track::output::{FrameRecord, TrackMeta};
 use fsp_track::photometric::TexturedFace;
 use fsp_track::pipeline::{adapt_on_frame, check_writable, SubjectFile};
 use fsp_track::video::{FrameRange, VideoSource, VideoWriter, VideoWriterOptions};
@@ -112,23 +112,9 @@ pub struct AnimateArgs {
     pub quiet: bool,
 }
 
-/// A track file: its records and, for a JSON, its meta.
+/// A track file (see [`crate::cmd_export::read_track`]) with at least one tracked frame.
 fn read_track(path: &Path) -> Result<(Option<TrackMeta>, Vec<FrameRecord>)> {
-    if !path.exists() {
-        bail!(
-            "the track {} does not exist: check the path, or make one with `fsp track VIDEO --json T.json`",
-            path.display()
-        );
-    }
-    let is_json = path
-        .extension()
-        .is_some_and(|e| e.eq_ignore_ascii_case("json"));
-    let (meta, records) = if is_json {
-        let (m, r) = read_json(path)?;
-        (Some(m), r)
-    } else {
-        (None, read_csv(path)?)
-    };
+    let (meta, records) = crate::cmd_export::read_track(path)?;
     if records.iter().all(FrameRecord::is_lost) {
         bail!(
             "the track {} has no tracked frame ({} rows, all lost): nothing to draw",
@@ -609,13 +595,7 @@ pub fn run_animate(a: AnimateArgs) -> Result<()> {
             ]
         })
         .collect();
-    let pose_of = |r: &FrameRecord| {
-        let p = params(r);
-        Pose {
-            rotation: [p[0], p[1], p[2]],
-            translation: [p[3], p[4], p[5]],
-        }
-    };
+    let pose_of = |r: &FrameRecord| fsp_track::photometric::pose_of(&params(r));
     let first_pose = pose_of(good[0]);
     let mut writer = VideoWriter::create(
         &a.out,
