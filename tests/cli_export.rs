@@ -546,8 +546,8 @@ fn arkit_weights_mean_what_the_fsp_mean() {
         r.iter().all(|n| n == "MouthPucker" || n == "MouthFunnel"),
         "{r:?}"
     );
-    // The honest fit of lip_closure: its largest increases are MouthRollLower, then MouthClose
-    // (its largest change is MouthFunnel's decrease). The closure feature is the midline lip
+    // The honest fit of lip_closure (bounded least squares, as written): its largest increases
+    // are MouthRollLower, then MouthClose. The closure feature is the midline lip
     // aperture, which the labiodentals [f v] (mouthRollLower) close as well as the bilabials
     // (mouthClose), so the mode mixes both; the "mostly mouthClose" holds for the top
     // two, not the top one.

@@ -4,6 +4,8 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 bash tools/setup.sh
 export WGPU_BACKEND=vulkan NODEVICE_SELECT=1
+# A one-off build gains nothing from incremental state, which would take ~1.3 GB of disk.
+export CARGO_INCREMENTAL=0
 start=$(date +%s)
 echo "== cargo fmt --check"; cargo fmt --all -- --check
 echo "== cargo clippy -D warnings"; cargo clippy --all-targets --locked -- -D warnings

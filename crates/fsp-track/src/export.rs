@@ -31,9 +31,14 @@
 //! of those expressions (crates/fsp-core/data/visemes.toml), so its mean and basis lie in their
 //! span and the fit is exact to rounding (the table records the relative residual): weights
 //! `w(a) = mean + Σ_k a_k c_k` drive an ARKit rig of ICT's face to the fsp model's shape
-//! `X(a)`. Written weights are clamped to [0, 1] (ARKit's range), which is where exactness
-//! ends: a weight the linear map would make negative is 0. ARKit shapes that ICT-FaceKit's
-//! speech set lacks (eyes, brows, nose, cheek squint, tongue) are 0.
+//! `X(a)`. ARKit's weights live in [0, 1], and that linear map leaves the box (the modes are
+//! differences of corpus shapes, so they take some expressions away), so the written weights
+//! are the bounded least-squares fit of `X(a)`: `argmin_{w ∈ [0,1]} ‖B w − (X(a) − neutral)‖²`,
+//! solved per frame from the stored BᵀB and Bᵀd ([`ArkitMap::weights`]). It equals the linear
+//! map wherever that lies in the box; elsewhere the other shapes make up for a bound (lips
+//! closed over an open jaw come out as ARKit's `mouthClose`, rather than as a clamped
+//! `mouthFunnel < 0`). ARKit shapes that ICT-FaceKit's speech set lacks (eyes, brows, nose,
+//! cheek squint, tongue) are 0.
 
 use std::fmt::Write as _;
 
@@ -550,6 +555,9 @@ pub struct ModeMap {
     pub per_sigma: Vec<f64>,
     /// |residual| / |displacement| of the least-squares fit of the mode's 1σ displacement.
     pub fit_relative_residual: f64,
+    /// Bᵀ d_k: the fitted expressions' (B's columns, [`ArkitMap::columns`]) inner products
+    /// with the mode's 1σ displacement d_k, for the bounded fit ([`ArkitMap::weights`]).
+    pub rhs: Vec<f64>,
 }
 
 /// The FSP → ARKit map (see the module docs); built by `fsp model arkit-map`, embedded.
@@ -566,14 +574,25 @@ pub struct ArkitMap {
     pub mean_fit_relative_residual: f64,
     /// One per FSP, in [`FSP_NAMES`] order.
     pub modes: Vec<ModeMap>,
+    /// Indices into [`ARKIT_NAMES`] of the shapes ICT-FaceKit has (B's columns).
+    pub columns: Vec<usize>,
+    /// BᵀB, row-major, `columns.len()²` (mm²).
+    pub gram: Vec<f64>,
+    /// Bᵀ d₀, d₀ the model's mean minus ICT's neutral.
+    pub mean_rhs: Vec<f64>,
 }
+
+/// Sweeps of projected coordinate descent at most per frame ([`ArkitMap::weights`]); the
+/// stopping tolerance on the largest weight change of a sweep.
+const BOUNDED_SWEEPS: usize = 20_000;
+const BOUNDED_TOL: f64 = 1e-9;
 
 /// The committed table (`fsp model arkit-map --ict ../shared/data/ict-facekit --out
 /// assets/arkit-map.json`).
 pub const ARKIT_MAP_JSON: &str = include_str!("../../../assets/arkit-map.json");
 
 /// What [`ArkitMap::method`] says.
-pub const ARKIT_METHOD: &str = "least squares (unweighted, all tracking-mesh vertices) of the model's mean minus ICT's neutral and of each FSP mode's 1σ displacement onto ICT-FaceKit's 29 speech expression blendshapes (cheekPuff's halves as one); w(a) = clamp(mean + Σ a_k per_sigma_k, 0, 1)";
+pub const ARKIT_METHOD: &str = "least squares (unweighted, all tracking-mesh vertices) of the model's mean minus ICT's neutral and of each FSP mode's 1σ displacement onto ICT-FaceKit's 29 speech expression blendshapes (cheekPuff's halves as one); written weights w(a) = argmin over w in [0,1]^52 of |B w - (X(a) - neutral)|^2 (bounded least squares on the same vertices, from B'B and B'd stored here); mean + Σ a_k per_sigma_k is the unbounded fit";
 
 impl ArkitMap {
     /// The embedded table, checked against `model`.
@@ -600,12 +619,50 @@ impl ArkitMap {
         w
     }
 
-    /// The 52 weights of FSP `a`, clamped to [0, 1].
+    /// The 52 weights of FSP `a`: the least-squares fit of the shape X(a) by the expressions
+    /// with every weight in [0, 1] (ARKit's range). Where the exact fit
+    /// ([`linear_weights`](Self::linear_weights)) lies in the box, this is it; elsewhere the
+    /// other weights make up for the bound as well as they can (a clamped exact fit would not).
+    /// Convex; solved by projected coordinate descent from the clamped exact fit.
     pub fn weights(&self, a: &[f64; 4]) -> Vec<f64> {
-        self.linear_weights(a)
-            .into_iter()
-            .map(|w| w.clamp(0.0, 1.0))
-            .collect()
+        self.bounded(a).0
+    }
+
+    /// [`weights`](Self::weights) and the sweeps it took.
+    pub fn bounded(&self, a: &[f64; 4]) -> (Vec<f64>, usize) {
+        let m = self.columns.len();
+        let lin = self.linear_weights(a);
+        let mut c = self.mean_rhs.clone();
+        for (mode, &ak) in self.modes.iter().zip(a) {
+            for (ci, r) in c.iter_mut().zip(&mode.rhs) {
+                *ci += ak * r;
+            }
+        }
+        let mut x: Vec<f64> = self
+            .columns
+            .iter()
+            .map(|&j| lin[j].clamp(0.0, 1.0))
+            .collect();
+        let g = |i: usize, j: usize| self.gram[i * m + j];
+        let mut sweeps = 0;
+        while sweeps < BOUNDED_SWEEPS {
+            sweeps += 1;
+            let mut change = 0.0f64;
+            for i in 0..m {
+                let grad: f64 = (0..m).map(|j| g(i, j) * x[j]).sum::<f64>() - c[i];
+                let xi = (x[i] - grad / g(i, i)).clamp(0.0, 1.0);
+                change = change.max((xi - x[i]).abs());
+                x[i] = xi;
+            }
+            if change < BOUNDED_TOL {
+                break;
+            }
+        }
+        let mut w = vec![0.0; ARKIT_NAMES.len()];
+        for (&j, xi) in self.columns.iter().zip(x) {
+            w[j] = xi;
+        }
+        (w, sweeps)
     }
 
     /// Fits the map (see the module docs and [`ARKIT_METHOD`]) for `model` from ICT-FaceKit
@@ -636,10 +693,11 @@ impl ArkitMap {
         }
         let m = cols.len();
         let g = nalgebra::DMatrix::from_fn(m, m, |a, b| dot(&cols[a].1, &cols[b].1));
+        let g_entries: Vec<f64> = (0..m * m).map(|k| g[(k / m, k % m)]).collect();
         let chol = nalgebra::Cholesky::new(g).ok_or_else(|| {
             "ICT's expressions are linearly dependent on the model's vertices".to_string()
         })?;
-        let solve = |target: &[f64]| -> (Vec<f64>, f64) {
+        let solve = |target: &[f64]| -> (Vec<f64>, f64, Vec<f64>) {
             let rhs = nalgebra::DVector::from_fn(m, |a, _| dot(&cols[a].1, target));
             let x = chol.solve(&rhs);
             let mut w = vec![0.0; ARKIT_NAMES.len()];
@@ -651,7 +709,7 @@ impl ArkitMap {
                 }
             }
             let rel = (dot(&resid, &resid) / dot(target, target).max(1e-300)).sqrt();
-            (w, rel)
+            (w, rel, rhs.iter().copied().collect())
         };
         let mean_d: Vec<f64> = model
             .mean
@@ -662,7 +720,7 @@ impl ArkitMap {
                 [0, 1, 2].map(|k| p[k] as f64 - n[k])
             })
             .collect();
-        let (mean, mean_res) = solve(&mean_d);
+        let (mean, mean_res, mean_rhs) = solve(&mean_d);
         let modes = FSP_NAMES
             .iter()
             .enumerate()
@@ -671,11 +729,12 @@ impl ArkitMap {
                     .iter()
                     .flat_map(|p| p.map(f64::from))
                     .collect();
-                let (per_sigma, res) = solve(&d);
+                let (per_sigma, res, rhs) = solve(&d);
                 ModeMap {
                     name: name.to_string(),
                     per_sigma,
                     fit_relative_residual: res,
+                    rhs,
                 }
             })
             .collect();
@@ -689,11 +748,17 @@ impl ArkitMap {
             mean,
             mean_fit_relative_residual: mean_res,
             modes,
+            columns: cols.iter().map(|(j, _)| *j).collect(),
+            gram: (0..m * m).map(|k| g_entries[k]).collect(),
+            mean_rhs,
         };
         // Nine decimals: the same text on every machine, far below any weight that matters.
         map.mean = map.mean.iter().map(|&v| round(v)).collect();
         map.mean_fit_relative_residual = round(map.mean_fit_relative_residual);
+        map.gram = map.gram.iter().map(|&v| round(v)).collect();
+        map.mean_rhs = map.mean_rhs.iter().map(|&v| round(v)).collect();
         for m in &mut map.modes {
+            m.rhs = m.rhs.iter().map(|&v| round(v)).collect();
             m.per_sigma = m.per_sigma.iter().map(|&v| round(v)).collect();
             m.fit_relative_residual = round(m.fit_relative_residual);
         }
@@ -896,5 +961,75 @@ mod tests {
             assert_eq!(m.per_sigma.len(), 52);
             assert!(m.fit_relative_residual < 1e-3, "{}", m.name);
         }
+    }
+
+    /// ‖B w − d(a)‖² − ‖d(a)‖² = wᵀGw − 2 wᵀc(a), from the map's stored G and c.
+    fn fit_cost(map: &ArkitMap, w: &[f64], a: &[f64; 4]) -> f64 {
+        let m = map.columns.len();
+        let x: Vec<f64> = map.columns.iter().map(|&j| w[j]).collect();
+        let mut c = map.mean_rhs.clone();
+        for (mode, &ak) in map.modes.iter().zip(a) {
+            for (ci, r) in c.iter_mut().zip(&mode.rhs) {
+                *ci += ak * r;
+            }
+        }
+        let mut cost = 0.0;
+        for i in 0..m {
+            for j in 0..m {
+                cost += x[i] * map.gram[i * m + j] * x[j];
+            }
+            cost -= 2.0 * x[i] * c[i];
+        }
+        cost
+    }
+
+    /// The bounded fit: in [0, 1], never worse than the clamped linear map, equal to the linear
+    /// map where that is inside the box, and the linear map is the unbounded optimum.
+    #[test]
+    fn bounded_weights_fit_at_least_as_well_as_clamping() {
+        let map = ArkitMap::builtin(SpeechModel::builtin()).unwrap();
+        let mut gains = Vec::new();
+        let mut worst_sweeps = 0;
+        for k in 0..81 {
+            let a = [
+                ((k % 3) as f64 - 1.0) * 2.0,
+                ((k / 3 % 3) as f64 - 1.0) * 2.0,
+                ((k / 9 % 3) as f64 - 1.0) * 2.0,
+                ((k / 27 % 3) as f64 - 1.0) * 2.0,
+            ];
+            let (w, sweeps) = map.bounded(&a);
+            worst_sweeps = worst_sweeps.max(sweeps);
+            assert!(sweeps < BOUNDED_SWEEPS, "{a:?}: did not converge");
+            assert!(w.iter().all(|x| (0.0..=1.0).contains(x)));
+            let lin = map.linear_weights(&a);
+            let clamped: Vec<f64> = lin.iter().map(|x| x.clamp(0.0, 1.0)).collect();
+            let (cb, cc, cl) = (
+                fit_cost(&map, &w, &a),
+                fit_cost(&map, &clamped, &a),
+                fit_cost(&map, &lin, &a),
+            );
+            assert!(cl <= cb + 1e-6 * cl.abs(), "{a:?}: {cl} > {cb}");
+            assert!(
+                cb <= cc + 1e-9 * cc.abs(),
+                "{a:?}: bounded {cb} > clamped {cc}"
+            );
+            if lin.iter().all(|x| (0.0..=1.0).contains(x)) {
+                for (x, y) in w.iter().zip(&lin) {
+                    assert!((x - y).abs() < 1e-4, "{a:?}");
+                }
+            }
+            // Share of the clamping's excess error that the bounded fit removes.
+            if cc - cl > 1e-9 * cl.abs() {
+                gains.push((cc - cb) / (cc - cl));
+            }
+        }
+        gains.sort_by(f64::total_cmp);
+        eprintln!(
+            "bounded fit removes {:.0} % (median) of clamping's excess error over {} FSP corners; \
+             sweeps at most {worst_sweeps}",
+            100.0 * gains[gains.len() / 2],
+            gains.len()
+        );
+        assert!(gains[gains.len() / 2] > 0.0);
     }
 }
