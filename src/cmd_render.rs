@@ -146,22 +146,6 @@ fn check_mp4(path: &Path) -> Result<()> {
     Ok(())
 }
 
-/// The tracker's parameter vector (rotation rad, translation mm, FSP σ) of a record.
-fn params(r: &FrameRecord) -> [f64; 10] {
-    [
-        r.rot_x_deg.to_radians(),
-        r.rot_y_deg.to_radians(),
-        r.rot_z_deg.to_radians(),
-        r.tx,
-        r.ty,
-        r.tz,
-        r.jaw_opening,
-        r.lip_rounding,
-        r.lip_closure,
-        r.lip_raising,
-    ]
-}
-
 const LIGHT: Light = Light {
     direction: [-0.3, -0.4, -1.0],
     ambient: 0.25,
@@ -289,7 +273,7 @@ pub fn run_render(a: RenderArgs) -> Result<()> {
     let screens: HashMap<usize, Vec<[f32; 3]>> = records
         .iter()
         .filter(|r| !r.is_lost())
-        .filter_map(|r| Some((r.frame, face.screen_positions(&camera, &params(r))?)))
+        .filter_map(|r| Some((r.frame, face.screen_positions(&camera, &r.params())?)))
         .collect();
     if screens.is_empty() {
         bail!(
@@ -595,8 +579,7 @@ pub fn run_animate(a: AnimateArgs) -> Result<()> {
             ]
         })
         .collect();
-    let pose_of = |r: &FrameRecord| fsp_track::photometric::pose_of(&params(r));
-    let first_pose = pose_of(good[0]);
+    let first_pose = good[0].pose();
     let mut writer = VideoWriter::create(
         &a.out,
         camera.width,
@@ -625,9 +608,9 @@ pub fn run_animate(a: AnimateArgs) -> Result<()> {
         let pose = if a.no_head_motion {
             photo.subject.pose
         } else {
-            animated_pose(&photo.subject.pose, &first_pose, &pose_of(held))
+            animated_pose(&photo.subject.pose, &first_pose, &held.pose())
         };
-        let p = params(held);
+        let p = held.params();
         let mut v = [0.0; 10];
         v[..3].copy_from_slice(&pose.rotation);
         v[3..6].copy_from_slice(&pose.translation);

@@ -7,21 +7,13 @@
 //!
 //! The fixtures are made at test time in a temporary folder (ffmpeg from a GRID clip, or
 //! written here).
+mod common;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::OnceLock;
 
+use common::{fsp, root};
 use fsp_core::model::DEFAULT_MODEL_BYTES;
-
-fn fsp() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_fsp"));
-    c.env("WGPU_BACKEND", "vulkan");
-    c
-}
-
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
 
 fn grid() -> PathBuf {
     let p = root().join("../shared/data/grid-s1/video/bbaf2n.mpg");

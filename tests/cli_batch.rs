@@ -1,13 +1,9 @@
 //! `fsp batch`: several videos, one broken; the summary; resuming after an interruption.
+mod common;
+use common::fsp;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::{Duration, Instant};
-
-fn fsp() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_fsp"));
-    c.env("WGPU_BACKEND", "vulkan");
-    c
-}
 
 fn ok(c: &mut Command) -> std::process::Output {
     let o = c.output().unwrap();

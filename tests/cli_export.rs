@@ -1,16 +1,14 @@
 //! End-to-end: `fsp export gltf` (read back with the gltf crate and with Blender) and
 //! `fsp export arkit` (Live Link Face's layout, and what the weights mean).
+mod common;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
+use common::fsp;
 use fsp_core::camera::Pose;
 use fsp_core::SpeechModel;
 use fsp_track::export::{to_gltf, ARKIT_NAMES, LIVE_LINK_POSE_COLUMNS};
 use fsp_track::output::FrameRecord;
-
-fn fsp() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_fsp"))
-}
 
 /// A frame with FSP `a` and a pose that changes with the frame.
 fn record(frame: usize, a: [f64; 4]) -> FrameRecord {

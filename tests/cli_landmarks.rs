@@ -1,21 +1,13 @@
 //! End-to-end: `fsp landmarks` against the `mediapipe` Python package's FaceMesh (the same
 //! networks; fixtures in tests/fixtures made with tools/mediapipe_landmarks.py), photographs and
 //! frames without a face, and `fsp track VIDEO` with no landmarks given.
+mod common;
 use std::path::{Path, PathBuf};
 
+use common::{fsp, root};
 use fsp_core::landmarks::Landmarks;
 use fsp_track::output::read_csv;
 use std::process::Command;
-
-fn fsp() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_fsp"));
-    c.env("WGPU_BACKEND", "vulkan");
-    c
-}
-
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
 
 fn shared(rel: &str) -> PathBuf {
     let p = root().join("../shared/data").join(rel);

@@ -1,16 +1,8 @@
 //! End-to-end: the real `fsp` binary's model commands.
 mod common;
 
-use std::path::{Path, PathBuf};
-use std::process::Command;
-
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
-
-fn fsp() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_fsp"))
-}
+use common::{fsp, root};
+use std::path::Path;
 
 #[test]
 fn model_info_json_has_the_documented_fields() {

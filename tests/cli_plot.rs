@@ -8,12 +8,9 @@
 //! `FSP_UPDATE_GOLDEN=1 cargo test --test cli_plot` and look at them before committing.
 mod common;
 
+use common::fsp;
 use std::path::Path;
-use std::process::{Command, Output};
-
-fn fsp() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_fsp"))
-}
+use std::process::Output;
 
 fn fixture(name: &str) -> String {
     Path::new(env!("CARGO_MANIFEST_DIR"))

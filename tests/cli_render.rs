@@ -1,21 +1,13 @@
 //! End-to-end: `fsp render` (side-by-side overlay videos) and `fsp animate` (a still photo
 //! driven by a track), checked by decoding what they wrote with ffmpeg/ffprobe.
+mod common;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::OnceLock;
 
+use common::{fsp, root};
 use fsp_track::output::{to_csv_string, FrameRecord};
 use image::RgbImage;
-
-fn fsp() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_fsp"));
-    c.env("WGPU_BACKEND", "vulkan");
-    c
-}
-
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
 
 fn grid(clip: &str) -> PathBuf {
     let p = root().join(format!("../shared/data/grid-s1/video/{clip}.mpg"));

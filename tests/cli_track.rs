@@ -1,24 +1,16 @@
 //! End-to-end: the real `fsp` binary's synth, track, adapt, fit and demo commands, their
 //! output schemas and their error paths.
+mod common;
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
+use common::{fsp, root};
 use fsp_core::landmarks::Landmarks;
 use fsp_core::SpeechModel;
 use fsp_track::output::{read_csv, read_json, FrameRecord};
 use fsp_track::pipeline::{lip_errors, SubjectFile};
 use fsp_track::synth::{compare_with_truth, parse_truth_csv};
 use std::process::Command;
-
-fn fsp() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_fsp"));
-    c.env("WGPU_BACKEND", "vulkan");
-    c
-}
-
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
 
 fn grid(clip: &str) -> PathBuf {
     let p = root().join(format!("../shared/data/grid-s1/video/{clip}.mpg"));

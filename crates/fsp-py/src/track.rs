@@ -513,10 +513,7 @@ impl PyTrack {
     /// (n, 4): jaw_opening, lip_rounding, lip_closure, lip_raising (σ units).
     #[getter]
     fn fsp<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
-        rows(
-            py,
-            &self.f64s(|r| [r.jaw_opening, r.lip_rounding, r.lip_closure, r.lip_raising]),
-        )
+        rows(py, &self.f64s(|r| r.fsp()))
     }
 
     /// (n, 3) head rotation (x, y, z), degrees.
@@ -651,12 +648,7 @@ impl PyTrack {
                 if r.is_lost() {
                     continue;
                 }
-                let pose = Pose {
-                    rotation: [r.rot_x_deg, r.rot_y_deg, r.rot_z_deg].map(f64::to_radians),
-                    translation: [r.tx, r.ty, r.tz],
-                };
-                let fsp = [r.jaw_opening, r.lip_rounding, r.lip_closure, r.lip_raising];
-                let p = project_landmarks(model, &s.mean, &fsp, &pose, &s.camera, scheme)
+                let p = project_landmarks(model, &s.mean, &r.fsp(), &r.pose(), &s.camera, scheme)
                     .expect("scheme checked");
                 for (j, q) in p.iter().enumerate() {
                     out[[i, j, 0]] = q[0];

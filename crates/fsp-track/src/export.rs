@@ -87,15 +87,17 @@ pub fn samples(records: &[FrameRecord]) -> Result<Vec<Sample>, ExportError> {
         return Err(ExportError::Empty);
     }
     let fsp_of = |r: &FrameRecord| {
-        let a = [r.jaw_opening, r.lip_rounding, r.lip_closure, r.lip_raising];
+        let a = r.fsp();
         a.iter().all(|v| v.is_finite()).then_some(a)
     };
     let pose_of = |r: &FrameRecord| {
-        let v = [r.rot_x_deg, r.rot_y_deg, r.rot_z_deg, r.tx, r.ty, r.tz];
-        v.iter().all(|v| v.is_finite()).then(|| Pose {
-            rotation: [v[0], v[1], v[2]].map(f64::to_radians),
-            translation: [v[3], v[4], v[5]],
-        })
+        let p = r.pose();
+        let finite = p
+            .rotation
+            .iter()
+            .chain(&p.translation)
+            .all(|v| v.is_finite());
+        finite.then_some(p)
     };
     let first_fsp = records
         .iter()

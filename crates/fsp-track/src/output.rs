@@ -111,6 +111,29 @@ impl FrameRecord {
         }
     }
 
+    /// The four FSP (σ units), in [`crate::export::FSP_NAMES`]'s order; NaN in a lost frame.
+    pub fn fsp(&self) -> [f64; 4] {
+        [
+            self.jaw_opening,
+            self.lip_rounding,
+            self.lip_closure,
+            self.lip_raising,
+        ]
+    }
+
+    /// The head pose (rotation in radians, translation in mm); NaN in a lost frame.
+    pub fn pose(&self) -> fsp_core::camera::Pose {
+        fsp_core::camera::Pose {
+            rotation: [self.rot_x_deg, self.rot_y_deg, self.rot_z_deg].map(f64::to_radians),
+            translation: [self.tx, self.ty, self.tz],
+        }
+    }
+
+    /// The tracker's parameter vector: rotation (rad), translation (mm), FSP (σ).
+    pub fn params(&self) -> [f64; 10] {
+        crate::photometric::params_of(&self.pose(), &self.fsp())
+    }
+
     /// True when the speech parameters were not measured.
     pub fn is_lost(&self) -> bool {
         self.jaw_opening.is_nan()

@@ -852,12 +852,8 @@ pub fn lip_errors(
             let Some(refp) = reference.frame(r.frame) else {
                 return (r.frame, None);
             };
-            let pose = Pose {
-                rotation: [r.rot_x_deg, r.rot_y_deg, r.rot_z_deg].map(f64::to_radians),
-                translation: [r.tx, r.ty, r.tz],
-            };
-            let fsp = [r.jaw_opening, r.lip_rounding, r.lip_closure, r.lip_raising];
-            let Some(p) = project_landmarks(model, mean, &fsp, &pose, camera, "mediapipe468")
+            let Some(p) =
+                project_landmarks(model, mean, &r.fsp(), &r.pose(), camera, "mediapipe468")
             else {
                 return (r.frame, None);
             };
