@@ -148,7 +148,7 @@ def auc(pos, neg):
 
 
 # --- running the two systems ------------------------------------------------------------------
-def run_fsp_batch(fsp_bin, speakers, videos, work, jobs):
+def run_fsp_batch(fsp_bin, speakers, videos, work, jobs, textures="single"):
     """Tracks every clip with `fsp batch`; returns {name: csv path}."""
     out = os.path.join(work, "fsp")
     os.makedirs(out, exist_ok=True)
@@ -166,7 +166,8 @@ def run_fsp_batch(fsp_bin, speakers, videos, work, jobs):
         w = csv.writer(f)
         w.writerow(["video", "subject"])
         w.writerows([os.path.abspath(v), os.path.abspath(s) if s else ""] for v, s in rows)
-    cmd = [fsp_bin, "batch", manifest, "--out", out, "--repose", "--jobs", str(jobs)]
+    cmd = [fsp_bin, "batch", manifest, "--out", out, "--repose", "--jobs", str(jobs),
+           "--textures", textures]
     log(f"tracking {len(rows)} videos: {' '.join(cmd)}")
     r = subprocess.run(cmd)
     summary = {}
@@ -349,6 +350,8 @@ def main():
     ap.add_argument("--work", default=os.path.join(ROOT, "target", "eval"))
     ap.add_argument("--out", help="write the report (Markdown) here")
     ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
+    ap.add_argument("--textures", default="single", choices=["single", "auto"],
+                    help="fsp's appearance model (fsp track --textures)")
     ap.add_argument("--speed-clips", type=int, default=2,
                     help="GRID clips (plus each --video) timed whole-process")
     a = ap.parse_args()
@@ -384,7 +387,7 @@ def main():
     t_start = time.time()
 
     # 1. fsp tracks everything (cached: fsp batch resumes).
-    out_dir, summary = run_fsp_batch(a.fsp, speakers, a.video, a.work, a.jobs)
+    out_dir, summary = run_fsp_batch(a.fsp, speakers, a.video, a.work, a.jobs, a.textures)
 
     # 2. MediaPipe on every clip (cached).
     every = [(n, v, al) for clips in speakers for n, v, al in clips]

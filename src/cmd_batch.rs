@@ -11,6 +11,7 @@ use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
 use clap::Args;
+use fsp_track::multitex::Textures;
 use fsp_track::output::{parse_manifest, ManifestError};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
@@ -43,6 +44,10 @@ pub struct BatchArgs {
     /// Renderer, as for `fsp track`.
     #[arg(long, value_enum, default_value_t = BackendArg::Auto)]
     pub backend: BackendArg,
+    /// Appearance, as `fsp track --textures` (`single`, `auto`; chosen frames differ per video,
+    /// so FRAME:VISEME pairs are refused here).
+    #[arg(long, value_name = "SPEC", default_value = "single")]
+    pub textures: Textures,
     /// Track again videos whose results exist.
     #[arg(long)]
     pub overwrite: bool,
@@ -198,6 +203,7 @@ pub fn track_item(
     subject: Option<&Path>,
     repose: bool,
     backend: BackendArg,
+    textures: &Textures,
 ) -> Row {
     let csv = out.join(format!("{}.csv", item.name));
     let subject = item
@@ -209,6 +215,7 @@ pub fn track_item(
         repose: repose && subject.is_some(),
         subject,
         backend,
+        textures: textures.clone(),
         ..TrackArgs::defaults(
             item.video.clone(),
             csv,
@@ -312,6 +319,9 @@ pub fn run(a: BatchArgs) -> Result<()> {
     let jobs = a
         .jobs
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    if matches!(a.textures, Textures::Frames(_)) {
+        bail!("--textures {}: reference frames differ from video to video; use --textures auto (or single) with fsp batch, or fsp track for one video", a.textures);
+    }
     if jobs == 0 {
         bail!("--jobs must be at least 1");
     }
@@ -351,7 +361,14 @@ pub fn run(a: BatchArgs) -> Result<()> {
                 let Some(i) = queue.lock().expect("queue").pop_front() else {
                     break;
                 };
-                let row = track_item(&items[i], &a.out, a.subject.as_deref(), a.repose, a.backend);
+                let row = track_item(
+                    &items[i],
+                    &a.out,
+                    a.subject.as_deref(),
+                    a.repose,
+                    a.backend,
+                    &a.textures,
+                );
                 if row.status == "failed" {
                     bar.println(format!("{}: {}", items[i].video.display(), row.error));
                 }

@@ -6,6 +6,7 @@ use anyhow::{bail, Context, Result};
 use clap::{Args, ValueEnum};
 use fsp_core::landmarks::Landmarks;
 use fsp_core::SpeechModel;
+use fsp_track::multitex::Textures;
 use fsp_track::output::{write_csv, write_json, CameraMeta, FrameRecord, TrackMeta};
 use fsp_track::photometric::JacobianMode;
 use fsp_track::pipeline::{
@@ -118,6 +119,12 @@ pub struct TrackArgs {
     /// Weight of the Gaussian FSP prior β Σ (a − a_rest)² added to the photometric cost (0 = bounds only).
     #[arg(long, value_name = "BETA", default_value_t = TrackerOptions::default().fsp_prior)]
     pub fsp_prior: f64,
+    /// Appearance: `single` (the adaptation frame's texture), `auto` (paper §5: a first pass,
+    /// then the frames closest to the rest position, [a], [i], [u], [p] and [f] are blended),
+    /// or chosen frames as FRAME:VISEME pairs, e.g. `0:rest,31:a,52:u` (visemes rest, a, i,
+    /// u, p, f). Blending tracks the clip twice.
+    #[arg(long, value_name = "SPEC", default_value = "single")]
+    pub textures: Textures,
     /// No progress bar or summary.
     #[arg(long, short)]
     pub quiet: bool,
@@ -144,6 +151,7 @@ impl TrackArgs {
             iterations: 10,
             downscale: None,
             fsp_prior: TrackerOptions::default().fsp_prior,
+            textures: Textures::Single,
             quiet: true,
         }
     }
@@ -240,6 +248,20 @@ pub(crate) struct TrackOutcome {
 pub fn run_track(a: TrackArgs) -> Result<()> {
     let quiet = a.quiet;
     let out = track(&a)?;
+    if !quiet && !out.summary.references.is_empty() {
+        let refs: Vec<String> = out
+            .summary
+            .references
+            .iter()
+            .map(|(v, f, _)| format!("{v} = frame {f}"))
+            .collect();
+        eprintln!(
+            "blended {} reference textures ({}); the first, single-texture pass lost {} frames",
+            refs.len(),
+            refs.join(", "),
+            out.summary.first_pass_lost.unwrap_or(0)
+        );
+    }
     if !quiet {
         eprintln!(
             "tracked {} frames in {:.1} s ({:.1} frames/s, {}): {} lost, {} re-initialised; wrote {}{}",
@@ -361,6 +383,7 @@ pub(crate) fn track(a: &TrackArgs) -> Result<TrackOutcome> {
         downscale: a
             .downscale
             .unwrap_or_else(|| auto_downscale(info.width, info.height)),
+        textures: a.textures.clone(),
         ..TrackerOptions::default()
     };
     let (backend, backend_desc) = make_backend(a.backend.into())?;
@@ -431,6 +454,10 @@ pub(crate) fn track(a: &TrackArgs) -> Result<TrackOutcome> {
                 "robust_sigma": options.robust_sigma,
                 "fsp_prior": options.fsp_prior,
                 "illumination": options.illumination,
+                "textures": options.textures.to_string(),
+                "references": summary.references.iter().map(|(v, f, a)| json!({
+                    "viseme": v, "frame": f, "fsp": a})).collect::<Vec<_>>(),
+                "first_pass_lost": summary.first_pass_lost,
                 "start": a.start,
                 "end": a.end,
                 "adapt_frame": adapt_frame,

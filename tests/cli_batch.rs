@@ -137,8 +137,11 @@ fn a_killed_batch_resumes_where_it_stopped() {
         .spawn()
         .unwrap();
     let first = out.join("video.csv");
+    // A video is done when both its CSV and (written after it) its JSON are there; killed
+    // between the two, it is rightly tracked again.
+    let first_json = out.join("video.json");
     let t0 = Instant::now();
-    while !first.exists() {
+    while !(first.exists() && first_json.exists()) {
         assert!(
             t0.elapsed() < Duration::from_secs(300),
             "no result after 5 minutes"

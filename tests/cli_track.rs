@@ -724,3 +724,101 @@ fn without_a_vulkan_driver_auto_falls_back_to_the_cpu_with_one_warning() {
         serde_json::from_str(&std::fs::read_to_string(out.path().join("t.json")).unwrap()).unwrap();
     assert_eq!(v["meta"]["options"]["backend"], "cpu (no GPU adapter)");
 }
+
+/// `--textures auto` (paper §5) tracks twice and records the references it blended;
+/// chosen frames are used as given; bad specifications and frames fail clearly.
+#[test]
+fn multi_texture_tracking_records_its_references() {
+    let d = synth_dir();
+    let out = tempfile::tempdir().unwrap();
+    let track = |textures: &str, name: &str| {
+        let csv = out.path().join(format!("{name}.csv"));
+        let json = out.path().join(format!("{name}.json"));
+        let o = run_ok(
+            fsp()
+                .arg("track")
+                .arg(d.join("video.mp4"))
+                .args(["--end", "30", "--textures", textures, "--landmarks"])
+                .arg(d.join("landmarks0.json"))
+                .arg("--out")
+                .arg(&csv)
+                .arg("--json")
+                .arg(&json),
+        );
+        let (meta, frames) = read_json(&json).unwrap();
+        assert_eq!(frames.len(), 30);
+        (meta, String::from_utf8_lossy(&o.stderr).into_owned())
+    };
+    let (meta, err) = track("auto", "auto");
+    assert!(err.contains("blended"), "{err}");
+    let refs = meta.options["references"].as_array().unwrap();
+    assert!(refs.len() >= 2, "{refs:?}");
+    assert_eq!(refs[0]["viseme"], "rest");
+    assert_eq!(
+        refs[0]["frame"], 0,
+        "the rest reference is the adaptation frame"
+    );
+    let mut frames: Vec<u64> = refs.iter().map(|r| r["frame"].as_u64().unwrap()).collect();
+    frames.dedup();
+    assert_eq!(
+        frames.len(),
+        refs.len(),
+        "one frame per reference: {refs:?}"
+    );
+    assert_eq!(meta.options["textures"], "auto");
+    assert_eq!(meta.options["first_pass_lost"], 0);
+
+    let (meta, _) = track("0:rest,12:a,20:u", "chosen");
+    let refs = meta.options["references"].as_array().unwrap();
+    let got: Vec<(String, u64)> = refs
+        .iter()
+        .map(|r| {
+            (
+                r["viseme"].as_str().unwrap().to_string(),
+                r["frame"].as_u64().unwrap(),
+            )
+        })
+        .collect();
+    assert_eq!(
+        got,
+        [("rest".into(), 0), ("a".into(), 12), ("u".into(), 20)]
+    );
+
+    // One texture: no references.
+    let (meta, _) = track("single", "single");
+    assert!(meta.options["references"].as_array().unwrap().is_empty());
+
+    for (spec, want) in [
+        ("0:rest,0:a", "frame 0 is given twice"),
+        ("0:rest,5:x", "\"x\" is not a reference viseme"),
+        ("5:a", "at least two reference frames"),
+    ] {
+        let err = run_err(
+            fsp()
+                .arg("track")
+                .arg(d.join("video.mp4"))
+                .args(["--textures", spec, "--landmarks"])
+                .arg(d.join("landmarks0.json"))
+                .arg("--out")
+                .arg(out.path().join("bad.csv")),
+            2,
+        );
+        assert!(err.contains(want), "{spec}: {err}");
+    }
+    let csv = out.path().join("far.csv");
+    let err = run_err(
+        fsp()
+            .arg("track")
+            .arg(d.join("video.mp4"))
+            .args(["--end", "10", "--textures", "0:rest,25:a", "--landmarks"])
+            .arg(d.join("landmarks0.json"))
+            .arg("--out")
+            .arg(&csv),
+        1,
+    );
+    assert!(
+        err.contains("reference frame 25 (a) is outside the tracked range"),
+        "{err}"
+    );
+    assert!(!csv.exists());
+}

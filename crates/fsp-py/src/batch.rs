@@ -106,7 +106,16 @@ pub fn batch_track<'py>(
 ) -> PyResult<Bound<'py, PyDict>> {
     let backend = BackendArg::from(crate::track::parse_backend(backend)?);
     let it = item(video, name, landmarks, None);
-    let row = py.detach(|| track_item(&it, &out, subject.as_deref(), repose, backend));
+    let row = py.detach(|| {
+        track_item(
+            &it,
+            &out,
+            subject.as_deref(),
+            repose,
+            backend,
+            &fsp_track::multitex::Textures::Single,
+        )
+    });
     row_dict(py, &row)
 }
 

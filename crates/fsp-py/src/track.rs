@@ -6,6 +6,7 @@ use std::sync::Arc;
 use fsp_core::camera::Pose;
 use fsp_core::landmarks::Landmarks;
 use fsp_core::SpeechModel;
+use fsp_track::multitex::{Textures, TexturesParseError};
 use fsp_track::output::{read_csv, read_json, write_csv, FrameRecord, CSV_COLUMNS};
 use fsp_track::photometric::JacobianMode;
 use fsp_track::pipeline::{
@@ -117,7 +118,7 @@ fn make_tracker(
 #[pymethods]
 impl PyTracker {
     #[new]
-    #[pyo3(signature = (subject, jacobian="analytic", backend="auto", *, levels=2, iterations=10, downscale=None, fsp_prior=TrackerOptions::default().fsp_prior, initial=None))]
+    #[pyo3(signature = (subject, jacobian="analytic", backend="auto", *, levels=2, iterations=10, downscale=None, fsp_prior=TrackerOptions::default().fsp_prior, initial=None, textures="single"))]
     fn py_new(
         py: Python<'_>,
         subject: PyRef<'_, PySubject>,
@@ -128,8 +129,12 @@ impl PyTracker {
         downscale: Option<u32>,
         fsp_prior: f64,
         initial: Option<PyRef<'_, PyFit>>,
+        textures: &str,
     ) -> PyResult<Self> {
         let jacobian = parse_jacobian(jacobian)?;
+        let textures: Textures = textures.parse().map_err(|e: TexturesParseError| {
+            value(e.to_string().replacen("--textures", "textures", 1))
+        })?;
         let backend = parse_backend(backend)?;
         if !(1..=6).contains(&levels) {
             return Err(value(format!("levels must be 1..=6, got {levels}")));
@@ -155,6 +160,7 @@ impl PyTracker {
             max_iterations: iterations,
             fsp_prior,
             downscale: downscale.unwrap_or_else(|| auto_downscale(cam.width, cam.height)),
+            textures,
             ..TrackerOptions::default()
         };
         let initial = initial.map(|f| (f.fit.pose, f.fit.fsp));
@@ -222,13 +228,18 @@ impl PyTracker {
         })?;
         let (mut tracker, desc) = self.new_tracker(py)?;
         let cam = self.file.subject.camera;
-        let mean = &self.file.subject.mean;
         let model: &SpeechModel = &self.model;
+        // One texture: each frame is tracked as it comes. Blended textures need two passes,
+        // so the frames are kept.
+        let multi = self.options.textures.is_multi();
+        let mut images = Vec::new();
         let mut records = Vec::new();
         let mut summary = TrackSummary {
             frames: 0,
             lost: 0,
             reinitialised: 0,
+            references: Vec::new(),
+            first_pass_lost: None,
         };
         for (i, item) in iter.enumerate() {
             let name = format!("frames[{i}]");
@@ -242,14 +253,38 @@ impl PyTracker {
                     cam.height
                 )));
             }
-            let index = start + i;
-            let r = py.detach(|| tracker.step(&img)).map_err(errors::track)?;
-            summary.frames += 1;
-            summary.lost += usize::from(r.lost);
-            records.push(r.to_record(model, mean, index, index as f64 / fps));
+            if !multi {
+                let index = start + i;
+                let r = py.detach(|| tracker.step(&img)).map_err(errors::track)?;
+                summary.frames += 1;
+                summary.lost += usize::from(r.lost);
+                records.push(r.to_record(
+                    model,
+                    &self.file.subject.mean,
+                    index,
+                    index as f64 / fps,
+                ));
+                continue;
+            }
+            images.push(img);
         }
-        if records.is_empty() {
+        if records.is_empty() && images.is_empty() {
             return Err(value("frames is empty"));
+        }
+        if multi {
+            (records, summary) = py
+                .detach(|| {
+                    track_images(
+                        model,
+                        &self.file,
+                        &mut tracker,
+                        &images,
+                        start,
+                        fps,
+                        self.initial,
+                    )
+                })
+                .map_err(value)?;
         }
         Ok(PyTrack {
             records,
@@ -265,6 +300,11 @@ impl PyTracker {
     /// ...     r = tracker.step(frame)
     /// ...     print(r.fsp, r.lost)
     fn step(&mut self, py: Python<'_>, frame: &Bound<'_, PyAny>) -> PyResult<PyFrameResult> {
+        if self.options.textures.is_multi() {
+            return Err(value(
+                "step() tracks frame by frame with one texture, and blended textures need the whole clip twice (a first pass chooses the reference frames): use track(), or a Tracker with textures=\"single\"",
+            ));
+        }
         let img = image_arg(frame, "frame")?;
         let cam = self.file.subject.camera;
         if img.dimensions() != (cam.width, cam.height) {
@@ -324,6 +364,7 @@ impl PyTracker {
         d.set_item("fsp_prior", o.fsp_prior)?;
         d.set_item("robust_sigma", o.robust_sigma)?;
         d.set_item("illumination", o.illumination)?;
+        d.set_item("textures", o.textures.to_string())?;
         Ok(d)
     }
 
@@ -337,6 +378,71 @@ impl PyTracker {
             self.options.max_iterations
         )
     }
+}
+
+/// Tracks in-memory frames numbered from `start` (two passes for multi-texture tracking, as
+/// [`track_source`] does for a video).
+fn track_images(
+    model: &SpeechModel,
+    file: &SubjectFile,
+    tracker: &mut Tracker,
+    images: &[image::RgbImage],
+    start: usize,
+    fps: f64,
+    initial: Option<(Pose, [f64; 4])>,
+) -> Result<(Vec<FrameRecord>, TrackSummary), String> {
+    let pass = |tracker: &mut Tracker| -> Result<(Vec<FrameRecord>, TrackSummary), String> {
+        let mut records = Vec::with_capacity(images.len());
+        let mut summary = TrackSummary {
+            frames: 0,
+            lost: 0,
+            reinitialised: 0,
+            references: Vec::new(),
+            first_pass_lost: None,
+        };
+        for (i, img) in images.iter().enumerate() {
+            let index = start + i;
+            let r = tracker.step(img).map_err(|e| e.to_string())?;
+            summary.frames += 1;
+            summary.lost += usize::from(r.lost);
+            records.push(r.to_record(model, &file.subject.mean, index, index as f64 / fps));
+        }
+        Ok((records, summary))
+    };
+    if !tracker.options().textures.is_multi() {
+        return pass(tracker);
+    }
+    let (first, s) = pass(tracker)?;
+    let textures = tracker.options().textures.clone();
+    let subject = &file.subject;
+    let refs = fsp_track::multitex::build_references(
+        model,
+        subject,
+        &file.texture,
+        file.origin.frame,
+        &first,
+        &textures,
+        |f| {
+            f.checked_sub(start)
+                .and_then(|i| images.get(i))
+                .cloned()
+                .ok_or_else(|| format!("frame {f} is not among the frames given"))
+        },
+    )
+    .map_err(|e| format!("multi-texture tracking: {e}"))?;
+    let used: Vec<(String, usize, [f64; 4])> = refs
+        .iter()
+        .map(|r| (r.label.clone(), r.frame, r.fsp))
+        .collect();
+    tracker.set_references(refs).map_err(|e| e.to_string())?;
+    tracker.restart();
+    if let Some((pose, fsp)) = initial {
+        tracker.reinit(pose, fsp);
+    }
+    let (records, mut summary) = pass(tracker)?;
+    summary.references = used;
+    summary.first_pass_lost = Some(s.lost);
+    Ok((records, summary))
 }
 
 impl PyTracker {
@@ -497,6 +603,21 @@ impl PyTrack {
         self.records.len()
     }
 
+    /// Multi-texture tracking: the reference textures blended, as dicts
+    /// ``{"viseme": str, "frame": int, "fsp": [4 floats]}``; empty with one texture.
+    #[getter]
+    fn references<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, pyo3::types::PyList>> {
+        let out = pyo3::types::PyList::empty(py);
+        for (label, frame, fsp) in &self.summary.references {
+            let d = pyo3::types::PyDict::new(py);
+            d.set_item("viseme", label)?;
+            d.set_item("frame", frame)?;
+            d.set_item("fsp", fsp.to_vec())?;
+            out.append(d)?;
+        }
+        Ok(out)
+    }
+
     /// Frame numbers (int64).
     #[getter]
     fn frame<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<i64>> {
@@ -620,6 +741,8 @@ impl PyTrack {
             frames: records.len(),
             lost: records.iter().filter(|r| r.is_lost()).count(),
             reinitialised: 0,
+            references: Vec::new(),
+            first_pass_lost: None,
         };
         Ok(PyTrack {
             records,

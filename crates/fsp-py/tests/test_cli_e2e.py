@@ -3,6 +3,7 @@
 import json
 
 import numpy as np
+import pytest
 
 import fsp
 from conftest import read_csv, run_fsp
@@ -104,3 +105,35 @@ def test_subject_from_a_track_json_is_the_one_tracked_with(synth_dir, tmp_path):
         assert "holds no subject" in str(e) and "--subject" in str(e)
     else:
         raise AssertionError("a track without a subject was accepted")
+
+
+def test_multi_texture_from_python_matches_the_cli(synth_dir, tmp_path):
+    """Tracker(..., textures="auto") blends reference textures as `fsp track --textures auto`
+    does, on a video path and on arrays; bad specifications raise ValueError."""
+    video, lm = synth_dir / "video.mp4", synth_dir / "landmarks0.json"
+    cli_csv = tmp_path / "cli.csv"
+    run_fsp("track", video, "--landmarks", lm, "--out", cli_csv, "--quiet", "--textures", "auto")
+    subject = fsp.adapt(None, str(video), str(lm))
+    tracker = fsp.Tracker(subject, textures="auto")
+    assert tracker.options["textures"] == "auto"
+    track = tracker.track(video)
+    py_csv = tmp_path / "py.csv"
+    track.to_csv(py_csv)
+    assert py_csv.read_text() == cli_csv.read_text()
+    refs = track.references
+    assert len(refs) >= 2 and refs[0]["viseme"] == "rest" and refs[0]["frame"] == 0
+    assert all(len(r["fsp"]) == 4 for r in refs)
+    # From arrays: the same references and numbers.
+    frames = list(fsp.Video(video))
+    track2 = fsp.Tracker(subject, textures="auto").track(iter(frames), fps=fsp.Video(video).fps)
+    assert [(r["viseme"], r["frame"]) for r in track2.references] == [
+        (r["viseme"], r["frame"]) for r in refs]
+    np.testing.assert_allclose(track2.fsp, track.fsp, atol=1e-4)
+    # One texture tracks differently and names no references.
+    single = fsp.Tracker(subject).track(video)
+    assert single.references == []
+    assert not np.allclose(single.fsp, track.fsp)
+    with pytest.raises(ValueError, match="FRAME:VISEME"):
+        fsp.Tracker(subject, textures="0:rest,3:zz")
+    with pytest.raises(ValueError, match="use track()"):
+        fsp.Tracker(subject, textures="auto").step(frames[1])

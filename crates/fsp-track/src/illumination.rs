@@ -68,10 +68,11 @@ pub fn fit_gain(
     robust_sigma: f64,
 ) -> Option<Gain> {
     let pos = face.screen_positions(camera, p)?;
-    let layers = [face.layer()];
+    let layers = face.layers();
+    let weights = face.blend_weights(&p[6..]);
     let shading = Shading::Textured {
         layers: &layers,
-        weights: &[1.0],
+        weights: &weights,
     };
     let opts = CpuRenderOptions::new(frame.width(), frame.height());
     let out = cpu::render(&pos, &face.triangles, &shading, &opts).ok()?;

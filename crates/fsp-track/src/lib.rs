@@ -6,6 +6,7 @@ pub mod export;
 pub mod illumination;
 pub mod landmark_fit;
 pub mod lm;
+pub mod multitex;
 pub mod output;
 pub mod photometric;
 pub mod pipeline;

@@ -73,6 +73,82 @@ pub fn params_of(pose: &Pose, fsp: &[f64; N_FSP]) -> [f64; N_PARAMS] {
     p
 }
 
+/// One reference texture of multi-texture tracking ([`crate::multitex`]): a frame of the video
+/// with its own alignment of the subject mesh.
+#[derive(Debug, Clone)]
+pub struct Reference {
+    /// The viseme it stands for (`rest`, `a`, `i`, `u`, `p`, `f`).
+    pub label: String,
+    /// The frame's index in the video.
+    pub frame: usize,
+    /// The frame's FSP (σ): X_k = X(fsp).
+    pub fsp: [f64; N_FSP],
+    /// λ_k (1/mm²).
+    pub lambda: f64,
+    /// The frame padded as [`pad_texture`] does.
+    pub texture: RgbaImage,
+    /// The mesh at `fsp`, posed as in the frame, projected: per-vertex uvs into `texture`.
+    pub uvs: Vec<[f32; 2]>,
+}
+
+impl Reference {
+    /// The reference of `image` (a frame seen by `camera`) where the subject's mesh has
+    /// `pose` and `fsp`.
+    pub fn from_frame(
+        model: &SpeechModel,
+        subject: &Subject,
+        camera: &Camera,
+        image: &RgbaImage,
+        pose: &Pose,
+        fsp: [f64; N_FSP],
+        label: &str,
+        frame: usize,
+        lambda: f64,
+    ) -> Reference {
+        let mut shape = subject.mean.clone();
+        for (k, &ak) in fsp.iter().enumerate() {
+            for (x, d) in shape.iter_mut().zip(&model.basis[k]) {
+                for c in 0..3 {
+                    x[c] += ak as f32 * d[c];
+                }
+            }
+        }
+        let uv: Vec<[f32; 2]> = shape
+            .iter()
+            .map(|x| {
+                let q = pose.project(camera, x.map(f64::from));
+                [
+                    (q[0] / f64::from(camera.width)) as f32,
+                    (q[1] / f64::from(camera.height)) as f32,
+                ]
+            })
+            .collect();
+        Reference::with_uv(model, image, &uv, fsp, label, frame, lambda)
+    }
+
+    /// The reference of `image` whose (unpadded) per-vertex uvs are `uv`: e.g. the adaptation
+    /// frame with the subject's own uvs, at `a_rest`.
+    pub fn with_uv(
+        model: &SpeechModel,
+        image: &RgbaImage,
+        uv: &[[f32; 2]],
+        fsp: [f64; N_FSP],
+        label: &str,
+        frame: usize,
+        lambda: f64,
+    ) -> Reference {
+        let (texture, uvs) = pad_texture(image, uv, &model.kinds);
+        Reference {
+            label: label.to_string(),
+            frame,
+            fsp,
+            lambda,
+            texture,
+            uvs,
+        }
+    }
+}
+
 /// The subject's mesh with its (padded) texture: everything the renderer needs.
 #[derive(Debug, Clone)]
 pub struct TexturedFace {
@@ -85,19 +161,53 @@ pub struct TexturedFace {
     pub texture: RgbaImage,
     /// Per-vertex uvs into `texture`.
     pub uvs: Vec<[f32; 2]>,
+    /// Multi-texture references; when there are any, the tracker blends them instead of
+    /// `texture` ([`TexturedFace::layers`], [`TexturedFace::blend_weights`]).
+    pub references: Vec<Reference>,
+    /// `Φ₄ᵀΦ₄` ([`crate::multitex::shape_gram`]).
+    pub gram: [[f64; N_FSP]; N_FSP],
 }
 
 impl TexturedFace {
     /// The subject's mesh textured with `image` (the frame it was adapted on, `subject.uv`).
     pub fn new(model: &SpeechModel, subject: &Subject, image: &RgbaImage) -> TexturedFace {
         let (texture, uvs) = pad_texture(image, &subject.uv, &model.kinds);
+        let modes: [Vec<[f32; 3]>; N_FSP] = std::array::from_fn(|k| model.basis[k].clone());
         TexturedFace {
             mean: subject.mean.clone(),
-            modes: std::array::from_fn(|k| model.basis[k].clone()),
+            gram: crate::multitex::shape_gram(&modes),
+            modes,
             triangles: model.triangles.clone(),
             texture,
             uvs,
+            references: Vec::new(),
         }
+    }
+
+    /// The texture layers the tracker renders: the references, or the one texture.
+    pub fn layers(&self) -> Vec<TextureLayer<'_>> {
+        if self.references.is_empty() {
+            return vec![self.layer()];
+        }
+        self.references
+            .iter()
+            .map(|r| TextureLayer {
+                image: &r.texture,
+                uvs: &r.uvs,
+            })
+            .collect()
+    }
+
+    /// The layers' weights at FSP `a` (eqs. 15–16; `[1]` with one texture).
+    pub fn blend_weights(&self, a: &[f64]) -> Vec<f32> {
+        if self.references.is_empty() {
+            return vec![1.0];
+        }
+        crate::multitex::blend_weights(
+            &self.gram,
+            a,
+            self.references.iter().map(|r| (r.fsp, r.lambda)),
+        )
     }
 
     /// `X(a) = μ_new + Φ₄ a`.
@@ -204,7 +314,7 @@ pub enum Backend {
 impl Backend {
     /// A GPU backend for `face` on `ctx`.
     pub fn gpu(ctx: GpuContext, face: &TexturedFace) -> Result<Backend, RenderError> {
-        let renderer = GpuRenderer::new(&ctx, face.mean.len(), &face.triangles, &[face.layer()])?;
+        let renderer = GpuRenderer::new(&ctx, face.mean.len(), &face.triangles, &face.layers())?;
         Ok(Backend::Gpu {
             ctx: Box::new(ctx),
             renderer: Box::new(renderer),
@@ -223,6 +333,20 @@ impl Backend {
             Backend::Gpu { ctx, .. } => format!("gpu: {}", ctx.describe()),
             Backend::Cpu { .. } => "cpu".into(),
         }
+    }
+
+    /// Uploads `face`'s layers again (after its references changed).
+    pub fn set_face(&mut self, face: &TexturedFace) -> Result<(), RenderError> {
+        if let Backend::Gpu {
+            ctx,
+            renderer,
+            frame_size,
+        } = self
+        {
+            **renderer = GpuRenderer::new(ctx, face.mean.len(), &face.triangles, &face.layers())?;
+            *frame_size = None;
+        }
+        Ok(())
     }
 
     /// The frame I the reductions compare against.
@@ -246,18 +370,19 @@ impl Backend {
         face: &TexturedFace,
         positions: &[[f32; 3]],
         jacobians: &[VertexJacobian],
+        weights: &[f32],
         robust: &RobustParams,
     ) -> Result<RNormal, RenderError> {
         match self {
             Backend::Gpu { ctx, renderer, .. } => {
-                renderer.reduce_analytic(ctx, positions, &[1.0], jacobians, robust)
+                renderer.reduce_analytic(ctx, positions, weights, jacobians, robust)
             }
             Backend::Cpu { frame } => {
                 let frame = frame.as_ref().ok_or(RenderError::NoFrame)?;
-                let layers = [face.layer()];
+                let layers = face.layers();
                 let shading = Shading::Textured {
                     layers: &layers,
-                    weights: &[1.0],
+                    weights,
                 };
                 let opts = CpuRenderOptions::new(frame.width(), frame.height());
                 let out = cpu::render(positions, &face.triangles, &shading, &opts)?;
@@ -273,19 +398,20 @@ impl Backend {
         &mut self,
         face: &TexturedFace,
         sets: &[Vec<[f32; 3]>],
+        weights: &[f32],
         robust: &RobustParams,
     ) -> Result<RNormal, RenderError> {
         match self {
             Backend::Gpu { ctx, renderer, .. } => {
                 let refs: Vec<&[[f32; 3]]> = sets.iter().map(|s| s.as_slice()).collect();
-                renderer.reduce_fd(ctx, &refs, &FD_STEPS, &[1.0], robust)
+                renderer.reduce_fd(ctx, &refs, &FD_STEPS, weights, robust)
             }
             Backend::Cpu { frame } => {
                 let frame = frame.as_ref().ok_or(RenderError::NoFrame)?;
-                let layers = [face.layer()];
+                let layers = face.layers();
                 let shading = Shading::Textured {
                     layers: &layers,
-                    weights: &[1.0],
+                    weights,
                 };
                 let mut opts = CpuRenderOptions::new(frame.width(), frame.height());
                 let base = cpu::render(&sets[0], &face.triangles, &shading, &opts)?;
@@ -372,6 +498,8 @@ impl<'a> PhotometricProblem<'a> {
         let Some(base) = self.face.screen_positions(&self.camera, p) else {
             return Ok(None);
         };
+        // The blending weights at this evaluation's FSP, held constant within it.
+        let weights = self.face.blend_weights(&p[6..]);
         let n = match self.mode {
             JacobianMode::Analytic => {
                 let pose = pose_of(p);
@@ -386,7 +514,7 @@ impl<'a> PhotometricProblem<'a> {
                     &mut jac,
                 );
                 self.backend
-                    .analytic(self.face, &base, &jac, &self.robust)?
+                    .analytic(self.face, &base, &jac, &weights, &self.robust)?
             }
             JacobianMode::FiniteDifference => {
                 let mut sets = Vec::with_capacity(N_PARAMS + 1);
@@ -399,7 +527,7 @@ impl<'a> PhotometricProblem<'a> {
                         None => return Ok(None),
                     }
                 }
-                self.backend.fd(self.face, &sets, &self.robust)?
+                self.backend.fd(self.face, &sets, &weights, &self.robust)?
             }
         };
         Ok((n.count > 0).then_some(n))

@@ -78,6 +78,8 @@ pub enum PipelineError {
         w: u32,
         h: u32,
     },
+    #[error("multi-texture tracking: {0}")]
+    Textures(String),
     #[error("synthetic sequence: {0}")]
     Synth(String),
     #[error("no frame in the range was decoded: check --start/--end against the video's length")]
@@ -644,6 +646,11 @@ pub struct TrackSummary {
     pub lost: usize,
     /// Frames re-initialised from landmarks after a loss.
     pub reinitialised: usize,
+    /// Multi-texture tracking: the references blended (viseme, frame, its FSP); empty with
+    /// one texture.
+    pub references: Vec<(String, usize, [f64; 4])>,
+    /// Multi-texture tracking: frames lost in the first, single-texture pass.
+    pub first_pass_lost: Option<usize>,
 }
 
 /// Finds landmarks on a frame after a lost one: returns one-image landmarks of that frame, or
@@ -696,21 +703,100 @@ pub fn track_source(
         backend,
         options,
     )?;
+    let multi = tracker.options().textures.is_multi();
+    let passes = if multi { 2 } else { 1 };
+    let total = info.estimated_frames().map(|n| {
+        let end = range.end.map_or(n as usize, |e| e.min(n as usize));
+        passes * end.saturating_sub(range.start)
+    });
+    progress(Progress { done: 0, total });
+    let mut first_pass_lost = None;
+    let mut references = Vec::new();
+    let mut done = 0;
+    if multi {
+        if let Some((pose, fsp)) = initial {
+            tracker.reinit(pose, fsp);
+        }
+        let (first, s) = track_pass(
+            model,
+            source,
+            subject,
+            range,
+            &mut tracker,
+            relocate.as_deref_mut(),
+            &mut |n| {
+                progress(Progress {
+                    done: done + n,
+                    total,
+                })
+            },
+        )?;
+        done += s.frames;
+        first_pass_lost = Some(s.lost);
+        let textures = tracker.options().textures.clone();
+        let refs = crate::multitex::build_references(
+            model,
+            &subject.subject,
+            &subject.texture,
+            subject.origin.frame,
+            &first,
+            &textures,
+            |i| {
+                read_frame(source, i)
+                    .map(|f| f.image)
+                    .map_err(|e| e.to_string())
+            },
+        )
+        .map_err(PipelineError::Textures)?;
+        references = refs
+            .iter()
+            .map(|r| (r.label.clone(), r.frame, r.fsp))
+            .collect();
+        tracker.set_references(refs)?;
+        tracker.restart();
+    }
     if let Some((pose, fsp)) = initial {
         tracker.reinit(pose, fsp);
     }
-    let total = info.estimated_frames().map(|n| {
-        let end = range.end.map_or(n as usize, |e| e.min(n as usize));
-        end.saturating_sub(range.start)
-    });
+    let (records, mut summary) = track_pass(
+        model,
+        source,
+        subject,
+        range,
+        &mut tracker,
+        relocate,
+        &mut |n| {
+            progress(Progress {
+                done: done + n,
+                total,
+            })
+        },
+    )?;
+    summary.references = references;
+    summary.first_pass_lost = first_pass_lost;
+    Ok((records, summary))
+}
+
+/// One pass of [`track_source`] over `range`; `progress` gets the frames done.
+fn track_pass(
+    model: &SpeechModel,
+    source: &VideoSource,
+    subject: &SubjectFile,
+    range: FrameRange,
+    tracker: &mut Tracker,
+    mut relocate: Option<&mut Relocator<'_>>,
+    progress: &mut dyn FnMut(usize),
+) -> Result<(Vec<FrameRecord>, TrackSummary)> {
+    let cam = subject.subject.camera;
     let mut records = Vec::new();
     let mut summary = TrackSummary {
         frames: 0,
         lost: 0,
         reinitialised: 0,
+        references: Vec::new(),
+        first_pass_lost: None,
     };
     let mut previous_lost = false;
-    progress(Progress { done: 0, total });
     for frame in source.frames(range)? {
         let frame = frame?;
         if previous_lost {
@@ -739,10 +825,7 @@ pub fn track_source(
         summary.lost += usize::from(result.lost);
         summary.frames += 1;
         records.push(result.to_record(model, &subject.subject.mean, frame.index, frame.time_s));
-        progress(Progress {
-            done: summary.frames,
-            total,
-        });
+        progress(summary.frames);
     }
     if records.is_empty() {
         return Err(PipelineError::NoFrames);

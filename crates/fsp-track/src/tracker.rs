@@ -27,9 +27,10 @@ use nalgebra::DVector;
 
 use crate::illumination::fit_gain;
 use crate::lm::{minimize, Bounds, LmConfig, LmError};
+use crate::multitex::Textures;
 use crate::output::FrameRecord;
 use crate::photometric::{
-    params_of, pose_of, Backend, JacobianMode, PhotometricProblem, TexturedFace, N_FSP,
+    params_of, pose_of, Backend, JacobianMode, PhotometricProblem, Reference, TexturedFace, N_FSP,
     PARAM_SCALES,
 };
 
@@ -77,6 +78,11 @@ pub struct TrackerOptions {
     pub downscale: u32,
     /// Compensate global lighting changes before each level ([`crate::illumination`]).
     pub illumination: bool,
+    /// One texture, or blended reference textures ([`crate::multitex`]); the two-pass
+    /// schedule of the latter is run by [`crate::pipeline::track_source`] and
+    /// [`crate::synth::track_synthetic`], the tracker itself blends what
+    /// [`Tracker::set_references`] gives it.
+    pub textures: Textures,
 }
 
 impl Default for TrackerOptions {
@@ -92,6 +98,7 @@ impl Default for TrackerOptions {
             illumination: true,
             downscale: 1,
             fsp_prior: 0.002,
+            textures: Textures::Single,
         }
     }
 }
@@ -250,6 +257,8 @@ pub struct Tracker {
     first_pixels: Option<u64>,
     /// The model's rest FSP (centre of the prior).
     rest: [f64; N_FSP],
+    /// Where tracking starts (the subject's pose, `a_rest`).
+    start: [f64; N_PARAMS],
 }
 
 impl Tracker {
@@ -306,6 +315,7 @@ impl Tracker {
             good: start,
             first_pixels: None,
             rest: fsp,
+            start,
         })
     }
 
@@ -325,6 +335,30 @@ impl Tracker {
     /// Parameters the next frame starts from.
     pub fn params(&self) -> [f64; N_PARAMS] {
         self.current
+    }
+
+    /// Blend `references` from now on (empty: back to the single texture); uploads them to the
+    /// GPU backend. All references must have the same texture size.
+    pub fn set_references(&mut self, references: Vec<Reference>) -> Result<(), TrackError> {
+        if references.len() > fsp_render::MAX_TEXTURES
+            || references
+                .iter()
+                .any(|r| r.texture.dimensions() != references[0].texture.dimensions())
+        {
+            return Err(TrackError::Option(
+                "references (at most 6, all of one texture size)",
+            ));
+        }
+        self.face.references = references;
+        self.backend.set_face(&self.face)?;
+        Ok(())
+    }
+
+    /// Back to the state of [`Tracker::new`]: the start pose and FSP, no frame seen yet.
+    pub fn restart(&mut self) {
+        self.current = self.start;
+        self.good = self.start;
+        self.first_pixels = None;
     }
 
     /// Restart from `pose` and `fsp` (e.g. a landmark fit), which become the last good solution.

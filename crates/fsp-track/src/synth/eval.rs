@@ -79,8 +79,12 @@ pub fn compare_with_truth(truth: &[SynthTruth], records: &[FrameRecord]) -> Trut
 pub struct SyntheticRun {
     pub records: Vec<FrameRecord>,
     pub errors: TruthErrors,
-    /// Milliseconds of each `Tracker::step`.
+    /// Milliseconds of each `Tracker::step` (of the blended pass, with multi-texture).
     pub step_ms: Vec<f64>,
+    /// Multi-texture tracking: the first, single-texture pass's errors on the same sequence.
+    pub first_pass: Option<TruthErrors>,
+    /// Multi-texture tracking: the references blended (viseme, frame).
+    pub references: Vec<(String, usize)>,
 }
 
 impl SyntheticRun {
@@ -117,18 +121,49 @@ pub fn track_synthetic(
         backend,
         options,
     )?;
-    let mut records = Vec::with_capacity(frames.len());
-    let mut step_ms = Vec::with_capacity(frames.len());
-    for f in &frames {
-        let t0 = std::time::Instant::now();
-        let r = tracker.step(&f.image)?;
-        step_ms.push(t0.elapsed().as_secs_f64() * 1e3);
-        records.push(r.to_record(model, &subject.mean, f.index, f.time_s));
+    let pass = |tracker: &mut crate::tracker::Tracker| {
+        let mut records = Vec::with_capacity(frames.len());
+        let mut step_ms = Vec::with_capacity(frames.len());
+        for f in &frames {
+            let t0 = std::time::Instant::now();
+            let r = tracker.step(&f.image)?;
+            step_ms.push(t0.elapsed().as_secs_f64() * 1e3);
+            records.push(r.to_record(model, &subject.mean, f.index, f.time_s));
+        }
+        Ok::<_, crate::pipeline::PipelineError>((records, step_ms))
+    };
+    let (mut records, mut step_ms) = pass(&mut tracker)?;
+    let mut first_pass = None;
+    let mut references = Vec::new();
+    if tracker.options().textures.is_multi() {
+        let textures = tracker.options().textures.clone();
+        let refs = crate::multitex::build_references(
+            model,
+            &subject,
+            &frames[0].image,
+            0,
+            &records,
+            &textures,
+            |i| {
+                frames
+                    .get(i)
+                    .map(|f| f.image.clone())
+                    .ok_or_else(|| format!("frame {i} is past the sequence's end"))
+            },
+        )
+        .map_err(crate::pipeline::PipelineError::Textures)?;
+        references = refs.iter().map(|r| (r.label.clone(), r.frame)).collect();
+        first_pass = Some(compare_with_truth(&seq.truth, &records));
+        tracker.set_references(refs)?;
+        tracker.restart();
+        (records, step_ms) = pass(&mut tracker)?;
     }
     let errors = compare_with_truth(&seq.truth, &records);
     Ok(SyntheticRun {
         records,
         errors,
         step_ms,
+        first_pass,
+        references,
     })
 }

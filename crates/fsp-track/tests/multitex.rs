@@ -1,0 +1,112 @@
+//! Multi-texture tracking (paper §5) on synthetic sequences whose appearance depends on the
+//! viseme independently of the blending under test: the generator lights ICT-FaceKit's full
+//! mesh with Lambert shading from each frame's own normals (so the shading changes with the
+//! lips' shape and the drifting light), and the open mouth shows the lit teeth, gums, tongue
+//! and mouth socket, none of which frame 0's texture shows.
+use std::path::PathBuf;
+use std::sync::Arc;
+
+use fsp_core::ict::IctData;
+use fsp_core::SpeechModel;
+use fsp_track::multitex::Textures;
+use fsp_track::synth::{astronaut, track_synthetic, SynthHead, SynthOptions};
+use fsp_track::tracker::{BackendChoice, TrackerOptions};
+
+fn ict_dir() -> PathBuf {
+    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/ict-facekit");
+    assert!(
+        p.exists(),
+        "{} is missing: the tests need ../shared/data next to the clone",
+        p.display()
+    );
+    p
+}
+
+fn head(ict: &IctData, identity: usize) -> Arc<SynthHead> {
+    let (photo, lm) = astronaut();
+    Arc::new(SynthHead::from_ict(ict, Some(identity), SpeechModel::builtin(), &photo, &lm).unwrap())
+}
+
+#[test]
+fn multi_texture_tracks_synthetic_speech_at_least_as_well_and_rounding_better() {
+    let ict = IctData::load(&ict_dir()).unwrap();
+    let mut single_sum = [0.0; 4];
+    let mut multi_sum = [0.0; 4];
+    for identity in [0, 5, 11] {
+        let opts = SynthOptions {
+            frames: 60,
+            seed: identity as u64 + 1,
+            head: Some(head(&ict, identity)),
+            ..SynthOptions::default()
+        };
+        let options = TrackerOptions {
+            textures: Textures::Auto,
+            ..TrackerOptions::default()
+        };
+        let run = track_synthetic(&opts, options, BackendChoice::Cpu).unwrap();
+        let single = run
+            .first_pass
+            .as_ref()
+            .expect("a first, single-texture pass");
+        let multi = &run.errors;
+        eprintln!(
+            "identity {identity}: references {:?}\n  single FSP RMSE {:.3?} σ, rotation {:.3?}°\n  multi  FSP RMSE {:.3?} σ, rotation {:.3?}°",
+            run.references,
+            single.fsp_rmse,
+            single.rotation_rmse_deg,
+            multi.fsp_rmse,
+            multi.rotation_rmse_deg
+        );
+        assert!(run.references.len() >= 3, "{:?}", run.references);
+        assert_eq!(multi.lost, 0);
+        for k in 0..4 {
+            single_sum[k] += single.fsp_rmse[k] / 3.0;
+            multi_sum[k] += multi.fsp_rmse[k] / 3.0;
+        }
+    }
+    eprintln!("mean over identities: single {single_sum:.3?} σ, multi {multi_sum:.3?} σ");
+    let mean = |v: &[f64; 4]| v.iter().sum::<f64>() / 4.0;
+    assert!(
+        mean(&multi_sum) <= mean(&single_sum),
+        "multi-texture {multi_sum:.3?} σ is worse than single {single_sum:.3?} σ"
+    );
+    assert!(
+        multi_sum[1] < single_sum[1],
+        "rounding: multi {:.3} σ is not better than single {:.3} σ",
+        multi_sum[1],
+        single_sum[1]
+    );
+}
+
+/// The GPU backend blends the references like the CPU reference renderer (lavapipe in CI; it
+/// fails, naming the fix, without a Vulkan driver).
+#[test]
+fn gpu_blends_references_like_the_cpu() {
+    let opts = SynthOptions {
+        frames: 12,
+        ..SynthOptions::default()
+    };
+    let options = TrackerOptions {
+        textures: "0:rest,6:a,11:u".parse().unwrap(),
+        ..TrackerOptions::default()
+    };
+    let ctx = fsp_render::GpuContext::new_for_tests().unwrap_or_else(|e| {
+        panic!(
+            "no GPU adapter ({e}); install a Vulkan driver, e.g. \
+             `apt-get install mesa-vulkan-drivers libvulkan1`, and set WGPU_BACKEND=vulkan"
+        )
+    });
+    let gpu = track_synthetic(&opts, options.clone(), BackendChoice::Gpu(Box::new(ctx))).unwrap();
+    let cpu = track_synthetic(&opts, options, BackendChoice::Cpu).unwrap();
+    assert_eq!(gpu.references, cpu.references);
+    assert_eq!(gpu.references.len(), 3);
+    for (g, c) in gpu.records.iter().zip(&cpu.records) {
+        for (a, b) in g.fsp().iter().zip(c.fsp()) {
+            assert!((a - b).abs() < 0.15, "{g:?}\n{c:?}");
+        }
+        assert!((g.rot_y_deg - c.rot_y_deg).abs() < 0.3, "{g:?}\n{c:?}");
+    }
+    // Blending changed the result: the blended pass is not the single-texture one.
+    let first = cpu.first_pass.unwrap();
+    assert_ne!(first.fsp_rmse, cpu.errors.fsp_rmse);
+}
