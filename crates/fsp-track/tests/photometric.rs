@@ -6,7 +6,7 @@ use fsp_core::SpeechModel;
 use fsp_render::{GpuContext, RobustParams, TextureLayer};
 use fsp_track::lm::Problem;
 use fsp_track::photometric::{
-    params_of, Backend, JacobianMode, PhotometricProblem, TexturedFace, PARAM_SCALES,
+    params_of, Backend, JacobianMode, PhotometricProblem, Reference, TexturedFace, PARAM_SCALES,
 };
 use fsp_track::tracker::{synthetic_subject, BackendChoice, Tracker, TrackerOptions};
 use image::{RgbImage, RgbaImage};
@@ -89,25 +89,25 @@ fn gpu_context() -> GpuContext {
     }
 }
 
-#[test]
-fn analytic_gradient_matches_central_differences_of_the_cost() {
-    let s = scene();
-    let frame = render(&s, &s.truth);
-    let frame = image::DynamicImage::ImageRgb8(frame).to_rgba8();
+/// The analytic gradient of E (in scaled units: per 0.01 rad, 1 mm, 0.1σ) at `p` and central
+/// differences of the cost itself: (analytic, central).
+fn gradients(
+    face: &TexturedFace,
+    camera: Camera,
+    frame: &RgbaImage,
+    p: &DVector<f64>,
+) -> (Vec<f64>, Vec<f64>) {
     let mut backend = Backend::cpu();
-    backend.set_frame(&frame).unwrap();
+    backend.set_frame(frame).unwrap();
     let mut prob = PhotometricProblem::new(
-        &s.face,
-        s.camera,
+        face,
+        camera,
         &mut backend,
         JacobianMode::Analytic,
         RobustParams::default(),
     );
-    let d = [0.015, -0.01, 0.01, 1.5, -1.5, 4.0, 0.25, -0.25, 0.25, 0.25];
-    let p = DVector::from_row_slice(&offset(&s.truth, d));
-    let n = prob.evaluate(&p);
+    let n = prob.evaluate(p);
     assert!(n.cost.is_finite() && n.cost > 0.0, "cost {}", n.cost);
-    // Gradients in scaled units (per 0.01 rad, 1 mm, 0.1σ).
     let ga: Vec<f64> = (0..N_PARAMS).map(|i| n.g[i] * PARAM_SCALES[i]).collect();
     let gn: Vec<f64> = (0..N_PARAMS)
         .map(|i| {
@@ -120,21 +120,30 @@ fn analytic_gradient_matches_central_differences_of_the_cost() {
             (cp - cm) / (2.0 * h) * PARAM_SCALES[i]
         })
         .collect();
-    let dot: f64 = ga.iter().zip(&gn).map(|(a, b)| a * b).sum();
+    (ga, gn)
+}
+
+/// cos(angle) between two gradients and the ratio of their norms.
+fn agreement(ga: &[f64], gn: &[f64]) -> (f64, f64) {
+    let dot: f64 = ga.iter().zip(gn).map(|(a, b)| a * b).sum();
     let na = ga.iter().map(|a| a * a).sum::<f64>().sqrt();
     let nn = gn.iter().map(|a| a * a).sum::<f64>().sqrt();
-    let cos = dot / (na * nn);
-    eprintln!(
-        "cost {:.4}\nanalytic {ga:.5?}\ncentral  {gn:.5?}\ncos {cos:.4} |ga|/|gn| {:.3}",
-        n.cost,
-        na / nn
-    );
+    (dot / (na * nn), na / nn)
+}
+
+#[test]
+fn analytic_gradient_matches_central_differences_of_the_cost() {
+    let s = scene();
+    let frame = render(&s, &s.truth);
+    let frame = image::DynamicImage::ImageRgb8(frame).to_rgba8();
+    let d = [0.015, -0.01, 0.01, 1.5, -1.5, 4.0, 0.25, -0.25, 0.25, 0.25];
+    let p = DVector::from_row_slice(&offset(&s.truth, d));
+    let (ga, gn) = gradients(&s.face, s.camera, &frame, &p);
+    let (cos, ratio) = agreement(&ga, &gn);
+    eprintln!("analytic {ga:.5?}\ncentral  {gn:.5?}\ncos {cos:.4} |ga|/|gn| {ratio:.3}");
     assert!(cos > 0.99, "gradient direction: cos = {cos}");
-    assert!(
-        (na / nn - 1.0).abs() < 0.15,
-        "gradient size: ratio {}",
-        na / nn
-    );
+    assert!((ratio - 1.0).abs() < 0.15, "gradient size: ratio {ratio}");
+    let nn = gn.iter().map(|a| a * a).sum::<f64>().sqrt();
     for i in 0..N_PARAMS {
         if gn[i].abs() > 0.2 * nn {
             let rel = (ga[i] - gn[i]).abs() / gn[i].abs();
@@ -144,6 +153,63 @@ fn analytic_gradient_matches_central_differences_of_the_cost() {
                 ga[i],
                 gn[i]
             );
+        }
+    }
+}
+
+/// What holding the blending weights constant within an evaluation costs (multi-texture
+/// tracking, fsp_track::multitex): the analytic gradient, which leaves out ∂ω/∂a, against
+/// central differences of the cost, whose weights follow a. Two references, the second a
+/// render at an open jaw; the frame between them. With references that differ only where the
+/// geometry does (as frames of one video under steady light) the two agree; a second run with
+/// the open-jaw reference 20–25 % darker (a lighting change between reference frames) prints
+/// how much the left-out term then carries.
+#[test]
+fn blended_gradient_without_the_weights_derivative() {
+    let s = scene();
+    let rest: [f64; 4] = std::array::from_fn(|k| f64::from(s.model.rest[k]));
+    let open = [rest[0] + 1.5, rest[1], rest[2], rest[3]];
+    let pose = fsp_track::photometric::pose_of(&s.truth);
+    let p_open = params_of(&pose, &open);
+    let lam = fsp_track::multitex::lambdas(s.model, &s.face.gram, &["rest", "a"]);
+    let frame = image::DynamicImage::ImageRgb8(render(&s, &s.truth)).to_rgba8();
+    let d = [0.015, -0.01, 0.01, 1.5, -1.5, 4.0, 0.25, -0.25, 0.25, 0.25];
+    let p = DVector::from_row_slice(&offset(&s.truth, d));
+    for darken in [false, true] {
+        let open_img = image::DynamicImage::ImageRgb8(render(&s, &p_open)).to_rgba8();
+        let open_img = RgbaImage::from_fn(W, H, |x, y| {
+            let q = open_img.get_pixel(x, y).0;
+            if darken {
+                image::Rgba([q[0] * 4 / 5, q[1] * 4 / 5, q[2] * 3 / 4, 255])
+            } else {
+                image::Rgba(q)
+            }
+        });
+        let mut face = s.face.clone();
+        face.references = vec![
+            Reference::with_uv(
+                s.model,
+                &image::DynamicImage::ImageRgb8(s.image.clone()).to_rgba8(),
+                &s.subject.uv,
+                rest,
+                "rest",
+                0,
+                lam[0],
+            ),
+            Reference::from_frame(
+                s.model, &s.subject, &s.camera, &open_img, &pose, open, "a", 1, lam[1],
+            ),
+        ];
+        let w = face.blend_weights(&p.as_slice()[6..]);
+        assert!(w.iter().all(|&x| x > 0.05), "both references blend: {w:?}");
+        let (ga, gn) = gradients(&face, s.camera, &frame, &p);
+        let (cos, ratio) = agreement(&ga, &gn);
+        eprintln!(
+            "open-jaw reference darkened: {darken}; weights {w:?}\nanalytic {ga:.5?}\ncentral  {gn:.5?}\ncos {cos:.4} |ga|/|gn| {ratio:.3}"
+        );
+        if !darken {
+            assert!(cos > 0.99, "gradient direction: cos = {cos}");
+            assert!((ratio - 1.0).abs() < 0.15, "gradient size: ratio {ratio}");
         }
     }
 }
