@@ -206,3 +206,34 @@ fn bad_manifests_are_clear_errors() {
     }
     assert!(!out.join("summary.csv").exists());
 }
+
+/// `--textures auto` tracks each video with blended references; chosen frames are refused
+/// (they differ from video to video) before anything is tracked.
+#[test]
+fn batch_blends_textures_per_video_and_refuses_chosen_frames() {
+    let d = tempfile::tempdir().unwrap();
+    let lines = clips(d.path(), 1);
+    let manifest = d.path().join("m.csv");
+    std::fs::write(&manifest, format!("video,landmarks\n{}\n", lines[0])).unwrap();
+    let out = d.path().join("out");
+    let o = fsp()
+        .arg("batch")
+        .arg(&manifest)
+        .args(["--textures", "0:rest,4:a", "--quiet", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("use --textures auto"), "{err}");
+    assert!(!out.join("video.csv").exists());
+    ok(fsp()
+        .arg("batch")
+        .arg(&manifest)
+        .args(["--textures", "auto", "--quiet", "--backend", "cpu", "--out"])
+        .arg(&out));
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("video.json")).unwrap()).unwrap();
+    assert_eq!(v["meta"]["options"]["textures"], "auto");
+    assert!(v["meta"]["options"]["references"].as_array().unwrap().len() >= 2);
+}
