@@ -387,7 +387,14 @@ pub(crate) fn track(a: &TrackArgs) -> Result<TrackOutcome> {
         ..TrackerOptions::default()
     };
     let (backend, backend_desc) = make_backend(a.backend.into())?;
-    let bar = progress_bar(a.quiet, "tracking");
+    let bar = progress_bar(
+        a.quiet,
+        if options.textures.is_multi() {
+            "tracking twice (one texture, then blended)"
+        } else {
+            "tracking"
+        },
+    );
     let t0 = Instant::now();
     let range = FrameRange::new(a.start, a.end);
     let per_frame = landmarks

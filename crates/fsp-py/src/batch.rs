@@ -93,7 +93,7 @@ fn item(
 /// Tracks one video exactly as ``fsp batch`` does, writing OUT/NAME.csv and NAME.json; returns
 /// its summary row (a failure is a row with status "failed", not an exception).
 #[pyfunction]
-#[pyo3(signature = (video, name, out, landmarks=None, subject=None, backend="auto", repose=false))]
+#[pyo3(signature = (video, name, out, landmarks=None, subject=None, backend="auto", repose=false, textures="single"))]
 pub fn batch_track<'py>(
     py: Python<'py>,
     video: PathBuf,
@@ -103,19 +103,20 @@ pub fn batch_track<'py>(
     subject: Option<PathBuf>,
     backend: &str,
     repose: bool,
+    textures: &str,
 ) -> PyResult<Bound<'py, PyDict>> {
     let backend = BackendArg::from(crate::track::parse_backend(backend)?);
+    let textures = match textures {
+        "single" => fsp_track::multitex::Textures::Single,
+        "auto" => fsp_track::multitex::Textures::Auto,
+        _ => {
+            return Err(crate::errors::value(format!(
+                "textures must be \"single\" or \"auto\" for a batch (reference frames differ from video to video), got {textures:?}"
+            )))
+        }
+    };
     let it = item(video, name, landmarks, None);
-    let row = py.detach(|| {
-        track_item(
-            &it,
-            &out,
-            subject.as_deref(),
-            repose,
-            backend,
-            &fsp_track::multitex::Textures::Single,
-        )
-    });
+    let row = py.detach(|| track_item(&it, &out, subject.as_deref(), repose, backend, &textures));
     row_dict(py, &row)
 }
 

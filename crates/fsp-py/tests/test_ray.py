@@ -72,3 +72,18 @@ def test_ray_list_of_paths(manifest, local_ray, tmp_path):
     assert rows[0]["status"] == "done" and rows[0]["frames"] == 6
     with pytest.raises(ValueError, match="one per video"):
         fsp.ray.track_paths([d / "c0" / "video.mp4"], tmp_path / "o", landmarks=[], progress=False)
+
+
+def test_ray_blends_textures_as_fsp_batch_does(manifest, local_ray, tmp_path):
+    d = manifest.parent
+    video, lm = d / "c1" / "video.mp4", d / "c1" / "landmarks0.json"
+    m = tmp_path / "one.csv"
+    m.write_text(f"video,landmarks\n{video},{lm}\n")
+    cli_out, ray_out = tmp_path / "cli", tmp_path / "ray"
+    run_fsp("batch", m, "--backend", "cpu", "--textures", "auto", "--out", cli_out)
+    rows = fsp.ray.track_paths(str(m), ray_out, backend="cpu", progress=False, textures="auto")
+    assert rows[0]["status"] == "done"
+    assert (cli_out / "video.csv").read_bytes() == (ray_out / "video.csv").read_bytes()
+    assert fsp.Track.load(str(ray_out / "video.json")).fsp.shape == (6, 4)
+    with pytest.raises(ValueError, match="single.*auto"):
+        fsp.ray.track_paths(str(m), tmp_path / "x", textures="0:rest,3:a", progress=False)

@@ -25,16 +25,16 @@ from . import _fsp
 __all__ = ["track_paths"]
 
 
-def _track(video, name, out, landmarks, subject, backend, repose):
+def _track(video, name, out, landmarks, subject, backend, repose, textures):
     # Runs in a Ray worker.
     from fsp import _fsp as native
 
     return native.batch_track(video, name, out, landmarks=landmarks, subject=subject,
-                              backend=backend, repose=repose)
+                              backend=backend, repose=repose, textures=textures)
 
 
 def track_paths(paths, out, *, landmarks=None, subjects=None, subject=None, backend="auto",
-                repose=False, overwrite=False, num_cpus=1, progress=True):
+                repose=False, overwrite=False, num_cpus=1, progress=True, textures="single"):
     """Tracks every video of ``paths`` as Ray tasks; returns the summary rows (dicts with the
     columns of summary.csv), in input order.
 
@@ -43,7 +43,8 @@ def track_paths(paths, out, *, landmarks=None, subjects=None, subject=None, back
     reads it. ``landmarks`` / ``subjects``: per-video lists (None for none) for a list of
     paths. ``subject``: a subject file for every video without its own. ``repose``: re-pose
     and re-texture each video's subject on its first frame with a face, keeping the shape
-    (``fsp batch --repose``). ``overwrite``: track
+    (``fsp batch --repose``). ``textures``: ``"single"`` or ``"auto"`` (``fsp batch
+    --textures``: blended reference textures, two passes per video). ``overwrite``: track
     again videos whose results exist. Needs ``ray.init()`` first (it is called with defaults
     when Ray is not initialised).
     """
@@ -57,6 +58,8 @@ def track_paths(paths, out, *, landmarks=None, subjects=None, subject=None, back
         items = _fsp.batch_items([os.fspath(p) for p in paths], landmarks, subjects)
     out = os.fspath(out)
     os.makedirs(out, exist_ok=True)
+    if textures not in ("single", "auto"):
+        raise ValueError(f'textures must be "single" or "auto" for a batch, got {textures!r}')
     if not ray.is_initialized():
         ray.init()
     task = ray.remote(num_cpus=num_cpus)(_track)
@@ -69,7 +72,7 @@ def track_paths(paths, out, *, landmarks=None, subjects=None, subject=None, back
             rows[i] = earlier
             continue
         ref = task.remote(video, name, out, lm, subj if subj is not None else subject, backend,
-                          repose)
+                          repose, textures)
         pending[ref] = i
     _fsp.batch_write_summary(out, [r for r in rows if r is not None])
     t0, total, finished = time.time(), len(pending), 0
