@@ -269,7 +269,41 @@ pub fn run_render(a: RenderArgs) -> Result<()> {
             info.height
         );
     }
-    let face = TexturedFace::new(model, &subject.subject, &rgba(&subject.texture));
+    let mut face = TexturedFace::new(model, &subject.subject, &rgba(&subject.texture));
+    // A multi-texture track (`fsp track --textures`): the textured panel blends its references.
+    let infos: Vec<fsp_track::photometric::ReferenceInfo> = meta
+        .as_ref()
+        .and_then(|m| m.options.get("references"))
+        .filter(|v| !v.is_null())
+        .map(|v| serde_json::from_value(v.clone()))
+        .transpose()
+        .map_err(|e| {
+            anyhow::anyhow!(
+                "the track {}: meta.options.references is damaged ({e}): track the clip again",
+                a.track.display()
+            )
+        })?
+        .unwrap_or_default();
+    if !infos.is_empty() {
+        face.references = fsp_track::multitex::rebuild_references(
+            model,
+            &subject.subject,
+            &subject.texture,
+            &infos,
+            |i| {
+                fsp_track::pipeline::read_frame(&source, i)
+                    .map(|f| f.image)
+                    .map_err(|e| e.to_string())
+            },
+        )
+        .map_err(|e| {
+            anyhow::anyhow!("the track {}'s reference textures: {e}", a.track.display())
+        })?;
+        if !a.quiet {
+            eprintln!("blending the track's {} reference textures", infos.len());
+        }
+    }
+    let fsp_of: HashMap<usize, [f64; 4]> = records.iter().map(|r| (r.frame, r.fsp())).collect();
     let screens: HashMap<usize, Vec<[f32; 3]>> = records
         .iter()
         .filter(|r| !r.is_lost())
@@ -345,8 +379,8 @@ pub fn run_render(a: RenderArgs) -> Result<()> {
                 (Panel::Textured, Some(s)) => images::textured_cpu(
                     s,
                     &model.triangles,
-                    &[face.layer()],
-                    &[1.0],
+                    &face.layers(),
+                    &face.blend_weights(&fsp_of[&frame.index]),
                     &black,
                     a.supersample,
                 )?,

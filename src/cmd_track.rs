@@ -253,7 +253,7 @@ pub fn run_track(a: TrackArgs) -> Result<()> {
             .summary
             .references
             .iter()
-            .map(|(v, f, _)| format!("{v} = frame {f}"))
+            .map(|r| format!("{} = frame {}", r.viseme, r.frame))
             .collect();
         eprintln!(
             "blended {} reference textures ({}); the first, single-texture pass lost {} frames",
@@ -462,8 +462,7 @@ pub(crate) fn track(a: &TrackArgs) -> Result<TrackOutcome> {
                 "fsp_prior": options.fsp_prior,
                 "illumination": options.illumination,
                 "textures": options.textures.to_string(),
-                "references": summary.references.iter().map(|(v, f, a)| json!({
-                    "viseme": v, "frame": f, "fsp": a})).collect::<Vec<_>>(),
+                "references": summary.references,
                 "first_pass_lost": summary.first_pass_lost,
                 "start": a.start,
                 "end": a.end,

@@ -422,3 +422,80 @@ fn animate_refuses_bad_input_without_writing() {
     assert!(e.contains("bad.csv"), "{e}");
     assert!(!out.exists(), "no output after a failure");
 }
+
+/// A multi-texture track (`fsp track --textures auto`): the textured panel blends the
+/// track's references, made again from the video, and still agrees with the frame; damaged
+/// references are refused by name.
+#[test]
+fn render_blends_a_multi_texture_track_s_references() {
+    let d = tempfile::tempdir().unwrap();
+    let json = d.path().join("m.json");
+    run_ok(
+        fsp()
+            .arg("track")
+            .arg(grid("bbaf2n"))
+            .args(["--end", "20", "--quiet", "--textures", "auto", "--out"])
+            .arg(d.path().join("m.csv"))
+            .arg("--json")
+            .arg(&json),
+    );
+    let out = d.path().join("m.mp4");
+    let o = run_ok(
+        fsp()
+            .arg("render")
+            .arg(&json)
+            .arg("--video")
+            .arg(grid("bbaf2n"))
+            .args(["--layout", "original,textured", "--out"])
+            .arg(&out),
+    );
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("blending the track's"), "{err}");
+    let s = streams(&out);
+    let video = s.iter().find(|s| s.0 == "video").unwrap();
+    let w = video.1 / 2;
+    let img = frame(&out, 10);
+    let (orig, tex) = (panel(&img, 0, w), panel(&img, 1, w));
+    let (mut n, mut e, mut es) = (0.0, 0.0, 0.0);
+    for (x, y, p) in tex.enumerate_pixels() {
+        if p.0.iter().all(|&c| c < 40) || x < 8 || x + 8 >= w {
+            continue;
+        }
+        let diff = |q: &image::Rgb<u8>| {
+            (0..3)
+                .map(|c| (p.0[c] as f64 - q.0[c] as f64).abs())
+                .sum::<f64>()
+                / 3.0
+        };
+        n += 1.0;
+        e += diff(orig.get_pixel(x, y));
+        es += diff(orig.get_pixel(x - 8, y));
+    }
+    assert!(n > 0.3 * (w * video.2) as f64, "covered {n}");
+    let (mae, shifted) = (e / n, es / n);
+    assert!(
+        mae < 8.0 && mae < 0.5 * shifted,
+        "blended panel against the frame: {mae:.1} (8 px off: {shifted:.1})"
+    );
+    // A damaged reference list: exit 1, named, nothing written.
+    let mut v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    v["meta"]["options"]["references"][1]["viseme"] = "zz".into();
+    let bad = d.path().join("bad.json");
+    std::fs::write(&bad, v.to_string()).unwrap();
+    let out2 = d.path().join("bad.mp4");
+    let err = run_err(
+        fsp()
+            .arg("render")
+            .arg(&bad)
+            .arg("--video")
+            .arg(grid("bbaf2n"))
+            .arg("--out")
+            .arg(&out2),
+    );
+    assert!(
+        err.contains("reference textures") && err.contains("zz"),
+        "{err}"
+    );
+    assert!(!out2.exists());
+}

@@ -430,10 +430,7 @@ fn track_images(
         },
     )
     .map_err(|e| format!("multi-texture tracking: {e}"))?;
-    let used: Vec<(String, usize, [f64; 4])> = refs
-        .iter()
-        .map(|r| (r.label.clone(), r.frame, r.fsp))
-        .collect();
+    let used: Vec<_> = refs.iter().map(|r| r.info()).collect();
     tracker.set_references(refs).map_err(|e| e.to_string())?;
     tracker.restart();
     if let Some((pose, fsp)) = initial {
@@ -604,15 +601,19 @@ impl PyTrack {
     }
 
     /// Multi-texture tracking: the reference textures blended, as dicts
-    /// ``{"viseme": str, "frame": int, "fsp": [4 floats]}``; empty with one texture.
+    /// ``{"viseme": str, "frame": int, "fsp": [4 floats], "rotation": [3 floats, radians] or
+    /// None, "translation": [3 floats, mm] or None}`` (None: the subject's own texture and
+    /// uvs); empty with one texture.
     #[getter]
     fn references<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, pyo3::types::PyList>> {
         let out = pyo3::types::PyList::empty(py);
-        for (label, frame, fsp) in &self.summary.references {
+        for r in &self.summary.references {
             let d = pyo3::types::PyDict::new(py);
-            d.set_item("viseme", label)?;
-            d.set_item("frame", frame)?;
-            d.set_item("fsp", fsp.to_vec())?;
+            d.set_item("viseme", &r.viseme)?;
+            d.set_item("frame", r.frame)?;
+            d.set_item("fsp", r.fsp.to_vec())?;
+            d.set_item("rotation", r.pose.map(|p| p.rotation.to_vec()))?;
+            d.set_item("translation", r.pose.map(|p| p.translation.to_vec()))?;
             out.append(d)?;
         }
         Ok(out)

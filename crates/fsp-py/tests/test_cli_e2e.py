@@ -123,6 +123,9 @@ def test_multi_texture_from_python_matches_the_cli(synth_dir, tmp_path):
     refs = track.references
     assert len(refs) >= 2 and refs[0]["viseme"] == "rest" and refs[0]["frame"] == 0
     assert all(len(r["fsp"]) == 4 for r in refs)
+    # The rest reference is the subject's own texture (no pose); the others were projected.
+    assert refs[0]["rotation"] is None and refs[0]["translation"] is None
+    assert all(len(r["rotation"]) == 3 and len(r["translation"]) == 3 for r in refs[1:])
     # From arrays: the same references and numbers.
     frames = list(fsp.Video(video))
     track2 = fsp.Tracker(subject, textures="auto").track(iter(frames), fps=fsp.Video(video).fps)

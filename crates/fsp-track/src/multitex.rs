@@ -37,7 +37,7 @@ use fsp_core::SpeechModel;
 use image::RgbImage;
 
 use crate::output::FrameRecord;
-use crate::photometric::{Reference, N_FSP};
+use crate::photometric::{Reference, ReferenceInfo, N_FSP};
 
 /// The reference visemes: label and the corpus entry whose configuration it stands for
 /// (`rest` is the model's `a_rest`).
@@ -325,6 +325,59 @@ pub fn build_references(
         ));
     }
     Ok(out)
+}
+
+/// The references a track recorded (`infos`), made again: frames read by `frame_image` and
+/// projected with their recorded pose and FSP; an entry without a pose is the subject's own
+/// texture (`adaptation`) with its uvs. λ_k as in tracking.
+pub fn rebuild_references(
+    model: &SpeechModel,
+    subject: &Subject,
+    adaptation: &RgbImage,
+    infos: &[ReferenceInfo],
+    mut frame_image: impl FnMut(usize) -> Result<RgbImage, String>,
+) -> Result<Vec<Reference>, String> {
+    let modes: [Vec<[f32; 3]>; N_FSP] = std::array::from_fn(|k| model.basis[k].clone());
+    let g = shape_gram(&modes);
+    if let Some(bad) = infos
+        .iter()
+        .find(|i| !REFERENCE_VISEMES.iter().any(|(l, _)| *l == i.viseme))
+    {
+        return Err(format!("{:?} is not a reference viseme", bad.viseme));
+    }
+    let labels: Vec<&str> = infos.iter().map(|i| i.viseme.as_str()).collect();
+    let lambda = lambdas(model, &g, &labels);
+    infos
+        .iter()
+        .zip(lambda)
+        .map(|(info, lambda)| {
+            Ok(match info.pose {
+                None => Reference::with_uv(
+                    model,
+                    &image::DynamicImage::ImageRgb8(adaptation.clone()).to_rgba8(),
+                    &subject.uv,
+                    info.fsp,
+                    &info.viseme,
+                    info.frame,
+                    lambda,
+                ),
+                Some(pose) => {
+                    let img = frame_image(info.frame)?;
+                    Reference::from_frame(
+                        model,
+                        subject,
+                        &subject.camera,
+                        &image::DynamicImage::ImageRgb8(img).to_rgba8(),
+                        &pose,
+                        info.fsp,
+                        &info.viseme,
+                        info.frame,
+                        lambda,
+                    )
+                }
+            })
+        })
+        .collect()
 }
 
 #[cfg(test)]

@@ -83,6 +83,8 @@ pub struct Reference {
     pub frame: usize,
     /// The frame's FSP (σ): X_k = X(fsp).
     pub fsp: [f64; N_FSP],
+    /// The pose its uvs were projected with; None when they were given ([`Reference::with_uv`]).
+    pub pose: Option<Pose>,
     /// λ_k (1/mm²).
     pub lambda: f64,
     /// The frame padded as [`pad_texture`] does.
@@ -123,7 +125,10 @@ impl Reference {
                 ]
             })
             .collect();
-        Reference::with_uv(model, image, &uv, fsp, label, frame, lambda)
+        Reference {
+            pose: Some(*pose),
+            ..Reference::with_uv(model, image, &uv, fsp, label, frame, lambda)
+        }
     }
 
     /// The reference of `image` whose (unpadded) per-vertex uvs are `uv`: e.g. the adaptation
@@ -142,9 +147,33 @@ impl Reference {
             label: label.to_string(),
             frame,
             fsp,
+            pose: None,
             lambda,
             texture,
             uvs,
+        }
+    }
+}
+
+/// What a track records of a reference (`meta.options.references` of its JSON), enough to
+/// make it again from the video ([`crate::multitex::rebuild_references`]).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ReferenceInfo {
+    pub viseme: String,
+    pub frame: usize,
+    pub fsp: [f64; N_FSP],
+    /// None: the subject's own texture and uvs (the adaptation frame).
+    pub pose: Option<Pose>,
+}
+
+impl Reference {
+    /// What a track records of it.
+    pub fn info(&self) -> ReferenceInfo {
+        ReferenceInfo {
+            viseme: self.label.clone(),
+            frame: self.frame,
+            fsp: self.fsp,
+            pose: self.pose,
         }
     }
 }

@@ -646,9 +646,8 @@ pub struct TrackSummary {
     pub lost: usize,
     /// Frames re-initialised from landmarks after a loss.
     pub reinitialised: usize,
-    /// Multi-texture tracking: the references blended (viseme, frame, its FSP); empty with
-    /// one texture.
-    pub references: Vec<(String, usize, [f64; 4])>,
+    /// Multi-texture tracking: the references blended; empty with one texture.
+    pub references: Vec<crate::photometric::ReferenceInfo>,
     /// Multi-texture tracking: frames lost in the first, single-texture pass.
     pub first_pass_lost: Option<usize>,
 }
@@ -748,10 +747,7 @@ pub fn track_source(
             },
         )
         .map_err(PipelineError::Textures)?;
-        references = refs
-            .iter()
-            .map(|r| (r.label.clone(), r.frame, r.fsp))
-            .collect();
+        references = refs.iter().map(|r| r.info()).collect();
         tracker.set_references(refs)?;
         tracker.restart();
     }
