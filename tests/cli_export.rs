@@ -618,38 +618,28 @@ fn bad_input_is_a_clear_error_with_exit_1_and_no_output() {
         let bad_out = d.join("no/such/folder/o.out");
         run(cmd(&csv, &bad_out), &["does not exist"], &bad_out);
     }
+    // `fsp export gltf TRACK --out OUT EXTRA...` fails naming `needles`, writing nothing.
+    let gltf_fails = |track: &Path, extra: &[&std::ffi::OsStr], needles: &[&str]| {
+        let mut args = vec![
+            os("export"),
+            os("gltf"),
+            track.as_os_str(),
+            os("--out"),
+            out.as_os_str(),
+        ];
+        args.extend_from_slice(extra);
+        fails_with(&args, needles, &out);
+    };
     // --mesh subject without a subject.
-    let args = [
-        os("export"),
-        os("gltf"),
-        csv.as_os_str(),
-        os("--out"),
-        out.as_os_str(),
-        os("--mesh"),
-        os("subject"),
-    ];
-    fails_with(&args, &["holds no subject", "--subject"], &out);
+    let mesh_subject = [os("--mesh"), os("subject")];
+    gltf_fails(&csv, &mesh_subject, &["holds no subject", "--subject"]);
     let json = d.join("t.json");
     fsp_track::output::write_json(&json, &meta(serde_json::json!({})), &frames()).unwrap();
-    let args = [
-        os("export"),
-        os("gltf"),
-        json.as_os_str(),
-        os("--out"),
-        out.as_os_str(),
-        os("--mesh"),
-        os("subject"),
-    ];
-    fails_with(&args, &["holds no subject", "--subject"], &out);
+    gltf_fails(&json, &mesh_subject, &["holds no subject", "--subject"]);
     let nope = d.join("nope.json");
-    let args = [
-        os("export"),
-        os("gltf"),
-        csv.as_os_str(),
-        os("--out"),
-        out.as_os_str(),
-        os("--subject"),
-        nope.as_os_str(),
-    ];
-    fails_with(&args, &["nope.json", "does not exist"], &out);
+    gltf_fails(
+        &csv,
+        &[os("--subject"), nope.as_os_str()],
+        &["nope.json", "does not exist"],
+    );
 }

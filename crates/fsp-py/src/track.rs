@@ -234,13 +234,7 @@ impl PyTracker {
         let multi = self.options.textures.is_multi();
         let mut images = Vec::new();
         let mut records = Vec::new();
-        let mut summary = TrackSummary {
-            frames: 0,
-            lost: 0,
-            reinitialised: 0,
-            references: Vec::new(),
-            first_pass_lost: None,
-        };
+        let mut summary = TrackSummary::default();
         for (i, item) in iter.enumerate() {
             let name = format!("frames[{i}]");
             let img = image_arg(&item?, &name)?;
@@ -393,13 +387,7 @@ fn track_images(
 ) -> Result<(Vec<FrameRecord>, TrackSummary), String> {
     let pass = |tracker: &mut Tracker| -> Result<(Vec<FrameRecord>, TrackSummary), String> {
         let mut records = Vec::with_capacity(images.len());
-        let mut summary = TrackSummary {
-            frames: 0,
-            lost: 0,
-            reinitialised: 0,
-            references: Vec::new(),
-            first_pass_lost: None,
-        };
+        let mut summary = TrackSummary::default();
         for (i, img) in images.iter().enumerate() {
             let index = start + i;
             let r = tracker.step(img).map_err(|e| e.to_string())?;
@@ -430,12 +418,9 @@ fn track_images(
         },
     )
     .map_err(|e| format!("multi-texture tracking: {e}"))?;
-    let used: Vec<_> = refs.iter().map(|r| r.info()).collect();
-    tracker.set_references(refs).map_err(|e| e.to_string())?;
-    tracker.restart();
-    if let Some((pose, fsp)) = initial {
-        tracker.reinit(pose, fsp);
-    }
+    let used = tracker
+        .start_blended_pass(refs, initial)
+        .map_err(|e| e.to_string())?;
     let (records, mut summary) = pass(tracker)?;
     summary.references = used;
     summary.first_pass_lost = Some(s.lost);
@@ -741,9 +726,7 @@ impl PyTrack {
         let summary = TrackSummary {
             frames: records.len(),
             lost: records.iter().filter(|r| r.is_lost()).count(),
-            reinitialised: 0,
-            references: Vec::new(),
-            first_pass_lost: None,
+            ..TrackSummary::default()
         };
         Ok(PyTrack {
             records,

@@ -751,7 +751,7 @@ impl ArkitMap {
             mean_fit_relative_residual: mean_res,
             modes,
             columns: cols.iter().map(|(j, _)| *j).collect(),
-            gram: (0..m * m).map(|k| g_entries[k]).collect(),
+            gram: g_entries,
             mean_rhs,
         };
         // Nine decimals: the same text on every machine, far below any weight that matters.

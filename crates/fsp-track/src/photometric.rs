@@ -107,18 +107,11 @@ impl Reference {
         frame: usize,
         lambda: f64,
     ) -> Reference {
-        let mut shape = subject.mean.clone();
-        for (k, &ak) in fsp.iter().enumerate() {
-            for (x, d) in shape.iter_mut().zip(&model.basis[k]) {
-                for c in 0..3 {
-                    x[c] += ak as f32 * d[c];
-                }
-            }
-        }
-        let uv: Vec<[f32; 2]> = shape
-            .iter()
+        let uv: Vec<[f32; 2]> = model
+            .shape_with_mean_f64(&subject.mean, &fsp)
+            .into_iter()
             .map(|x| {
-                let q = pose.project(camera, x.map(f64::from));
+                let q = pose.project(camera, x);
                 [
                     (q[0] / f64::from(camera.width)) as f32,
                     (q[1] / f64::from(camera.height)) as f32,

@@ -640,7 +640,7 @@ pub struct Progress {
 }
 
 /// What [`track_source`] did besides the records.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Default)]
 pub struct TrackSummary {
     pub frames: usize,
     pub lost: usize,
@@ -712,10 +712,10 @@ pub fn track_source(
     let mut first_pass_lost = None;
     let mut references = Vec::new();
     let mut done = 0;
+    if let Some((pose, fsp)) = initial {
+        tracker.reinit(pose, fsp);
+    }
     if multi {
-        if let Some((pose, fsp)) = initial {
-            tracker.reinit(pose, fsp);
-        }
         let (first, s) = track_pass(
             model,
             source,
@@ -747,12 +747,7 @@ pub fn track_source(
             },
         )
         .map_err(PipelineError::Textures)?;
-        references = refs.iter().map(|r| r.info()).collect();
-        tracker.set_references(refs)?;
-        tracker.restart();
-    }
-    if let Some((pose, fsp)) = initial {
-        tracker.reinit(pose, fsp);
+        references = tracker.start_blended_pass(refs, initial)?;
     }
     let (records, mut summary) = track_pass(
         model,
@@ -785,13 +780,7 @@ fn track_pass(
 ) -> Result<(Vec<FrameRecord>, TrackSummary)> {
     let cam = subject.subject.camera;
     let mut records = Vec::new();
-    let mut summary = TrackSummary {
-        frames: 0,
-        lost: 0,
-        reinitialised: 0,
-        references: Vec::new(),
-        first_pass_lost: None,
-    };
+    let mut summary = TrackSummary::default();
     let mut previous_lost = false;
     for frame in source.frames(range)? {
         let frame = frame?;

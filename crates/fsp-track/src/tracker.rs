@@ -30,8 +30,8 @@ use crate::lm::{minimize, Bounds, LmConfig, LmError};
 use crate::multitex::Textures;
 use crate::output::FrameRecord;
 use crate::photometric::{
-    params_of, pose_of, Backend, JacobianMode, PhotometricProblem, Reference, TexturedFace, N_FSP,
-    PARAM_SCALES,
+    params_of, pose_of, Backend, JacobianMode, PhotometricProblem, Reference, ReferenceInfo,
+    TexturedFace, N_FSP, PARAM_SCALES,
 };
 
 /// FSP bound (σ units).
@@ -352,6 +352,23 @@ impl Tracker {
         self.face.references = references;
         self.backend.set_face(&self.face)?;
         Ok(())
+    }
+
+    /// The blended pass of multi-texture tracking: blends `references` and goes back to the
+    /// start of the clip (`initial`, else the state of [`Tracker::new`]). Returns what a track
+    /// records of the references.
+    pub fn start_blended_pass(
+        &mut self,
+        references: Vec<Reference>,
+        initial: Option<(Pose, [f64; N_FSP])>,
+    ) -> Result<Vec<ReferenceInfo>, TrackError> {
+        let infos = references.iter().map(Reference::info).collect();
+        self.set_references(references)?;
+        self.restart();
+        if let Some((pose, fsp)) = initial {
+            self.reinit(pose, fsp);
+        }
+        Ok(infos)
     }
 
     /// Back to the state of [`Tracker::new`]: the start pose and FSP, no frame seen yet.

@@ -98,8 +98,12 @@ fn gpu_blends_references_like_the_cpu() {
     });
     let gpu = track_synthetic(&opts, options.clone(), BackendChoice::Gpu(Box::new(ctx))).unwrap();
     let cpu = track_synthetic(&opts, options, BackendChoice::Cpu).unwrap();
-    assert_eq!(gpu.references, cpu.references);
-    assert_eq!(gpu.references.len(), 3);
+    let spec: Vec<(String, usize)> = [("rest", 0), ("a", 6), ("u", 11)]
+        .iter()
+        .map(|(l, f)| (l.to_string(), *f))
+        .collect();
+    assert_eq!(gpu.references, spec, "the chosen frames, in order");
+    assert_eq!(cpu.references, spec);
     for (g, c) in gpu.records.iter().zip(&cpu.records) {
         for (a, b) in g.fsp().iter().zip(c.fsp()) {
             assert!((a - b).abs() < 0.15, "{g:?}\n{c:?}");

@@ -152,10 +152,12 @@ pub fn track_synthetic(
             },
         )
         .map_err(crate::pipeline::PipelineError::Textures)?;
-        references = refs.iter().map(|r| (r.label.clone(), r.frame)).collect();
         first_pass = Some(compare_with_truth(&seq.truth, &records));
-        tracker.set_references(refs)?;
-        tracker.restart();
+        references = tracker
+            .start_blended_pass(refs, None)?
+            .into_iter()
+            .map(|r| (r.viseme, r.frame))
+            .collect();
         (records, step_ms) = pass(&mut tracker)?;
     }
     let errors = compare_with_truth(&seq.truth, &records);
