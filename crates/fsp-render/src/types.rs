@@ -198,6 +198,18 @@ impl Default for Normal {
 }
 
 impl Normal {
+    /// Adds another sum of pixels to this one.
+    pub fn add(&mut self, other: &Normal) {
+        self.e_sum += other.e_sum;
+        self.count += other.count;
+        for (a, b) in self.g.iter_mut().zip(&other.g) {
+            *a += b;
+        }
+        for (a, b) in self.h.iter_mut().zip(&other.h) {
+            *a += b;
+        }
+    }
+
     /// Position of H[i][j] (i ≤ j) in `h`: rows of the upper triangle, one after another.
     pub const fn upper_index(i: usize, j: usize) -> usize {
         i * (2 * NPARAMS - i + 1) / 2 + (j - i)

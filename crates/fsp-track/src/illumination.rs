@@ -12,12 +12,9 @@
 //! divides the frame by `g`. A linear field absorbs an intensity change and, to first order, the
 //! shading change of a light that swings across the face.
 
-use fsp_core::camera::Camera;
-use fsp_render::cpu::{self, CpuRenderOptions, Shading};
+use fsp_render::RenderOutput;
 use image::RgbaImage;
 use nalgebra::{Matrix3, Vector3};
-
-use crate::photometric::TexturedFace;
 
 /// The fitted gain field.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -58,24 +55,10 @@ impl Gain {
     }
 }
 
-/// Fits the gain field of `frame` against the face rendered at `p` by `camera` (the frame's
-/// resolution). `None` when the face covers fewer than 50 pixels or the fit is degenerate.
-pub fn fit_gain(
-    face: &TexturedFace,
-    camera: &Camera,
-    p: &[f64],
-    frame: &RgbaImage,
-    robust_sigma: f64,
-) -> Option<Gain> {
-    let pos = face.screen_positions(camera, p)?;
-    let layers = face.layers();
-    let weights = face.blend_weights(&p[6..]);
-    let shading = Shading::Textured {
-        layers: &layers,
-        weights: &weights,
-    };
-    let opts = CpuRenderOptions::new(frame.width(), frame.height());
-    let out = cpu::render(&pos, &face.triangles, &shading, &opts).ok()?;
+/// Fits the gain field of `frame` against `out`, the face rendered at the tracker's current
+/// parameters by the CPU renderer ([`crate::photometric::cpu_render`]) at the frame's
+/// resolution. `None` when the face covers fewer than 50 pixels or the fit is degenerate.
+pub fn fit_gain(out: &RenderOutput, frame: &RgbaImage, robust_sigma: f64) -> Option<Gain> {
     let vp = out.viewport;
     if vp.is_empty() {
         return None;
@@ -115,7 +98,7 @@ pub fn fit_gain(
     ];
     let mut g = Vector3::new(1.0, 0.0, 0.0);
     for _ in 0..4 {
-        let mut a = Matrix3::zeros();
+        let mut upper = [[0.0f64; 3]; 3];
         let mut b = Vector3::zeros();
         for (x, y, r, f) in &samples {
             let u = (x - centre[0]) / half_size[0];
@@ -124,12 +107,19 @@ pub fn fit_gain(
             let e: f64 = (0..3).map(|c| (f[c] - gain * r[c]).powi(2)).sum();
             // Geman–McClure IRLS weight of the pixel's squared colour error.
             let w = (robust_sigma / (robust_sigma + e)).powi(2);
-            for c in 0..3 {
-                let basis = Vector3::new(r[c], r[c] * u, r[c] * v);
-                a += w * basis * basis.transpose();
-                b += w * basis * f[c];
+            // Σ_c w (r_c q)(r_c q)ᵀ and Σ_c w (r_c q) f_c with q = (1, u, v): the channels
+            // share q, so their sums come first.
+            let rr: f64 = (0..3).map(|c| r[c] * r[c]).sum::<f64>() * w;
+            let rf: f64 = (0..3).map(|c| r[c] * f[c]).sum::<f64>() * w;
+            let q = [1.0, u, v];
+            for i in 0..3 {
+                for j in i..3 {
+                    upper[i][j] += rr * q[i] * q[j];
+                }
+                b[i] += rf * q[i];
             }
         }
+        let a = Matrix3::from_fn(|i, j| upper[i.min(j)][i.max(j)]);
         g = a.lu().solve(&b)?;
         if !g.iter().all(|v| v.is_finite()) {
             return None;

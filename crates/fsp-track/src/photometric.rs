@@ -21,15 +21,16 @@
 
 use fsp_core::adapt::Subject;
 use fsp_core::builder::VertexKind;
-use fsp_core::camera::{projection_jacobians, Camera, Pose, N_PARAMS};
+use fsp_core::camera::{Camera, Pose, ProjectionJacobian, N_PARAMS};
 use fsp_core::SpeechModel;
 use fsp_render::cpu::{self, CpuRenderOptions, Shading};
 use fsp_render::{
-    GpuContext, GpuRenderer, Normal as RNormal, RenderError, RobustParams, TextureLayer,
-    VertexJacobian,
+    GpuContext, GpuRenderer, Normal as RNormal, RenderError, RenderOutput, RobustParams,
+    TextureLayer, VertexJacobian,
 };
 use image::{Rgba, RgbaImage};
 use nalgebra::{DMatrix, DVector};
+use rayon::prelude::*;
 
 use crate::lm::{Normal, Problem};
 
@@ -235,14 +236,20 @@ impl TexturedFace {
     /// `X(a) = μ_new + Φ₄ a`.
     pub fn shape(&self, a: &[f64]) -> Vec<[f32; 3]> {
         let mut x = self.mean.clone();
-        for (k, &ak) in a.iter().enumerate().take(N_FSP) {
-            let ak = ak as f32;
-            for (xv, d) in x.iter_mut().zip(&self.modes[k]) {
-                for c in 0..3 {
-                    xv[c] += ak * d[c];
+        // Vertices in pieces, in parallel; each vertex's sum is the same as on one thread.
+        x.par_chunks_mut(VERTICES_PER_TASK)
+            .enumerate()
+            .for_each(|(i, xs)| {
+                let o = i * VERTICES_PER_TASK;
+                for (k, &ak) in a.iter().enumerate().take(N_FSP) {
+                    let ak = ak as f32;
+                    for (xv, d) in xs.iter_mut().zip(&self.modes[k][o..]) {
+                        for c in 0..3 {
+                            xv[c] += ak * d[c];
+                        }
+                    }
                 }
-            }
-        }
+            });
         x
     }
 
@@ -269,18 +276,80 @@ impl TexturedFace {
 fn screen(camera: &Camera, pose: &Pose, shape: &[[f32; 3]]) -> Option<Vec<[f32; 3]>> {
     let r = pose.rotation_matrix();
     let t = pose.translation;
-    let mut out = Vec::with_capacity(shape.len());
-    for x in shape {
-        let x = x.map(f64::from);
-        let y: [f64; 3] =
-            std::array::from_fn(|i| r[i][0] * x[0] + r[i][1] * x[1] + r[i][2] * x[2] + t[i]);
-        if y[2].is_nan() || y[2] <= MIN_DEPTH_MM {
-            return None;
-        }
-        let uv = camera.project_camera_point(y);
-        out.push([uv[0] as f32, uv[1] as f32, y[2] as f32]);
+    let out: Vec<Option<[f32; 3]>> = shape
+        .par_iter()
+        .with_min_len(VERTICES_PER_TASK)
+        .map(|x| {
+            let x = x.map(f64::from);
+            let y: [f64; 3] =
+                std::array::from_fn(|i| r[i][0] * x[0] + r[i][1] * x[1] + r[i][2] * x[2] + t[i]);
+            if y[2].is_nan() || y[2] <= MIN_DEPTH_MM {
+                return None;
+            }
+            let uv = camera.project_camera_point(y);
+            Some([uv[0] as f32, uv[1] as f32, y[2] as f32])
+        })
+        .collect();
+    out.into_iter().collect()
+}
+
+/// The CPU render of `face` at `positions`, its layers blended with `weights`.
+pub fn cpu_render(
+    face: &TexturedFace,
+    positions: &[[f32; 3]],
+    weights: &[f32],
+    size: (u32, u32),
+) -> Result<RenderOutput, RenderError> {
+    let layers = face.layers();
+    let shading = Shading::Textured {
+        layers: &layers,
+        weights,
+    };
+    let opts = CpuRenderOptions::new(size.0, size.1);
+    cpu::render(positions, &face.triangles, &shading, &opts)
+}
+
+/// Vertices per parallel task of the per-vertex work (shape, projection, Jacobians).
+const VERTICES_PER_TASK: usize = 1024;
+
+/// What the analytic Jacobian of an evaluation is made from: the per-vertex Jacobians of the
+/// projected positions (2 × 10 each, [`projection_jacobians`]) at `pose` and `shape`.
+#[derive(Debug)]
+pub struct JacobianInputs<'a> {
+    pub camera: &'a Camera,
+    pub pose: &'a Pose,
+    pub shape: &'a [[f32; 3]],
+    pub modes: &'a [Vec<[f32; 3]>],
+}
+
+impl JacobianInputs<'_> {
+    /// The per-vertex Jacobians, vertices in parallel pieces (each computed as on one thread);
+    /// with `needed`, only those of the vertices marked (the others are left zero: a CPU
+    /// reduction reads only the vertices of the triangles it sees).
+    pub fn compute(&self, needed: Option<&[bool]>) -> Vec<VertexJacobian> {
+        let mut jac = vec![[[0.0f32; N_PARAMS]; 2]; self.shape.len()];
+        let pj = ProjectionJacobian::new(self.camera, self.pose);
+        let f = |p: &[f32; 3]| p.map(f64::from);
+        jac.par_chunks_mut(VERTICES_PER_TASK)
+            .enumerate()
+            .for_each(|(i, out)| {
+                let o = i * VERTICES_PER_TASK;
+                for (k, jo) in out.iter_mut().enumerate() {
+                    let v = o + k;
+                    if needed.is_some_and(|n| !n[v]) {
+                        continue;
+                    }
+                    let m = |q: usize| f(&self.modes[q][v]);
+                    let (_, j) = pj.point(f(&self.shape[v]), &[m(0), m(1), m(2), m(3)]);
+                    for r in 0..2 {
+                        for c in 0..N_PARAMS {
+                            jo[r][c] = j[r][c] as f32;
+                        }
+                    }
+                }
+            });
+        jac
     }
-    Some(out)
 }
 
 /// The adaptation image padded below with the mouth-interior (left) and teeth (right) patches;
@@ -330,7 +399,20 @@ pub enum Backend {
         frame_size: Option<(u32, u32)>,
     },
     /// The plain-CPU reference renderer and reducer (`fsp_render::cpu`).
-    Cpu { frame: Option<RgbaImage> },
+    Cpu {
+        frame: Option<RgbaImage>,
+        /// A render made for the gain fit ([`Backend::prime`]), used once by the next
+        /// analytic evaluation at the same positions and weights.
+        primed: Option<Box<PrimedRender>>,
+    },
+}
+
+/// A CPU render and what it was made from.
+#[derive(Debug)]
+pub struct PrimedRender {
+    positions: Vec<[f32; 3]>,
+    weights: Vec<f32>,
+    out: RenderOutput,
 }
 
 impl Backend {
@@ -346,7 +428,10 @@ impl Backend {
 
     /// The CPU reference backend.
     pub fn cpu() -> Backend {
-        Backend::Cpu { frame: None }
+        Backend::Cpu {
+            frame: None,
+            primed: None,
+        }
     }
 
     /// Short name for reports ("gpu: <adapter>" or "cpu").
@@ -382,36 +467,65 @@ impl Backend {
                 renderer.set_frame(ctx, frame)?;
                 *frame_size = Some(frame.dimensions());
             }
-            Backend::Cpu { frame: f } => *f = Some(frame.clone()),
+            Backend::Cpu { frame: f, .. } => *f = Some(frame.clone()),
         }
         Ok(())
+    }
+
+    /// Gives the CPU backend a render of the face at `positions` and `weights` (made for the
+    /// gain fit, [`crate::illumination`]) for its next analytic evaluation: the tracker's LM
+    /// starts at the same parameters, so that evaluation renders nothing. The GPU backend
+    /// drops it.
+    pub fn prime(&mut self, positions: Vec<[f32; 3]>, weights: Vec<f32>, out: RenderOutput) {
+        if let Backend::Cpu { primed, .. } = self {
+            *primed = Some(Box::new(PrimedRender {
+                positions,
+                weights,
+                out,
+            }));
+        }
     }
 
     fn analytic(
         &mut self,
         face: &TexturedFace,
         positions: &[[f32; 3]],
-        jacobians: &[VertexJacobian],
+        jacobians: &JacobianInputs,
         weights: &[f32],
         robust: &RobustParams,
     ) -> Result<RNormal, RenderError> {
         match self {
             Backend::Gpu { ctx, renderer, .. } => {
-                renderer.reduce_analytic(ctx, positions, weights, jacobians, robust)
+                let jacobians = jacobians.compute(None);
+                renderer.reduce_analytic(ctx, positions, weights, &jacobians, robust)
             }
-            Backend::Cpu { frame } => {
+            Backend::Cpu { frame, primed } => {
                 let frame = frame.as_ref().ok_or(RenderError::NoFrame)?;
-                let layers = face.layers();
-                let shading = Shading::Textured {
-                    layers: &layers,
-                    weights,
+                let out = match primed.take() {
+                    Some(p)
+                        if p.positions == positions
+                            && p.weights == weights
+                            && p.out.viewport.x0 + p.out.viewport.width <= frame.width()
+                            && p.out.viewport.y0 + p.out.viewport.height <= frame.height() =>
+                    {
+                        p.out
+                    }
+                    _ => cpu_render(face, positions, weights, frame.dimensions())?,
                 };
-                let opts = CpuRenderOptions::new(frame.width(), frame.height());
-                let out = cpu::render(positions, &face.triangles, &shading, &opts)?;
                 if out.viewport.is_empty() {
                     return Ok(RNormal::default());
                 }
-                cpu::reduce_analytic(&out, &face.triangles, jacobians, frame, robust)
+                // Only the vertices of the triangles seen need their Jacobians.
+                let mut needed = vec![false; positions.len()];
+                for &t in &out.triangle {
+                    if let Some(tri) = face.triangles.get(t as usize) {
+                        for &v in tri {
+                            needed[v as usize] = true;
+                        }
+                    }
+                }
+                let jacobians = jacobians.compute(Some(&needed));
+                cpu::reduce_analytic(&out, &face.triangles, &jacobians, frame, robust)
             }
         }
     }
@@ -428,7 +542,7 @@ impl Backend {
                 let refs: Vec<&[[f32; 3]]> = sets.iter().map(|s| s.as_slice()).collect();
                 renderer.reduce_fd(ctx, &refs, &FD_STEPS, weights, robust)
             }
-            Backend::Cpu { frame } => {
+            Backend::Cpu { frame, .. } => {
                 let frame = frame.as_ref().ok_or(RenderError::NoFrame)?;
                 let layers = face.layers();
                 let shading = Shading::Textured {
@@ -517,24 +631,24 @@ impl<'a> PhotometricProblem<'a> {
 
     /// The renderer's raw sums (Σρ, Σ w Jᵀr, Σ w JᵀJ, N) at `p`; `None` when infeasible.
     pub fn reduce(&mut self, p: &[f64]) -> Result<Option<RNormal>, RenderError> {
-        let Some(base) = self.face.screen_positions(&self.camera, p) else {
+        if p.iter().any(|v| !v.is_finite()) {
+            return Ok(None);
+        }
+        let pose = pose_of(p);
+        let shape = self.face.shape(&p[6..]);
+        let Some(base) = screen(&self.camera, &pose, &shape) else {
             return Ok(None);
         };
         // The blending weights at this evaluation's FSP, held constant within it.
         let weights = self.face.blend_weights(&p[6..]);
         let n = match self.mode {
             JacobianMode::Analytic => {
-                let pose = pose_of(p);
-                let shape = self.face.shape(&p[6..]);
-                let m = &self.face.modes;
-                let mut jac = vec![[[0.0f32; N_PARAMS]; 2]; shape.len()];
-                projection_jacobians(
-                    &self.camera,
-                    &pose,
-                    &shape,
-                    [&m[0], &m[1], &m[2], &m[3]],
-                    &mut jac,
-                );
+                let jac = JacobianInputs {
+                    camera: &self.camera,
+                    pose: &pose,
+                    shape: &shape,
+                    modes: &self.face.modes,
+                };
                 self.backend
                     .analytic(self.face, &base, &jac, &weights, &self.robust)?
             }

@@ -30,8 +30,8 @@ use crate::lm::{minimize, Bounds, LmConfig, LmError};
 use crate::multitex::Textures;
 use crate::output::FrameRecord;
 use crate::photometric::{
-    params_of, pose_of, Backend, JacobianMode, PhotometricProblem, Reference, ReferenceInfo,
-    TexturedFace, N_FSP, PARAM_SCALES,
+    cpu_render, params_of, pose_of, Backend, JacobianMode, PhotometricProblem, Reference,
+    ReferenceInfo, TexturedFace, N_FSP, PARAM_SCALES,
 };
 
 /// FSP bound (σ units).
@@ -410,8 +410,18 @@ impl Tracker {
             let cam = scaled_camera(&self.camera, k);
             if self.options.illumination {
                 let sigma = f64::from(self.options.robust_sigma);
-                if let Some(g) = fit_gain(&self.face, &cam, p.as_slice(), &img, sigma) {
-                    img = g.apply_inverse(&img);
+                // The face at the current parameters (by the CPU renderer on either backend);
+                // on the CPU backend that render also serves the LM's first evaluation.
+                let positions = self.face.screen_positions(&cam, p.as_slice());
+                let weights = self.face.blend_weights(&p.as_slice()[6..]);
+                let out = positions
+                    .as_ref()
+                    .and_then(|pos| cpu_render(&self.face, pos, &weights, img.dimensions()).ok());
+                if let (Some(positions), Some(out)) = (positions, out) {
+                    if let Some(g) = fit_gain(&out, &img, sigma) {
+                        img = g.apply_inverse(&img);
+                    }
+                    self.backend.prime(positions, weights, out);
                 }
             }
             self.backend.set_frame(&img)?;

@@ -4,10 +4,18 @@ use image::RgbaImage;
 
 use super::{CpuRenderOptions, Shading};
 use crate::error::{RenderError, Result};
+use rayon::prelude::*;
+
+use super::threads;
 use crate::types::{RenderOutput, Viewport, MAX_TEXTURES, NO_TRIANGLE};
 
 /// Sub-pixel precision of the rasteriser (vertices snap to 1/256 px, like lavapipe's 8 bits).
 const SUBPIXEL: f64 = 256.0;
+const SUBPIXEL_BITS: u32 = 8;
+const _: () = assert!(1 << SUBPIXEL_BITS == SUBPIXEL as i64);
+/// Farthest a drawn vertex may be from the viewport's origin, in samples: 2^20 samples is
+/// 2^28 fixed-point units, whose edge products (< 2^58) fit in an i64.
+const MAX_OFFSET: f64 = (1u64 << 20) as f64;
 
 /// Bilinear sample of `img` at `uv` ([0, 1], origin top-left): texel centres at +0.5,
 /// clamp-to-edge, linear RGB = byte / 255. Matches the GPU sampler.
@@ -15,13 +23,12 @@ pub fn sample_bilinear(img: &RgbaImage, uv: [f32; 2]) -> [f32; 3] {
     let (w, h) = (img.width() as i64, img.height() as i64);
     let x = uv[0] as f64 * w as f64 - 0.5;
     let y = uv[1] as f64 * h as f64 - 0.5;
-    let (xf, yf) = (x.floor(), y.floor());
+    let (xf, yf) = (floor(x), floor(y));
     let (fx, fy) = (x - xf, y - yf);
+    let raw = img.as_raw();
     let texel = |i: i64, j: i64| {
-        let p = img
-            .get_pixel(i.clamp(0, w - 1) as u32, j.clamp(0, h - 1) as u32)
-            .0;
-        [p[0] as f64, p[1] as f64, p[2] as f64]
+        let k = 4 * (j.clamp(0, h - 1) * w + i.clamp(0, w - 1)) as usize;
+        [raw[k] as f64, raw[k + 1] as f64, raw[k + 2] as f64]
     };
     let (i, j) = (xf as i64, yf as i64);
     let (a, b, c, d) = (
@@ -39,15 +46,35 @@ pub fn sample_bilinear(img: &RgbaImage, uv: [f32; 2]) -> [f32; 3] {
     out
 }
 
-fn edge(a: [f64; 2], b: [f64; 2], p: [f64; 2]) -> f64 {
+/// `x.floor()` without a libm call (the baseline x86-64 target has no rounding instruction);
+/// the same value for every finite `x` below 2^52 in magnitude, and NaN or ±∞ pass through.
+#[inline]
+fn floor(x: f64) -> f64 {
+    if x.is_nan() || x.abs() >= 4.5e15 {
+        return x.floor();
+    }
+    let t = x as i64 as f64;
+    if t > x {
+        t - 1.0
+    } else {
+        t
+    }
+}
+
+/// Edge function of fixed-point positions (exact).
+fn edge(a: [i64; 2], b: [i64; 2], p: [i64; 2]) -> i64 {
+    (b[0] - a[0]) * (p[1] - a[1]) - (b[1] - a[1]) * (p[0] - a[0])
+}
+
+fn edge_f(a: [f64; 2], b: [f64; 2], p: [f64; 2]) -> f64 {
     (b[0] - a[0]) * (p[1] - a[1]) - (b[1] - a[1]) * (p[0] - a[0])
 }
 
 /// Top-left rule for edge a → b of a triangle with positive `edge` orientation (y down):
 /// a top edge is horizontal going right, a left edge goes up.
-fn top_left(a: [f64; 2], b: [f64; 2]) -> bool {
+fn top_left(a: [i64; 2], b: [i64; 2]) -> bool {
     let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
-    (dy == 0.0 && dx > 0.0) || dy < 0.0
+    (dy == 0 && dx > 0) || dy < 0
 }
 
 fn check_inputs(
@@ -133,6 +160,170 @@ fn shade(shading: &Shading<'_>, tri: [u32; 3], b: [f32; 3]) -> [f32; 3] {
     }
 }
 
+/// One vertex on screen: snapped position in 1/SUBPIXEL samples (coverage), exact position in
+/// samples (barycentrics), camera z.
+type ScreenVertex = Option<([i64; 2], [f64; 2], f64)>;
+
+/// The samples of a raster: 1/z (0 = empty), triangle id and barycentrics per sample.
+struct Samples {
+    depth: Vec<f64>,
+    tri: Vec<u32>,
+    bary: Vec<[f32; 3]>,
+}
+
+impl Samples {
+    fn new(n: usize) -> Self {
+        Self {
+            depth: vec![0.0; n],
+            tri: vec![NO_TRIANGLE; n],
+            bary: vec![[0.0; 3]; n],
+        }
+    }
+
+    /// Takes `later`'s sample wherever it is strictly nearer. With `later` the raster of
+    /// triangles after all of `self`'s, this is what drawing them all in order gives (nearest
+    /// wins, first drawn on ties), bit for bit.
+    fn merge(&mut self, later: &Samples) {
+        for k in 0..self.depth.len() {
+            if later.depth[k] > self.depth[k] {
+                self.depth[k] = later.depth[k];
+                self.tri[k] = later.tri[k];
+                self.bary[k] = later.bary[k];
+            }
+        }
+    }
+}
+
+/// Fewest triangles per raster piece.
+const MIN_TRIANGLES_PER_PIECE: usize = 2048;
+
+/// Draws `triangles` into a `sw` × `sh` sample grid: in one contiguous piece of triangles per
+/// thread, each into its own buffers, merged in order ([`Samples::merge`]). That is exactly
+/// what drawing them all in order gives, so the result does not depend on the thread count.
+fn rasterise(screen: &[ScreenVertex], triangles: &[[u32; 3]], sw: usize, sh: usize) -> Samples {
+    let pieces = threads()
+        .min(triangles.len() / MIN_TRIANGLES_PER_PIECE)
+        .max(1);
+    if pieces == 1 {
+        let mut out = Samples::new(sw * sh);
+        raster_range(screen, triangles, 0..triangles.len(), sw, sh, &mut out);
+        return out;
+    }
+    let per = triangles.len().div_ceil(pieces);
+    let parts: Vec<Samples> = (0..pieces)
+        .into_par_iter()
+        .map(|i| {
+            let r = i * per..((i + 1) * per).min(triangles.len());
+            let mut out = Samples::new(sw * sh);
+            raster_range(screen, triangles, r, sw, sh, &mut out);
+            out
+        })
+        .collect();
+    let mut parts = parts.into_iter();
+    let mut out = parts.next().expect("at least one piece");
+    for p in parts {
+        out.merge(&p);
+    }
+    out
+}
+
+fn raster_range(
+    screen: &[ScreenVertex],
+    triangles: &[[u32; 3]],
+    range: std::ops::Range<usize>,
+    sw: usize,
+    sh: usize,
+    out: &mut Samples,
+) {
+    // Sample (sx, sy) has its centre at (sx·S + S/2, sy·S + S/2) in the snapped vertices'
+    // fixed-point units (S = SUBPIXEL): the coverage tests are exact integer arithmetic.
+    let (sub, half) = (SUBPIXEL as i64, SUBPIXEL as i64 / 2);
+    for t in range {
+        let tri = triangles[t];
+        let (Some(a), Some(b), Some(c)) = (
+            screen[tri[0] as usize],
+            screen[tri[1] as usize],
+            screen[tri[2] as usize],
+        ) else {
+            continue;
+        };
+        let mut v: [[i64; 2]; 3] = [a.0, b.0, c.0];
+        // The sample centres inside the snapped vertices' bounding box: no other sample can
+        // pass the edge tests.
+        let (min_x, max_x) = (
+            v[0][0].min(v[1][0]).min(v[2][0]),
+            v[0][0].max(v[1][0]).max(v[2][0]),
+        );
+        let (min_y, max_y) = (
+            v[0][1].min(v[1][1]).min(v[2][1]),
+            v[0][1].max(v[1][1]).max(v[2][1]),
+        );
+        // ⌈(m − S/2) / S⌉ and ⌊(M − S/2) / S⌋ by arithmetic shifts (S = 2^SUBPIXEL_BITS).
+        let x0 = (-((half - min_x) >> SUBPIXEL_BITS)).max(0);
+        let y0 = (-((half - min_y) >> SUBPIXEL_BITS)).max(0);
+        let x1 = ((max_x - half) >> SUBPIXEL_BITS).min(sw as i64 - 1);
+        let y1 = ((max_y - half) >> SUBPIXEL_BITS).min(sh as i64 - 1);
+        if x1 < x0 || y1 < y0 {
+            continue; // between sample centres (most triangles of a dense mesh at small sizes)
+        }
+        let area = edge(v[0], v[1], v[2]);
+        if area == 0 {
+            continue;
+        }
+        let mut u: [[f64; 2]; 3] = [a.1, b.1, c.1];
+        let mut z: [f64; 3] = [a.2, b.2, c.2];
+        let mut order = [0usize, 1, 2];
+        if area < 0 {
+            v.swap(1, 2);
+            u.swap(1, 2);
+            z.swap(1, 2);
+            order.swap(1, 2);
+        }
+        let tl = [
+            top_left(v[1], v[2]),
+            top_left(v[2], v[0]),
+            top_left(v[0], v[1]),
+        ];
+        // Perspective-correct barycentrics from the exact (unsnapped) positions:
+        // λ_i/z_i = e_i(q) · c_i with c_i = 1 / (area · z_i).
+        let area_exact = edge_f(u[0], u[1], u[2]);
+        let cz = z.map(|zi| 1.0 / (area_exact * zi));
+        for sy in y0..=y1 {
+            let qy = sy * sub + half;
+            for sx in x0..=x1 {
+                let q = [sx * sub + half, qy];
+                let w = [
+                    edge(v[1], v[2], q),
+                    edge(v[2], v[0], q),
+                    edge(v[0], v[1], q),
+                ];
+                if (0..3).any(|i| w[i] < 0 || (w[i] == 0 && !tl[i])) {
+                    continue;
+                }
+                let qf = [sx as f64 + 0.5, sy as f64 + 0.5];
+                let lz = [
+                    edge_f(u[1], u[2], qf) * cz[0],
+                    edge_f(u[2], u[0], qf) * cz[1],
+                    edge_f(u[0], u[1], qf) * cz[2],
+                ];
+                let invz = lz[0] + lz[1] + lz[2];
+                let k = sy as usize * sw + sx as usize;
+                if invz <= out.depth[k] {
+                    continue;
+                }
+                out.depth[k] = invz;
+                out.tri[k] = t as u32;
+                let r = 1.0 / invz;
+                let mut bc = [0.0f32; 3];
+                for i in 0..3 {
+                    bc[order[i]] = (lz[i] * r) as f32;
+                }
+                out.bary[k] = bc;
+            }
+        }
+    }
+}
+
 /// Rasterise the mesh (`positions` = `[x_px, y_px, z_cam]` per vertex, see [`crate::types`]) with
 /// `shading`. Triangles with a vertex at z ≤ 0 are skipped; both windings are drawn.
 pub fn render(
@@ -151,20 +342,22 @@ pub fn render(
         return Ok(RenderOutput::empty(vp));
     }
     let (sw, sh) = ((vp.width * s) as usize, (vp.height * s) as usize);
-    let mut depth = vec![0.0f64; sw * sh]; // 1/z, 0 = empty
-    let mut sample_tri = vec![NO_TRIANGLE; sw * sh];
-    let mut sample_bary = vec![[0.0f32; 3]; sw * sh];
     let sf = s as f64;
     // Per vertex, once (each is shared by about six triangles): viewport-relative positions in
     // sample units (sample centres at integer + 0.5), snapped to the subpixel grid for the
-    // coverage tests (exact edge tests) and unsnapped for the barycentrics; None for a vertex
-    // that cannot be drawn.
-    let snap = |v: f32, o: u32| ((v as f64 - o as f64) * SUBPIXEL).round() / SUBPIXEL * sf;
+    // coverage tests (integers in 1/SUBPIXEL samples, exact edge tests) and unsnapped for the
+    // barycentrics; None for a vertex that cannot be drawn: z ≤ 0, not finite, or more than
+    // MAX_OFFSET samples from the viewport (so that the edge products fit in an i64).
+    let snap = |v: f32, o: u32| ((v as f64 - o as f64) * SUBPIXEL).round() as i64 * s as i64;
     let exact = |v: f32, o: u32| (v as f64 - o as f64) * sf;
-    let screen: Vec<Option<([f64; 2], [f64; 2], f64)>> = positions
+    let far = |v: f32, o: u32| {
+        let d = exact(v, o).abs();
+        d.is_nan() || d > MAX_OFFSET
+    };
+    let screen: Vec<ScreenVertex> = positions
         .iter()
         .map(|q| {
-            let bad = q[2].is_nan() || q[2] <= 0.0 || !q[0].is_finite() || !q[1].is_finite();
+            let bad = q[2].is_nan() || q[2] <= 0.0 || far(q[0], vp.x0) || far(q[1], vp.y0);
             (!bad).then(|| {
                 (
                     [snap(q[0], vp.x0), snap(q[1], vp.y0)],
@@ -174,93 +367,28 @@ pub fn render(
             })
         })
         .collect();
-    for (t, tri) in triangles.iter().enumerate() {
-        let (Some(a), Some(b), Some(c)) = (
-            screen[tri[0] as usize],
-            screen[tri[1] as usize],
-            screen[tri[2] as usize],
-        ) else {
-            continue;
-        };
-        let mut v: [[f64; 2]; 3] = [a.0, b.0, c.0];
-        let mut u: [[f64; 2]; 3] = [a.1, b.1, c.1];
-        let mut z: [f64; 3] = [a.2, b.2, c.2];
-        // The sample centres (integer + 0.5) inside the snapped vertices' bounding box: no
-        // other sample can pass the edge tests, which are exact here (the snapped coordinates
-        // and the sample centres are multiples of 1/SUBPIXEL, exact in f64 for coordinates
-        // below 2^20 samples).
-        let lo = |k: usize| {
-            (v.iter().map(|q| q[k]).fold(f64::INFINITY, f64::min) - 0.5)
-                .ceil()
-                .max(0.0)
-        };
-        let hi = |k: usize, max: usize| {
-            ((v.iter().map(|q| q[k]).fold(f64::NEG_INFINITY, f64::max) - 0.5).floor() as i64)
-                .min(max as i64 - 1)
-        };
-        let (x0, y0) = (lo(0) as i64, lo(1) as i64);
-        let (x1, y1) = (hi(0, sw), hi(1, sh));
-        if x1 < x0 || y1 < y0 {
-            continue; // between sample centres (most triangles of a dense mesh at small sizes)
-        }
-        let mut order = [0usize, 1, 2];
-        let area = edge(v[0], v[1], v[2]);
-        if area == 0.0 {
-            continue;
-        }
-        if area < 0.0 {
-            v.swap(1, 2);
-            u.swap(1, 2);
-            z.swap(1, 2);
-            order.swap(1, 2);
-        }
-        let tl = [
-            top_left(v[1], v[2]),
-            top_left(v[2], v[0]),
-            top_left(v[0], v[1]),
-        ];
-        let area_exact = edge(u[0], u[1], u[2]);
-        for sy in y0..=y1 {
-            for sx in x0..=x1 {
-                let q = [sx as f64 + 0.5, sy as f64 + 0.5];
-                let w = [
-                    edge(v[1], v[2], q),
-                    edge(v[2], v[0], q),
-                    edge(v[0], v[1], q),
-                ];
-                if (0..3).any(|i| w[i] < 0.0 || (w[i] == 0.0 && !tl[i])) {
-                    continue;
-                }
-                let we = [
-                    edge(u[1], u[2], q),
-                    edge(u[2], u[0], q),
-                    edge(u[0], u[1], q),
-                ];
-                let lam = we.map(|wi| wi / area_exact);
-                let invz = lam[0] / z[0] + lam[1] / z[1] + lam[2] / z[2];
-                let k = sy as usize * sw + sx as usize;
-                if invz <= depth[k] {
-                    continue;
-                }
-                depth[k] = invz;
-                sample_tri[k] = t as u32;
-                let mut b = [0.0f32; 3];
-                for i in 0..3 {
-                    b[order[i]] = (lam[i] / z[i] / invz) as f32;
-                }
-                sample_bary[k] = b;
-            }
-        }
-    }
+    let samples = rasterise(&screen, triangles, sw, sh);
+    let (sample_tri, sample_bary) = (&samples.tri, &samples.bary);
     let mut out = RenderOutput::empty(vp);
     let centre = (s / 2) as usize;
-    for py in 0..vp.height as usize {
-        for px in 0..vp.width as usize {
+    let w = vp.width as usize;
+    let s = s as usize;
+    // One row of pixels from its s rows of samples; rows in parallel (each row is written by
+    // one task, so the result does not depend on the thread count).
+    let rows = out
+        .colour
+        .par_chunks_mut(w)
+        .zip(out.coverage.par_chunks_mut(w))
+        .zip(out.triangle.par_chunks_mut(w))
+        .zip(out.bary.par_chunks_mut(w))
+        .enumerate();
+    rows.for_each(|(py, (((colour, coverage), triangle), bary))| {
+        for px in 0..w {
             let mut sum = [0.0f64; 3];
             let mut covered = 0usize;
-            for jy in 0..s as usize {
-                for jx in 0..s as usize {
-                    let k = (py * s as usize + jy) * sw + px * s as usize + jx;
+            for jy in 0..s {
+                for jx in 0..s {
+                    let k = (py * s + jy) * sw + px * s + jx;
                     if sample_tri[k] == NO_TRIANGLE {
                         continue;
                     }
@@ -271,15 +399,143 @@ pub fn render(
                     covered += 1;
                 }
             }
-            let o = py * vp.width as usize + px;
             if covered > 0 {
-                out.colour[o] = sum.map(|v| (v / covered as f64) as f32);
-                out.coverage[o] = covered as f32 / (s * s) as f32;
+                colour[px] = sum.map(|v| (v / covered as f64) as f32);
+                coverage[px] = covered as f32 / (s * s) as f32;
             }
-            let kc = (py * s as usize + centre) * sw + px * s as usize + centre;
-            out.triangle[o] = sample_tri[kc];
-            out.bary[o] = sample_bary[kc];
+            let kc = (py * s + centre) * sw + px * s + centre;
+            triangle[px] = sample_tri[kc];
+            bary[px] = sample_bary[kc];
+        }
+    });
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A deterministic soup of overlapping triangles, some sharing depths (ties), in an
+    /// `n` × `n` sample grid.
+    fn soup(n: usize, count: usize) -> (Vec<ScreenVertex>, Vec<[u32; 3]>) {
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        let mut next = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut screen = Vec::new();
+        let mut tris = Vec::new();
+        for t in 0..count {
+            let (cx, cy) = (next() * n as f64, next() * n as f64);
+            let r = 0.3 + next() * 6.0;
+            // Depths on a coarse grid, so that equal 1/z happen.
+            let z = 100.0 + (next() * 4.0).floor() * 10.0;
+            for _ in 0..3 {
+                let x = cx + (next() - 0.5) * 2.0 * r;
+                let y = cy + (next() - 0.5) * 2.0 * r;
+                let q = |v: f64| (v * SUBPIXEL).round() as i64;
+                screen.push(Some(([q(x), q(y)], [x, y], z)));
+            }
+            tris.push([3 * t as u32, 3 * t as u32 + 1, 3 * t as u32 + 2]);
+        }
+        (screen, tris)
+    }
+
+    #[test]
+    fn pieces_merged_in_order_equal_one_pass() {
+        let n = 48;
+        let (screen, tris) = soup(n, 3000);
+        let mut whole = Samples::new(n * n);
+        raster_range(&screen, &tris, 0..tris.len(), n, n, &mut whole);
+        let covered = whole.tri.iter().filter(|&&t| t != NO_TRIANGLE).count();
+        assert!(covered > n * n / 2, "the soup covers {covered} samples");
+        for cuts in [vec![1000], vec![7, 1500, 2999], vec![1, 2, 3, 2000]] {
+            let mut bounds = vec![0];
+            bounds.extend(&cuts);
+            bounds.push(tris.len());
+            let mut merged = Samples::new(n * n);
+            raster_range(&screen, &tris, bounds[0]..bounds[1], n, n, &mut merged);
+            for w in bounds[1..].windows(2) {
+                let mut part = Samples::new(n * n);
+                raster_range(&screen, &tris, w[0]..w[1], n, n, &mut part);
+                merged.merge(&part);
+            }
+            assert_eq!(merged.tri, whole.tri, "cuts {cuts:?}");
+            assert_eq!(merged.bary, whole.bary, "cuts {cuts:?}");
+            assert_eq!(merged.depth, whole.depth, "cuts {cuts:?}");
         }
     }
-    Ok(out)
+
+    /// The fixed-point coverage against the plain floating-point edge test over every sample
+    /// (exact too, on these magnitudes): the same samples pass.
+    #[test]
+    fn fixed_point_coverage_matches_the_float_edge_test() {
+        let n = 40;
+        let (screen, tris) = soup(n, 400);
+        let f = |v: [i64; 2]| [v[0] as f64 / SUBPIXEL, v[1] as f64 / SUBPIXEL];
+        let mut checked = 0;
+        for (t, tri) in tris.iter().enumerate() {
+            let mut one = Samples::new(n * n);
+            raster_range(&screen, &tris, t..t + 1, n, n, &mut one);
+            let mut v = tri.map(|i| f(screen[i as usize].unwrap().0));
+            let area = edge_f(v[0], v[1], v[2]);
+            if area < 0.0 {
+                v.swap(1, 2);
+            }
+            let tl = |a: [f64; 2], b: [f64; 2]| {
+                let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+                (dy == 0.0 && dx > 0.0) || dy < 0.0
+            };
+            for k in 0..n * n {
+                let q = [(k % n) as f64 + 0.5, (k / n) as f64 + 0.5];
+                let e = [
+                    (edge_f(v[1], v[2], q), tl(v[1], v[2])),
+                    (edge_f(v[2], v[0], q), tl(v[2], v[0])),
+                    (edge_f(v[0], v[1], q), tl(v[0], v[1])),
+                ];
+                let inside = area != 0.0 && e.iter().all(|&(w, top)| w > 0.0 || (w == 0.0 && top));
+                assert_eq!(
+                    one.tri[k] != NO_TRIANGLE,
+                    inside,
+                    "triangle {t}, sample {k}"
+                );
+                checked += inside as usize;
+            }
+        }
+        assert!(checked > 1000, "{checked} covered samples checked");
+    }
+
+    /// A vertex far outside the viewport (a point just in front of the camera plane projects
+    /// there) drops its triangles and nothing else; no overflow.
+    #[test]
+    fn far_vertices_are_not_drawn() {
+        let positions = [
+            [1.0, 1.0, 10.0],
+            [9.0, 1.0, 10.0],
+            [1.0, 9.0, 10.0],
+            [1e12, 5.0, 10.0],
+        ];
+        let triangles = [[0, 1, 2], [1, 3, 2]];
+        let colours = [[1.0, 0.0, 0.0]; 4];
+        let opts = CpuRenderOptions {
+            viewport: Some(Viewport {
+                x0: 0,
+                y0: 0,
+                width: 10,
+                height: 10,
+            }),
+            ..CpuRenderOptions::new(10, 10)
+        };
+        let out = render(
+            &positions,
+            &triangles,
+            &Shading::VertexColours(&colours),
+            &opts,
+        )
+        .unwrap();
+        assert!(out.triangle.iter().all(|&t| t == 0 || t == NO_TRIANGLE));
+        assert!(out.triangle.iter().filter(|&&t| t == 0).count() > 20);
+    }
 }

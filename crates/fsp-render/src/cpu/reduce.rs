@@ -2,9 +2,13 @@
 //! accumulated in f64.
 
 use image::RgbaImage;
+use rayon::prelude::*;
 
 use crate::error::{RenderError, Result};
 use crate::types::{Normal, RenderOutput, RobustParams, VertexJacobian, NO_TRIANGLE, NPARAMS};
+
+/// Rows of pixels per block of the reductions (see [`reduce_analytic`]).
+const ROWS_PER_BLOCK: i64 = 8;
 
 fn frame_colour(frame: &RgbaImage, x: u32, y: u32) -> [f64; 3] {
     let p = frame.get_pixel(x, y).0;
@@ -81,42 +85,54 @@ pub fn reduce_analytic(
         let k = (y * w + x) as usize;
         (out.triangle[k] != NO_TRIANGLE).then_some(out.colour[k])
     };
-    let mut n = Normal::default();
-    for y in 0..h {
-        for x in 0..w {
-            let k = (y * w + x) as usize;
-            let t = out.triangle[k];
-            if t == NO_TRIANGLE {
-                continue;
-            }
-            let tri = triangles.get(t as usize).ok_or_else(|| {
-                RenderError::invalid("triangle id", format!("< {}", triangles.len()), t)
-            })?;
-            let c = out.colour[k];
-            let gx = diff(c, at(x - 1, y), at(x + 1, y));
-            let gy = diff(c, at(x, y - 1), at(x, y + 1));
-            let f = frame_colour(frame, vp.x0 + x as u32, vp.y0 + y as u32);
-            let r = [0, 1, 2].map(|ch| c[ch] as f64 - f[ch]);
-            let b = out.bary[k];
-            let mut dp = [[0.0f64; NPARAMS]; 2];
-            for (i, &v) in tri.iter().enumerate() {
-                let jv = jacobians.get(v as usize).ok_or_else(|| {
-                    RenderError::invalid("jacobians", format!("> {v}"), jacobians.len())
-                })?;
-                for a in 0..2 {
-                    for p in 0..NPARAMS {
-                        dp[a][p] += b[i] as f64 * jv[a][p] as f64;
+    // Rows in blocks of ROWS_PER_BLOCK, each summed on its own (in parallel), then the block
+    // sums added in block order: the same bits for any number of threads.
+    let blocks: Vec<Result<Normal>> = (0..(h + ROWS_PER_BLOCK - 1) / ROWS_PER_BLOCK)
+        .into_par_iter()
+        .map(|blk| {
+            let mut n = Normal::default();
+            for y in blk * ROWS_PER_BLOCK..((blk + 1) * ROWS_PER_BLOCK).min(h) {
+                for x in 0..w {
+                    let k = (y * w + x) as usize;
+                    let t = out.triangle[k];
+                    if t == NO_TRIANGLE {
+                        continue;
                     }
+                    let tri = triangles.get(t as usize).ok_or_else(|| {
+                        RenderError::invalid("triangle id", format!("< {}", triangles.len()), t)
+                    })?;
+                    let c = out.colour[k];
+                    let gx = diff(c, at(x - 1, y), at(x + 1, y));
+                    let gy = diff(c, at(x, y - 1), at(x, y + 1));
+                    let f = frame_colour(frame, vp.x0 + x as u32, vp.y0 + y as u32);
+                    let r = [0, 1, 2].map(|ch| c[ch] as f64 - f[ch]);
+                    let b = out.bary[k];
+                    let mut dp = [[0.0f64; NPARAMS]; 2];
+                    for (i, &v) in tri.iter().enumerate() {
+                        let jv = jacobians.get(v as usize).ok_or_else(|| {
+                            RenderError::invalid("jacobians", format!("> {v}"), jacobians.len())
+                        })?;
+                        for a in 0..2 {
+                            for p in 0..NPARAMS {
+                                dp[a][p] += b[i] as f64 * jv[a][p] as f64;
+                            }
+                        }
+                    }
+                    let mut jac = [[0.0f64; NPARAMS]; 3];
+                    for ch in 0..3 {
+                        for p in 0..NPARAMS {
+                            jac[ch][p] = -(gx[ch] * dp[0][p] + gy[ch] * dp[1][p]);
+                        }
+                    }
+                    accumulate(&mut n, robust, r, &jac);
                 }
             }
-            let mut jac = [[0.0f64; NPARAMS]; 3];
-            for ch in 0..3 {
-                for p in 0..NPARAMS {
-                    jac[ch][p] = -(gx[ch] * dp[0][p] + gy[ch] * dp[1][p]);
-                }
-            }
-            accumulate(&mut n, robust, r, &jac);
-        }
+            Ok(n)
+        })
+        .collect();
+    let mut n = Normal::default();
+    for b in blocks {
+        n.add(&b?);
     }
     Ok(n)
 }
