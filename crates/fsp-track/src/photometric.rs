@@ -412,7 +412,21 @@ pub enum Backend {
 pub struct PrimedRender {
     positions: Vec<[f32; 3]>,
     weights: Vec<f32>,
+    size: (u32, u32),
     out: RenderOutput,
+}
+
+impl PrimedRender {
+    /// The render, when it was made from exactly these inputs.
+    fn take_if(
+        slot: &mut Option<Box<PrimedRender>>,
+        positions: &[[f32; 3]],
+        weights: &[f32],
+        size: (u32, u32),
+    ) -> Option<RenderOutput> {
+        let p = slot.take()?;
+        (p.positions == positions && p.weights == weights && p.size == size).then_some(p.out)
+    }
 }
 
 impl Backend {
@@ -472,15 +486,23 @@ impl Backend {
         Ok(())
     }
 
-    /// Gives the CPU backend a render of the face at `positions` and `weights` (made for the
-    /// gain fit, [`crate::illumination`]) for its next analytic evaluation: the tracker's LM
-    /// starts at the same parameters, so that evaluation renders nothing. The GPU backend
-    /// drops it.
-    pub fn prime(&mut self, positions: Vec<[f32; 3]>, weights: Vec<f32>, out: RenderOutput) {
+    /// Gives the CPU backend a render of the face at `positions` and `weights` into a frame of
+    /// `size` (made for the gain fit, [`crate::illumination`]) for its next evaluation (the
+    /// analytic render, or the base render of finite differences), used when that evaluation
+    /// is at the same positions, weights and frame size: the tracker's LM starts at the
+    /// parameters of the gain fit, so that evaluation renders nothing. The GPU backend drops it.
+    pub fn prime(
+        &mut self,
+        positions: Vec<[f32; 3]>,
+        weights: Vec<f32>,
+        size: (u32, u32),
+        out: RenderOutput,
+    ) {
         if let Backend::Cpu { primed, .. } = self {
             *primed = Some(Box::new(PrimedRender {
                 positions,
                 weights,
+                size,
                 out,
             }));
         }
@@ -501,16 +523,10 @@ impl Backend {
             }
             Backend::Cpu { frame, primed } => {
                 let frame = frame.as_ref().ok_or(RenderError::NoFrame)?;
-                let out = match primed.take() {
-                    Some(p)
-                        if p.positions == positions
-                            && p.weights == weights
-                            && p.out.viewport.x0 + p.out.viewport.width <= frame.width()
-                            && p.out.viewport.y0 + p.out.viewport.height <= frame.height() =>
-                    {
-                        p.out
-                    }
-                    _ => cpu_render(face, positions, weights, frame.dimensions())?,
+                let size = frame.dimensions();
+                let out = match PrimedRender::take_if(primed, positions, weights, size) {
+                    Some(out) => out,
+                    None => cpu_render(face, positions, weights, size)?,
                 };
                 if out.viewport.is_empty() {
                     return Ok(RNormal::default());
@@ -542,15 +558,19 @@ impl Backend {
                 let refs: Vec<&[[f32; 3]]> = sets.iter().map(|s| s.as_slice()).collect();
                 renderer.reduce_fd(ctx, &refs, &FD_STEPS, weights, robust)
             }
-            Backend::Cpu { frame, .. } => {
+            Backend::Cpu { frame, primed } => {
                 let frame = frame.as_ref().ok_or(RenderError::NoFrame)?;
                 let layers = face.layers();
                 let shading = Shading::Textured {
                     layers: &layers,
                     weights,
                 };
-                let mut opts = CpuRenderOptions::new(frame.width(), frame.height());
-                let base = cpu::render(&sets[0], &face.triangles, &shading, &opts)?;
+                let size = frame.dimensions();
+                let mut opts = CpuRenderOptions::new(size.0, size.1);
+                let base = match PrimedRender::take_if(primed, &sets[0], weights, size) {
+                    Some(out) => out,
+                    None => cpu::render(&sets[0], &face.triangles, &shading, &opts)?,
+                };
                 if base.viewport.is_empty() {
                     return Ok(RNormal::default());
                 }

@@ -421,7 +421,8 @@ impl Tracker {
                     if let Some(g) = fit_gain(&out, &img, sigma) {
                         img = g.apply_inverse(&img);
                     }
-                    self.backend.prime(positions, weights, out);
+                    self.backend
+                        .prime(positions, weights, img.dimensions(), out);
                 }
             }
             self.backend.set_frame(&img)?;

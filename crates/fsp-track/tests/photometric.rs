@@ -367,3 +367,48 @@ fn face_leaving_the_image_is_flagged_lost() {
     // A lost frame restarts the next from the last good solution.
     assert_eq!(Some(t.params()), last_good, "restart point");
 }
+
+/// The gain fit's render handed to the CPU backend (`Backend::prime`) gives the next
+/// evaluation exactly what rendering afresh gives, in both Jacobian modes; a render made at
+/// other positions is not used.
+#[test]
+fn a_primed_render_changes_nothing_and_a_stale_one_is_ignored() {
+    let s = scene();
+    let frame = image::DynamicImage::ImageRgb8(render(&s, &s.truth)).to_rgba8();
+    let p = offset(&s.truth, START_OFFSET);
+    let weights = s.face.blend_weights(&p[6..]);
+    let at = |q: &[f64; N_PARAMS]| s.face.screen_positions(&s.camera, q).unwrap();
+    let render_at = |q: &[f64; N_PARAMS]| {
+        fsp_track::photometric::cpu_render(&s.face, &at(q), &weights, (W, H)).unwrap()
+    };
+    for mode in [JacobianMode::Analytic, JacobianMode::FiniteDifference] {
+        let evaluate = |primed: Option<fsp_render::RenderOutput>, made_at: &[f64; N_PARAMS]| {
+            let mut backend = Backend::cpu();
+            backend.set_frame(&frame).unwrap();
+            if let Some(out) = primed {
+                backend.prime(at(made_at), weights.clone(), (W, H), out);
+            }
+            let mut prob = PhotometricProblem::new(
+                &s.face,
+                s.camera,
+                &mut backend,
+                mode,
+                RobustParams::default(),
+            );
+            prob.reduce(&p).unwrap().unwrap()
+        };
+        let fresh = evaluate(None, &p);
+        let primed = evaluate(Some(render_at(&p)), &p);
+        assert_eq!(fresh.count, primed.count, "{mode:?}");
+        assert_eq!(fresh.e_sum.to_bits(), primed.e_sum.to_bits(), "{mode:?}");
+        assert_eq!(fresh.g.map(f64::to_bits), primed.g.map(f64::to_bits));
+        assert_eq!(fresh.h.map(f64::to_bits), primed.h.map(f64::to_bits));
+        // A render of the face elsewhere, labelled with where it was made, is not taken.
+        let elsewhere = offset(&p, [0.0, 0.0, 0.0, 15.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
+        let stale = evaluate(Some(render_at(&elsewhere)), &elsewhere);
+        assert_eq!(fresh.e_sum.to_bits(), stale.e_sum.to_bits(), "{mode:?}");
+        // The check can fail: the same render labelled as made at p is wrong there.
+        let wrong = evaluate(Some(render_at(&elsewhere)), &p);
+        assert_ne!(fresh.e_sum.to_bits(), wrong.e_sum.to_bits(), "{mode:?}");
+    }
+}
