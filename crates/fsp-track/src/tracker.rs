@@ -25,6 +25,8 @@ use fsp_render::{GpuContext, RenderError, RobustParams};
 use image::{RgbImage, RgbaImage};
 use nalgebra::DVector;
 
+use rayon::prelude::*;
+
 use crate::illumination::fit_gain;
 use crate::lm::{minimize, Bounds, LmConfig, LmError};
 use crate::multitex::Textures;
@@ -182,25 +184,33 @@ pub fn auto_downscale(width: u32, height: u32) -> u32 {
     (width.max(height) / 640).clamp(1, 16)
 }
 
-/// Box-filter downsampling by `k` (k × k blocks, remainder cropped); `k = 1` copies.
-pub fn downsample(img: &RgbaImage, k: u32) -> RgbaImage {
-    if k <= 1 {
-        return img.clone();
-    }
+/// Box-filter downsampling by `k` (k × k blocks, remainder cropped, each channel the rounded
+/// mean) to RGBA with alpha 255; `k = 1` converts. Output rows in parallel.
+pub fn downsample(img: &RgbImage, k: u32) -> RgbaImage {
+    let k = k.max(1);
     let (w, h) = (img.width() / k, img.height() / k);
-    let n = k * k;
-    RgbaImage::from_fn(w, h, |x, y| {
-        let mut s = [0u32; 4];
-        for dy in 0..k {
-            for dx in 0..k {
-                let p = img.get_pixel(x * k + dx, y * k + dy).0;
-                for c in 0..4 {
-                    s[c] += u32::from(p[c]);
+    let (k, n) = (k as usize, k * k);
+    let src = img.as_raw();
+    let stride = 3 * img.width() as usize;
+    let mut out = RgbaImage::new(w, h);
+    out.par_chunks_mut(4 * w as usize)
+        .enumerate()
+        .for_each(|(y, row)| {
+            for (x, px) in row.chunks_exact_mut(4).enumerate() {
+                let mut s = [0u32; 3];
+                for dy in 0..k {
+                    let line = &src[(y * k + dy) * stride + 3 * x * k..][..3 * k];
+                    for p in line.chunks_exact(3) {
+                        for c in 0..3 {
+                            s[c] += u32::from(p[c]);
+                        }
+                    }
                 }
+                let m = s.map(|v| ((v + n / 2) / n) as u8);
+                px.copy_from_slice(&[m[0], m[1], m[2], 255]);
             }
-        }
-        image::Rgba(s.map(|v| ((v + n / 2) / n) as u8))
-    })
+        });
+    out
 }
 
 /// The camera of a frame downsampled by `k`.
@@ -393,7 +403,6 @@ impl Tracker {
                 expected,
             });
         }
-        let full = image::DynamicImage::ImageRgb8(frame.clone()).to_rgba8();
         let robust = RobustParams {
             sigma: self.options.robust_sigma,
         };
@@ -406,7 +415,7 @@ impl Tracker {
         let levels = self.options.levels;
         for level in 0..levels {
             let k = self.options.downscale.max(1) << (levels - 1 - level);
-            let mut img = downsample(&full, k);
+            let mut img = downsample(frame, k);
             let cam = scaled_camera(&self.camera, k);
             if self.options.illumination {
                 let sigma = f64::from(self.options.robust_sigma);
@@ -485,5 +494,39 @@ impl Tracker {
             .filter(|q| !(q[0] >= 0.0 && q[0] < w && q[1] >= 0.0 && q[1] < h))
             .count();
         outside as f64 > self.options.max_outside_fraction * pos.len() as f64
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// [`downsample`] against the plain definition, on odd sizes (remainders cropped).
+    #[test]
+    fn downsample_is_the_rounded_block_mean() {
+        let img = RgbImage::from_fn(37, 23, |x, y| {
+            image::Rgb([
+                (x * 7 + y * 3) as u8,
+                (x * y % 251) as u8,
+                (200 - x - y) as u8,
+            ])
+        });
+        for k in 1..=4u32 {
+            let out = downsample(&img, k);
+            assert_eq!(out.dimensions(), (37 / k, 23 / k));
+            for (x, y, p) in out.enumerate_pixels() {
+                for c in 0..3 {
+                    let mut s = 0u32;
+                    for dy in 0..k {
+                        for dx in 0..k {
+                            s += u32::from(img.get_pixel(x * k + dx, y * k + dy).0[c]);
+                        }
+                    }
+                    let n = k * k;
+                    assert_eq!(u32::from(p.0[c]), (s + n / 2) / n, "k {k}, ({x}, {y})");
+                }
+                assert_eq!(p.0[3], 255);
+            }
+        }
     }
 }
