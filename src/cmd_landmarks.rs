@@ -161,6 +161,8 @@ pub(crate) fn first_face(
             if !quiet && frame.index != start {
                 eprintln!("first face found on frame {}", frame.index);
             }
+            // The adaptation reads this frame next.
+            source.remember(&frame);
             return Ok((
                 frame.index,
                 Landmarks::image(Scheme::MediaPipe468, [info.width, info.height], p),

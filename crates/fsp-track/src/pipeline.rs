@@ -387,8 +387,11 @@ pub fn camera_for(width: u32, height: u32, focal: Option<f64>) -> Camera {
     }
 }
 
-/// Decodes frame `index` of `source`.
+/// Decodes frame `index` of `source` (or takes it from [`VideoSource::remember`]).
 pub fn read_frame(source: &VideoSource, index: usize) -> Result<Frame> {
+    if let Some(frame) = source.remembered(index) {
+        return Ok(frame);
+    }
     let mut frames = source.frames(FrameRange::new(index, Some(index + 1)))?;
     match frames.next() {
         Some(frame) => Ok(frame?),

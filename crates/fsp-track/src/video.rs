@@ -10,6 +10,7 @@ mod writer;
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
+use std::sync::{Arc, Mutex};
 
 use image::RgbImage;
 
@@ -139,9 +140,24 @@ pub struct VideoSource {
     path: PathBuf,
     info: VideoInfo,
     kind: Kind,
+    /// The frame last given to [`VideoSource::remember`] (shared by clones).
+    remembered: Arc<Mutex<Option<Frame>>>,
 }
 
 impl VideoSource {
+    /// Keeps `frame` (one at a time), so that reading it again ([`VideoSource::remembered`],
+    /// `pipeline::read_frame`) needs no decoder: a face found on a frame and the adaptation on
+    /// that frame then share one decode.
+    pub fn remember(&self, frame: &Frame) {
+        *self.remembered.lock().unwrap_or_else(|e| e.into_inner()) = Some(frame.clone());
+    }
+
+    /// The remembered frame, when it is frame `index`.
+    pub fn remembered(&self, index: usize) -> Option<Frame> {
+        let slot = self.remembered.lock().unwrap_or_else(|e| e.into_inner());
+        slot.as_ref().filter(|f| f.index == index).cloned()
+    }
+
     /// Opens a video file, a folder of numbered png/jpg images or one png/jpg image (images at
     /// [`DEFAULT_IMAGE_FPS`]).
     pub fn open(path: impl AsRef<Path>) -> Result<VideoSource> {
@@ -180,7 +196,12 @@ impl VideoSource {
             duration: Some(n as f64 / fps),
         };
         let kind = Kind::Images(files);
-        Ok(VideoSource { path, info, kind })
+        Ok(VideoSource {
+            path,
+            info,
+            kind,
+            remembered: Arc::default(),
+        })
     }
 
     pub fn info(&self) -> &VideoInfo {
@@ -330,7 +351,12 @@ fn probe(path: PathBuf) -> Result<VideoSource> {
         file_start,
         stream_start,
     };
-    Ok(VideoSource { path, info, kind })
+    Ok(VideoSource {
+        path,
+        info,
+        kind,
+        remembered: Arc::default(),
+    })
 }
 
 /// What is wrong with an image that does not decode, and the fix.
