@@ -1,5 +1,6 @@
-//! One tracker iteration on the GPU, median of many runs; prints a markdown table.
-//! `cargo bench -p fsp-render --bench iteration` (not a timed test).
+//! One tracker iteration on the GPU and, beside it in the same run, on the CPU renderer
+//! (`fsp_render::cpu`: render + reduction, on all cores), median of many runs; prints one
+//! markdown table. `cargo bench -p fsp-render --bench iteration` (not a timed test).
 //!
 //! Analytic iteration = upload positions + per-vertex Jacobians, id-only render, resolve
 //! (barycentrics + colour), per-pixel Jacobian reduction, fixed-order sum, readback of the
@@ -9,6 +10,7 @@
 
 use std::time::Instant;
 
+use fsp_render::cpu::{self, CpuRenderOptions, Shading};
 use fsp_render::synthetic::{background, smooth_texture, Camera, SyntheticFace};
 use fsp_render::{
     GpuContext, GpuRenderer, RobustParams, TextureLayer, Viewport, DEFAULT_MARGIN, FD_RENDERS,
@@ -55,8 +57,8 @@ fn main() {
         face.rest.len(),
         face.triangles.len()
     );
-    println!("| face crop | viewport (px) | covered px | analytic median (ms) | analytic CPU (ms) | FD (11 renders) median (ms) | FD CPU (ms) | FD / analytic |");
-    println!("| --- | --- | --- | --- | --- | --- | --- | --- |");
+    println!("| renderer | face crop | viewport (px) | covered px | analytic median (ms) | analytic CPU (ms) | FD (11 renders) median (ms) | FD CPU (ms) | FD / analytic |");
+    println!("| --- | --- | --- | --- | --- | --- | --- | --- | --- |");
     for size in [96.0, 160.0, 256.0] {
         let cam = Camera::centred(800.0, 384, 384);
         let mut p = SyntheticFace::pose_at_depth(SyntheticFace::depth_for_width(&cam, size));
@@ -105,10 +107,63 @@ fn main() {
             None => ("–".into(), "–".into(), "–".into()),
         };
         println!(
-            "| {size}² | {}×{} | {count} | {analytic:.2} | {} | {fd_s} | {fd_cpu} | {ratio} |",
+            "| gpu | {size}² | {}×{} | {count} | {analytic:.2} | {} | {fd_s} | {fd_cpu} | {ratio} |",
             vp.width,
             vp.height,
             fmt_cpu(analytic_cpu)
+        );
+        // The same iteration on the CPU renderer: render + analytic reduction; FD = 11 renders
+        // (one viewport) + the finite-difference reduction.
+        let shading = Shading::Textured {
+            layers: &[layer],
+            weights: &[1.0],
+        };
+        let opts = CpuRenderOptions::new(384, 384);
+        let mut ccount = 0;
+        let (c_analytic, c_analytic_cpu) = median_ms(101, || {
+            let out = cpu::render(&pos, &face.triangles, &shading, &opts).unwrap();
+            ccount = cpu::reduce_analytic(&out, &face.triangles, &jac, &frame, &robust)
+                .unwrap()
+                .count;
+        });
+        let c_fd = (size == 160.0).then(|| {
+            let sets: Vec<Vec<[f32; 3]>> = (0..FD_RENDERS)
+                .map(|j| {
+                    let mut q = p;
+                    if j > 0 {
+                        q[j - 1] += 1e-3;
+                    }
+                    face.project(&cam, &q)
+                })
+                .collect();
+            let steps = [1e-3f32; 10];
+            median_ms(31, || {
+                let base = cpu::render(&sets[0], &face.triangles, &shading, &opts).unwrap();
+                let o = CpuRenderOptions {
+                    viewport: Some(base.viewport),
+                    ..opts
+                };
+                let mut renders = vec![base];
+                for s in &sets[1..] {
+                    renders.push(cpu::render(s, &face.triangles, &shading, &o).unwrap());
+                }
+                cpu::reduce_fd(&renders, &steps, &frame, &robust).unwrap();
+            })
+        });
+        let (fd_s, fd_cpu, ratio) = match c_fd {
+            Some((f, c)) => (
+                format!("{f:.2}"),
+                fmt_cpu(c),
+                format!("{:.1}x", f / c_analytic),
+            ),
+            None => ("–".into(), "–".into(), "–".into()),
+        };
+        println!(
+            "| cpu ({} threads) | {size}² | {}×{} | {ccount} | {c_analytic:.2} | {} | {fd_s} | {fd_cpu} | {ratio} |",
+            cpu::threads(),
+            vp.width,
+            vp.height,
+            fmt_cpu(c_analytic_cpu)
         );
     }
 }
