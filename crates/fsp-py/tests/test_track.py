@@ -130,7 +130,9 @@ def test_tracker_argument_errors(seq, subject):
 
 def test_long_calls_release_the_gil(seq, subject):
     tracker = fsp.Tracker(subject)
-    frames = np.concatenate([seq.frames, seq.frames])
+    # Long enough to see the other thread run (tracking got faster: twice the sequence once
+    # took under 0.2 s).
+    frames = np.concatenate([seq.frames] * 8)
     done = {}
 
     def work():
