@@ -53,7 +53,12 @@ fn os<S: AsRef<std::ffi::OsStr> + ?Sized>(s: &S) -> &std::ffi::OsStr {
     s.as_ref()
 }
 
-fn export_gltf(track: &Path, out: &Path, extra: &[&str]) -> String {
+/// `fsp export gltf TRACK --out OUT EXTRA...`.
+fn gltf_args<'a>(
+    track: &'a Path,
+    out: &'a Path,
+    extra: &[&'a std::ffi::OsStr],
+) -> Vec<&'a std::ffi::OsStr> {
     let mut args = vec![
         os("export"),
         os("gltf"),
@@ -61,8 +66,13 @@ fn export_gltf(track: &Path, out: &Path, extra: &[&str]) -> String {
         os("--out"),
         out.as_os_str(),
     ];
-    args.extend(extra.iter().map(os));
-    run_ok(&args)
+    args.extend_from_slice(extra);
+    args
+}
+
+fn export_gltf(track: &Path, out: &Path, extra: &[&str]) -> String {
+    let extra: Vec<&std::ffi::OsStr> = extra.iter().map(os).collect();
+    run_ok(&gltf_args(track, out, &extra))
 }
 
 /// The glb's document and binary chunk.
@@ -620,15 +630,7 @@ fn bad_input_is_a_clear_error_with_exit_1_and_no_output() {
     }
     // `fsp export gltf TRACK --out OUT EXTRA...` fails naming `needles`, writing nothing.
     let gltf_fails = |track: &Path, extra: &[&std::ffi::OsStr], needles: &[&str]| {
-        let mut args = vec![
-            os("export"),
-            os("gltf"),
-            track.as_os_str(),
-            os("--out"),
-            out.as_os_str(),
-        ];
-        args.extend_from_slice(extra);
-        fails_with(&args, needles, &out);
+        fails_with(&gltf_args(track, &out, extra), needles, &out);
     };
     // --mesh subject without a subject.
     let mesh_subject = [os("--mesh"), os("subject")];

@@ -216,17 +216,19 @@ pub fn projection_jacobian(
     ProjectionJacobian::new(camera, pose).point(x, phi).1
 }
 
-/// Jacobians of all vertices at once, for the GPU reducer: `out[v] = ∂(u_v, v_v)/∂p` where
-/// `shape[v] = X_v(a)` is the current shape and `modes[k][v] = Φ_kv`. Computed in f64,
-/// stored as f32. About 100 flops per vertex; no allocation.
+/// Jacobians of many vertices at once: `out[v] = ∂(u_v, v_v)/∂p` where `shape[v] = X_v(a)` is
+/// the current shape and `modes[k][v] = Φ_kv`; with `needed`, only for the vertices marked
+/// (the other entries of `out` are left as they are). Computed in f64, stored as f32. About
+/// 100 flops per vertex; no allocation.
 ///
 /// # Panics
-/// If `modes[k]` or `out` do not have `shape.len()` entries.
+/// If `modes[k]`, `needed` or `out` do not have `shape.len()` entries.
 pub fn projection_jacobians(
     camera: &Camera,
     pose: &Pose,
     shape: &[[f32; 3]],
     modes: [&[[f32; 3]]; 4],
+    needed: Option<&[bool]>,
     out: &mut [[[f32; N_PARAMS]; 2]],
 ) {
     let n = shape.len();
@@ -242,6 +244,10 @@ pub fn projection_jacobians(
             "projection_jacobians: a mode has the wrong length"
         );
     }
+    assert!(
+        needed.is_none_or(|m| m.len() == n),
+        "projection_jacobians: needed has the wrong length"
+    );
     let pj = ProjectionJacobian::new(camera, pose);
     let f = |p: &[f32; 3]| [f64::from(p[0]), f64::from(p[1]), f64::from(p[2])];
     let [m0, m1, m2, m3] = modes;
@@ -252,7 +258,10 @@ pub fn projection_jacobians(
         .zip(m2)
         .zip(m3)
         .zip(out.iter_mut());
-    for (((((x, p0), p1), p2), p3), o) in rows {
+    for (v, (((((x, p0), p1), p2), p3), o)) in rows.enumerate() {
+        if needed.is_some_and(|m| !m[v]) {
+            continue;
+        }
         let (_, j) = pj.point(f(x), &[f(p0), f(p1), f(p2), f(p3)]);
         for r in 0..2 {
             for c in 0..N_PARAMS {
@@ -495,7 +504,19 @@ mod tests {
         }
         let mut out = vec![[[0.0f32; N_PARAMS]; 2]; n];
         let m = [&modes[0][..], &modes[1][..], &modes[2][..], &modes[3][..]];
-        projection_jacobians(&cam(), &pose(), &shape, m, &mut out);
+        projection_jacobians(&cam(), &pose(), &shape, m, None, &mut out);
+        // With `needed`, the marked vertices get the same Jacobians and the others none.
+        let needed: Vec<bool> = (0..n).map(|v| v % 3 == 1).collect();
+        let mut some = vec![[[0.0f32; N_PARAMS]; 2]; n];
+        projection_jacobians(&cam(), &pose(), &shape, m, Some(&needed), &mut some);
+        for v in 0..n {
+            let want = if needed[v] {
+                out[v]
+            } else {
+                [[0.0; N_PARAMS]; 2]
+            };
+            assert_eq!(some[v], want, "vertex {v}");
+        }
         let mut uv = vec![[0.0f32; 2]; n];
         project_points(&cam(), &pose(), &shape, &mut uv);
         let f = |p: [f32; 3]| p.map(f64::from);

@@ -46,6 +46,18 @@ fn fmt_cpu(c: Option<f64>) -> String {
     c.map_or("–".into(), |c| format!("{c:.2}"))
 }
 
+/// The FD columns of a row: median, CPU time, FD / analytic; dashes without an FD run.
+fn fd_columns(fd: Option<(f64, Option<f64>)>, analytic: f64) -> (String, String, String) {
+    match fd {
+        Some((f, c)) => (
+            format!("{f:.2}"),
+            fmt_cpu(c),
+            format!("{:.1}x", f / analytic),
+        ),
+        None => ("–".into(), "–".into(), "–".into()),
+    }
+}
+
 fn main() {
     let ctx = GpuContext::new_for_tests().unwrap_or_else(|e| panic!("{e}"));
     let face = SyntheticFace::new(64, 128);
@@ -80,8 +92,9 @@ fn main() {
                 .unwrap()
                 .count;
         });
-        let fd = if size == 160.0 {
-            let sets: Vec<Vec<[f32; 3]>> = (0..FD_RENDERS)
+        // The finite-difference iteration at 160² only: the 11 position sets and steps.
+        let fd_sets: Option<Vec<Vec<[f32; 3]>>> = (size == 160.0).then(|| {
+            (0..FD_RENDERS)
                 .map(|j| {
                     let mut q = p;
                     if j > 0 {
@@ -89,23 +102,16 @@ fn main() {
                     }
                     face.project(&cam, &q)
                 })
-                .collect();
+                .collect()
+        });
+        let steps = [1e-3f32; 10];
+        let fd = fd_sets.as_ref().map(|sets| {
             let refs: Vec<&[[f32; 3]]> = sets.iter().map(|v| v.as_slice()).collect();
-            let steps = [1e-3f32; 10];
-            Some(median_ms(31, || {
+            median_ms(31, || {
                 r.reduce_fd(&ctx, &refs, &steps, &[1.0], &robust).unwrap();
-            }))
-        } else {
-            None
-        };
-        let (fd_s, fd_cpu, ratio) = match fd {
-            Some((f, c)) => (
-                format!("{f:.2}"),
-                fmt_cpu(c),
-                format!("{:.1}x", f / analytic),
-            ),
-            None => ("–".into(), "–".into(), "–".into()),
-        };
+            })
+        });
+        let (fd_s, fd_cpu, ratio) = fd_columns(fd, analytic);
         println!(
             "| gpu | {size}² | {}×{} | {count} | {analytic:.2} | {} | {fd_s} | {fd_cpu} | {ratio} |",
             vp.width,
@@ -126,17 +132,7 @@ fn main() {
                 .unwrap()
                 .count;
         });
-        let c_fd = (size == 160.0).then(|| {
-            let sets: Vec<Vec<[f32; 3]>> = (0..FD_RENDERS)
-                .map(|j| {
-                    let mut q = p;
-                    if j > 0 {
-                        q[j - 1] += 1e-3;
-                    }
-                    face.project(&cam, &q)
-                })
-                .collect();
-            let steps = [1e-3f32; 10];
+        let c_fd = fd_sets.as_ref().map(|sets| {
             median_ms(31, || {
                 let base = cpu::render(&sets[0], &face.triangles, &shading, &opts).unwrap();
                 let o = CpuRenderOptions {
@@ -150,14 +146,7 @@ fn main() {
                 cpu::reduce_fd(&renders, &steps, &frame, &robust).unwrap();
             })
         });
-        let (fd_s, fd_cpu, ratio) = match c_fd {
-            Some((f, c)) => (
-                format!("{f:.2}"),
-                fmt_cpu(c),
-                format!("{:.1}x", f / c_analytic),
-            ),
-            None => ("–".into(), "–".into(), "–".into()),
-        };
+        let (fd_s, fd_cpu, ratio) = fd_columns(c_fd, c_analytic);
         println!(
             "| cpu ({} threads) | {size}² | {}×{} | {ccount} | {c_analytic:.2} | {} | {fd_s} | {fd_cpu} | {ratio} |",
             cpu::threads(),

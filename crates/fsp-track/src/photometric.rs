@@ -21,7 +21,7 @@
 
 use fsp_core::adapt::Subject;
 use fsp_core::builder::VertexKind;
-use fsp_core::camera::{Camera, Pose, ProjectionJacobian, N_PARAMS};
+use fsp_core::camera::{projection_jacobians, Camera, Pose, N_PARAMS};
 use fsp_core::SpeechModel;
 use fsp_render::cpu::{self, CpuRenderOptions, Shading};
 use fsp_render::{
@@ -328,25 +328,19 @@ impl JacobianInputs<'_> {
     /// reduction reads only the vertices of the triangles it sees).
     pub fn compute(&self, needed: Option<&[bool]>) -> Vec<VertexJacobian> {
         let mut jac = vec![[[0.0f32; N_PARAMS]; 2]; self.shape.len()];
-        let pj = ProjectionJacobian::new(self.camera, self.pose);
-        let f = |p: &[f32; 3]| p.map(f64::from);
         jac.par_chunks_mut(VERTICES_PER_TASK)
             .enumerate()
             .for_each(|(i, out)| {
-                let o = i * VERTICES_PER_TASK;
-                for (k, jo) in out.iter_mut().enumerate() {
-                    let v = o + k;
-                    if needed.is_some_and(|n| !n[v]) {
-                        continue;
-                    }
-                    let m = |q: usize| f(&self.modes[q][v]);
-                    let (_, j) = pj.point(f(&self.shape[v]), &[m(0), m(1), m(2), m(3)]);
-                    for r in 0..2 {
-                        for c in 0..N_PARAMS {
-                            jo[r][c] = j[r][c] as f32;
-                        }
-                    }
-                }
+                let r = i * VERTICES_PER_TASK..i * VERTICES_PER_TASK + out.len();
+                let m = |k: usize| &self.modes[k][r.clone()];
+                projection_jacobians(
+                    self.camera,
+                    self.pose,
+                    &self.shape[r.clone()],
+                    [m(0), m(1), m(2), m(3)],
+                    needed.map(|n| &n[r.clone()]),
+                    out,
+                );
             });
         jac
     }

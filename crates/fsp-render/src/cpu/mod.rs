@@ -20,8 +20,9 @@ pub use reduce::{reduce_analytic, reduce_fd};
 use crate::types::{TextureLayer, Viewport, DEFAULT_MARGIN};
 
 /// Threads of the CPU renderer and reducer: rayon's pool (all cores by default;
-/// `RAYON_NUM_THREADS` sets it). Their results do not depend on it: work is cut into pieces of
-/// a fixed size, whatever the thread count, and the pieces are combined in order.
+/// `RAYON_NUM_THREADS` sets it). Their results do not depend on it: the raster's pieces (one
+/// per thread) are merged exactly as one pass in triangle order draws, and the reductions sum
+/// blocks of a fixed size, added in order.
 pub fn threads() -> usize {
     rayon::current_num_threads()
 }
