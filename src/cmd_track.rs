@@ -461,6 +461,7 @@ pub(crate) fn track(a: &TrackArgs) -> Result<TrackOutcome> {
                 "robust_sigma": options.robust_sigma,
                 "fsp_prior": options.fsp_prior,
                 "illumination": options.illumination,
+                "shading": options.shading,
                 "textures": options.textures.to_string(),
                 "references": summary.references,
                 "first_pass_lost": summary.first_pass_lost,

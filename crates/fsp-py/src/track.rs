@@ -340,7 +340,7 @@ impl PyTracker {
     }
 
     /// The options in force: ``{"jacobian", "levels", "iterations", "downscale", "fsp_prior",
-    /// "robust_sigma", "illumination"}``.
+    /// "robust_sigma", "illumination", "shading", "textures"}``.
     #[getter]
     fn options<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let o = &self.options;
@@ -358,6 +358,7 @@ impl PyTracker {
         d.set_item("fsp_prior", o.fsp_prior)?;
         d.set_item("robust_sigma", o.robust_sigma)?;
         d.set_item("illumination", o.illumination)?;
+        d.set_item("shading", o.shading)?;
         d.set_item("textures", o.textures.to_string())?;
         Ok(d)
     }

@@ -1,7 +1,8 @@
 //! Tracks an in-memory synthetic sequence and prints the error against its truth.
 //!
 //! `cargo run --release -p fsp-track --example synth_eval -- frames=60 noise=0.0078 light=1
-//!  motion=1 head=1 off=1 seed=1 w=360 h=288 jac=analytic|fd backend=cpu|gpu levels=2 iters=10 illum=1 v=0`
+//!  motion=1 head=1 off=1 seed=1 w=360 h=288 jac=analytic|fd backend=cpu|gpu levels=2 iters=10 illum=1 shade=1 prior=0.002 rs=0.01
+//!  insub=0 oracle=0 v=0 cmp=0 scan=0 dump=FRAME`
 use std::collections::HashMap;
 use std::time::Instant;
 
@@ -96,7 +97,9 @@ fn main() {
         levels: f("levels", 2.0) as usize,
         max_iterations: f("iters", 10.0) as usize,
         illumination: f("illum", 1.0) != 0.0,
-        fsp_prior: f("prior", 0.0),
+        shading: f("shade", 1.0) != 0.0,
+        fsp_prior: f("prior", 0.002),
+        robust_sigma: f("rs", 0.01) as f32,
         ..TrackerOptions::default()
     };
     let backend = if kv.get("backend").map(String::as_str) == Some("gpu") {
@@ -137,6 +140,100 @@ fn main() {
             let ct = prob.evaluate(&nalgebra::DVector::from_row_slice(&pt)).cost;
             let cr = prob.evaluate(&nalgebra::DVector::from_row_slice(&pr)).cost;
             println!("{:3} cost at truth {ct:.4} at tracked {cr:.4}", fr.index);
+            if f("scan", 0.0) != 0.0 {
+                let mut line = String::new();
+                for k in 0..=12 {
+                    let t = k as f64 / 10.0;
+                    let q: Vec<f64> = pr.iter().zip(&pt).map(|(a, b)| a + t * (b - a)).collect();
+                    let c = prob.evaluate(&nalgebra::DVector::from_row_slice(&q)).cost;
+                    line += &format!(" {c:.4}");
+                }
+                println!("    scan tracked->truth:{line}");
+                for m in 6..10 {
+                    let mut line = String::new();
+                    for k in -4..=4 {
+                        let mut q = pt;
+                        q[m] += k as f64 * 0.25;
+                        let c = prob.evaluate(&nalgebra::DVector::from_row_slice(&q)).cost;
+                        line += &format!(" {c:.4}");
+                    }
+                    println!("    scan truth fsp{} -1..1:{line}", m - 5);
+                }
+            }
+        }
+        if f("dump", -1.0) as i64 == fr.index as i64 {
+            let face = tracker.face();
+            let t = &seq.truth[fr.index];
+            let pt = fsp_track::photometric::params_of(&t.pose, &t.fsp);
+            let pr = fsp_track::photometric::params_of(&r.pose, &r.fsp);
+            let (w, h) = (seq.camera.width, seq.camera.height);
+            let mut out = image::RgbImage::new(w * 3, h * 2);
+            for (col, p) in [(1u32, pt), (2, pr)] {
+                let pos = face.screen_positions(&seq.camera, &p).unwrap();
+                let wts = face.blend_weights(&p[6..]);
+                let o = fsp_track::photometric::cpu_render(face, &pos, &wts, (w, h)).unwrap();
+                let vp = o.viewport;
+                for yy in 0..vp.height {
+                    for xx in 0..vp.width {
+                        let i = o.index(xx, yy);
+                        let (x, y) = (xx + vp.x0, yy + vp.y0);
+                        if x >= w || y >= h {
+                            continue;
+                        }
+                        let src = fr.image.get_pixel(x, y).0;
+                        let c = o.colour[i];
+                        let mut px = [0u8; 3];
+                        let mut rs = [0u8; 3];
+                        for k in 0..3 {
+                            px[k] = (c[k] * 255.0).round() as u8;
+                            let d = if o.coverage[i] > 0.0 {
+                                c[k] * 255.0 - f32::from(src[k])
+                            } else {
+                                0.0
+                            };
+                            rs[k] = (128.0 + 4.0 * d).clamp(0.0, 255.0) as u8;
+                        }
+                        out.put_pixel(col * w + x, y, image::Rgb(px));
+                        out.put_pixel(col * w + x, h + y, image::Rgb(rs));
+                        out.put_pixel(x, y, image::Rgb(src));
+                    }
+                }
+            }
+            out.save(format!("/tmp/dump{}.png", fr.index)).unwrap();
+            {
+                let pos = face.screen_positions(&seq.camera, &pt).unwrap();
+                let (mut x0, mut x1, mut y0, mut y1) = (f32::MAX, 0f32, f32::MAX, 0f32);
+                for p in &pos {
+                    x0 = x0.min(p[0]);
+                    x1 = x1.max(p[0]);
+                    y0 = y0.min(p[1]);
+                    y1 = y1.max(p[1]);
+                }
+                let (cx0, cx1) = (x0 + 0.25 * (x1 - x0), x0 + 0.75 * (x1 - x0));
+                let (cy0, cy1) = (y0 + 0.6 * (y1 - y0), y0 + 0.92 * (y1 - y0));
+                let (cw, ch) = ((cx1 - cx0) as u32, (cy1 - cy0) as u32);
+                let mut z = image::RgbImage::new(cw * 3, ch * 2);
+                for r in 0..2 {
+                    for c in 0..3 {
+                        for y in 0..ch {
+                            for x in 0..cw {
+                                z.put_pixel(
+                                    c * cw + x,
+                                    r * ch + y,
+                                    *out.get_pixel(c * w + cx0 as u32 + x, r * h + cy0 as u32 + y),
+                                );
+                            }
+                        }
+                    }
+                }
+                let z = image::imageops::resize(
+                    &z,
+                    cw * 3 * 4,
+                    ch * 2 * 4,
+                    image::imageops::FilterType::Nearest,
+                );
+                z.save(format!("/tmp/mouth{}.png", fr.index)).unwrap();
+            }
         }
         times.push(t0.elapsed().as_secs_f64() * 1e3);
         records.push(r.to_record(model, &subject.mean, fr.index, fr.time_s));

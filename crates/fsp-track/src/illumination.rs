@@ -1,26 +1,55 @@
-//! Global illumination compensation between the adaptation frame (the texture) and a new frame.
+//! Global illumination and shading compensation between the adaptation frame (the texture) and
+//! a new frame.
 //!
 //! The texture holds the face as lit in the adaptation frame; when the light's intensity or
-//! direction drifts, every residual of eq. 9 shifts and the fit drags the parameters along. Before
-//! each pyramid level the tracker renders the model at its current parameters and fits a smooth
-//! gain field, shared by the three channels,
+//! direction drifts, or the face turns or deforms under a fixed light, every residual of eq. 9
+//! shifts and the fit drags the parameters along. Before each pyramid level the tracker renders
+//! the model at its current parameters and fits a gain field, shared by the three channels,
 //!
-//! `I(x) ≈ g(x) · Î(x)`, `g(x) = g₀ + g₁ u + g₂ v`,
+//! `I(x) ≈ g(x) · Î(x)`, `g(x) = g₀ + g₁ u + g₂ v + s · n(x) + s₀ · n₀(x)`,
 //!
-//! (u, v the pixel's position relative to the rendered face's box, in units of its half-size) by
-//! iteratively reweighted least squares with Geman–McClure weights over the covered pixels, then
-//! divides the frame by `g`. A linear field absorbs an intensity change and, to first order, the
-//! shading change of a light that swings across the face.
+//! (u, v the pixel's position relative to the rendered face's box, in units of its half-size;
+//! n(x) and n₀(x) the camera-frame normal of the surface point seen at x, at the current
+//! parameters and at the adaptation frame's) by iteratively reweighted least squares with
+//! Geman–McClure weights over the covered pixels, then divides the frame by `g`.
+//!
+//! The normal terms are the first-order Lambertian change: with a light `l` and ambient `a`,
+//! `(a + l·n)/(a + l₀·n₀) ≈ const + k (l·n − l₀·n₀)`, so `s` follows the light of the frame and
+//! `s₀` that of the texture; together they absorb the shading change of a jaw that opens (n ≠ n₀
+//! on the chin and lips), of a head that turns under a fixed light, and of a light that swings.
+//! A small ridge keeps `s` and `s₀` at 0 when nothing tells them apart (n = n₀ on the adaptation
+//! frame). Without normals the field is the linear one `g₀ + g₁ u + g₂ v`.
 
-use fsp_render::RenderOutput;
+use fsp_render::{RenderOutput, Viewport};
 use image::RgbaImage;
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::{SMatrix, SVector};
+
+/// Per-vertex normals for the shading terms of [`fit_gain`]: the mesh's triangles and its
+/// camera-frame vertex normals at the current parameters and at the adaptation frame.
+#[derive(Debug, Clone, Copy)]
+pub struct Normals<'a> {
+    pub triangles: &'a [[u32; 3]],
+    pub current: &'a [[f32; 3]],
+    pub adaptation: &'a [[f32; 3]],
+}
+
+/// Number of regressors of the gain field: 1, u, v, n (3), n₀ (3).
+const N_GAIN: usize = 9;
+
+/// Ridge on the normal terms, relative to the summed weight of the fit.
+const NORMAL_RIDGE: f64 = 1e-3;
 
 /// The fitted gain field.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct Gain {
     /// g₀, g₁, g₂.
     pub coefficients: [f64; 3],
+    /// s (current normal) and s₀ (adaptation normal); zero without normals.
+    pub shading: [[f64; 3]; 2],
+    /// The render's viewport and, per pixel of it, `s · n + s₀ · n₀` (0 where the face does not
+    /// cover the pixel).
+    pub viewport: Viewport,
+    pub shading_field: Vec<f32>,
     /// Centre (px) and half-size (px) of the box u, v are measured in.
     pub centre: [f64; 2],
     pub half_size: [f64; 2],
@@ -35,7 +64,15 @@ impl Gain {
         let u = (f64::from(x) + 0.5 - self.centre[0]) / self.half_size[0];
         let v = (f64::from(y) + 0.5 - self.centre[1]) / self.half_size[1];
         let [a, b, c] = self.coefficients;
-        (a + b * u + c * v).clamp(0.25, 4.0)
+        let vp = self.viewport;
+        let inside = x >= vp.x0 && y >= vp.y0 && x < vp.x0 + vp.width && y < vp.y0 + vp.height;
+        let s = if inside {
+            let k = ((y - vp.y0) * vp.width + (x - vp.x0)) as usize;
+            self.shading_field.get(k).copied().map_or(0.0, f64::from)
+        } else {
+            0.0
+        };
+        (a + b * u + c * v + s).clamp(0.25, 4.0)
     }
 
     /// `frame / g` inside [`Gain::region`] (rounded, clamped to 0..=255; alpha kept).
@@ -57,12 +94,37 @@ impl Gain {
 
 /// Fits the gain field of `frame` against `out`, the face rendered at the tracker's current
 /// parameters by the CPU renderer ([`crate::photometric::cpu_render`]) at the frame's
-/// resolution. `None` when the face covers fewer than 50 pixels or the fit is degenerate.
-pub fn fit_gain(out: &RenderOutput, frame: &RgbaImage, robust_sigma: f64) -> Option<Gain> {
+/// resolution, with the shading terms when `normals` are given. `None` when the face covers
+/// fewer than 50 pixels or the fit is degenerate.
+pub fn fit_gain(
+    out: &RenderOutput,
+    frame: &RgbaImage,
+    robust_sigma: f64,
+    normals: Option<Normals<'_>>,
+) -> Option<Gain> {
     let vp = out.viewport;
     if vp.is_empty() {
         return None;
     }
+    // n and n₀ at viewport pixel k, interpolated over the triangle seen there.
+    let normals_at = |k: usize| -> [f64; 6] {
+        let (Some(n), Some(&t)) = (normals, out.triangle.get(k)) else {
+            return [0.0; 6];
+        };
+        let Some(tri) = n.triangles.get(t as usize) else {
+            return [0.0; 6];
+        };
+        let b = out.bary[k];
+        std::array::from_fn(|c| {
+            let field = if c < 3 { n.current } else { n.adaptation };
+            (0..3)
+                .map(|i| {
+                    let v = field.get(tri[i] as usize).map_or(0.0, |n| n[c % 3]);
+                    f64::from(b[i]) * f64::from(v)
+                })
+                .sum()
+        })
+    };
     // Samples: (u, v, rendered colour, frame colour) of covered pixels.
     let mut samples = Vec::new();
     let (mut xmin, mut xmax, mut ymin, mut ymax) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
@@ -85,6 +147,7 @@ pub fn fit_gain(out: &RenderOutput, frame: &RgbaImage, robust_sigma: f64) -> Opt
                 fy,
                 r.map(f64::from),
                 [0, 1, 2].map(|c| f64::from(f[c]) / 255.0),
+                normals_at(k),
             ));
         }
     }
@@ -96,35 +159,51 @@ pub fn fit_gain(out: &RenderOutput, frame: &RgbaImage, robust_sigma: f64) -> Opt
         ((xmax - xmin) / 2.0).max(1.0),
         ((ymax - ymin) / 2.0).max(1.0),
     ];
-    let mut g = Vector3::new(1.0, 0.0, 0.0);
+    let mut g = SVector::<f64, N_GAIN>::zeros();
+    g[0] = 1.0;
     for _ in 0..4 {
-        let mut upper = [[0.0f64; 3]; 3];
-        let mut b = Vector3::zeros();
-        for (x, y, r, f) in &samples {
+        let mut upper = [[0.0f64; N_GAIN]; N_GAIN];
+        let mut b = SVector::<f64, N_GAIN>::zeros();
+        let mut total = 0.0;
+        for (x, y, r, f, n) in &samples {
             let u = (x - centre[0]) / half_size[0];
             let v = (y - centre[1]) / half_size[1];
-            let gain = g[0] + g[1] * u + g[2] * v;
+            let q = [1.0, u, v, n[0], n[1], n[2], n[3], n[4], n[5]];
+            let gain: f64 = g.iter().zip(&q).map(|(a, b)| a * b).sum();
             let e: f64 = (0..3).map(|c| (f[c] - gain * r[c]).powi(2)).sum();
             // Geman–McClure IRLS weight of the pixel's squared colour error.
             let w = (robust_sigma / (robust_sigma + e)).powi(2);
-            // Σ_c w (r_c q)(r_c q)ᵀ and Σ_c w (r_c q) f_c with q = (1, u, v): the channels
-            // share q, so their sums come first.
+            // Σ_c w (r_c q)(r_c q)ᵀ and Σ_c w (r_c q) f_c: the channels share q, so their
+            // sums come first.
             let rr: f64 = (0..3).map(|c| r[c] * r[c]).sum::<f64>() * w;
             let rf: f64 = (0..3).map(|c| r[c] * f[c]).sum::<f64>() * w;
-            let q = [1.0, u, v];
-            for i in 0..3 {
-                for j in i..3 {
+            total += rr;
+            for i in 0..N_GAIN {
+                for j in i..N_GAIN {
                     upper[i][j] += rr * q[i] * q[j];
                 }
                 b[i] += rf * q[i];
             }
         }
-        let a = Matrix3::from_fn(|i, j| upper[i.min(j)][i.max(j)]);
+        for (i, row) in upper.iter_mut().enumerate().skip(3) {
+            row[i] += NORMAL_RIDGE * total;
+        }
+        let a = SMatrix::<f64, N_GAIN, N_GAIN>::from_fn(|i, j| upper[i.min(j)][i.max(j)]);
         g = a.lu().solve(&b)?;
         if !g.iter().all(|v| v.is_finite()) {
             return None;
         }
     }
+    let shading_field = if normals.is_some() {
+        (0..vp.area())
+            .map(|k| {
+                let n = normals_at(k);
+                (0..6).map(|c| g[3 + c] * n[c]).sum::<f64>() as f32
+            })
+            .collect()
+    } else {
+        Vec::new()
+    };
     let (w, h) = (f64::from(frame.width()), f64::from(frame.height()));
     let region = [
         (xmin - half_size[0]).clamp(0.0, w) as u32,
@@ -134,6 +213,9 @@ pub fn fit_gain(out: &RenderOutput, frame: &RgbaImage, robust_sigma: f64) -> Opt
     ];
     Some(Gain {
         coefficients: [g[0], g[1], g[2]],
+        shading: [[g[3], g[4], g[5]], [g[6], g[7], g[8]]],
+        viewport: vp,
+        shading_field,
         centre,
         half_size,
         region,

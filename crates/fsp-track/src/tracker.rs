@@ -27,7 +27,7 @@ use nalgebra::DVector;
 
 use rayon::prelude::*;
 
-use crate::illumination::fit_gain;
+use crate::illumination::{fit_gain, Normals};
 use crate::lm::{minimize, Bounds, LmConfig, LmError};
 use crate::multitex::Textures;
 use crate::output::FrameRecord;
@@ -80,6 +80,9 @@ pub struct TrackerOptions {
     pub downscale: u32,
     /// Compensate global lighting changes before each level ([`crate::illumination`]).
     pub illumination: bool,
+    /// With `illumination` and one texture: also the shading change from the model's normals
+    /// (a face that turns or deforms under a fixed light, a light that swings).
+    pub shading: bool,
     /// One texture, or blended reference textures ([`crate::multitex`]); the two-pass
     /// schedule of the latter is run by [`crate::pipeline::track_source`] and
     /// [`crate::synth::track_synthetic`], the tracker itself blends what
@@ -98,6 +101,7 @@ impl Default for TrackerOptions {
             min_pixel_fraction: 0.3,
             max_outside_fraction: 0.2,
             illumination: true,
+            shading: true,
             downscale: 1,
             fsp_prior: 0.002,
             textures: Textures::Single,
@@ -252,6 +256,17 @@ pub fn synthetic_subject(
     adapt(model, "mediapipe468", &pts, camera)
 }
 
+/// Camera-frame vertex normals of `face` at parameters `p`.
+fn camera_normals(face: &TexturedFace, p: &[f64]) -> Vec<[f32; 3]> {
+    let x = face.shape(&p[6..]);
+    let pose = pose_of(p);
+    let cam: Vec<[f32; 3]> = x
+        .iter()
+        .map(|v| pose.transform(v.map(f64::from)).map(|c| c as f32))
+        .collect();
+    fsp_render::images::vertex_normals(&cam, &face.triangles)
+}
+
 /// The photometric tracker of one subject.
 #[derive(Debug)]
 pub struct Tracker {
@@ -269,6 +284,8 @@ pub struct Tracker {
     rest: [f64; N_FSP],
     /// Where tracking starts (the subject's pose, `a_rest`).
     start: [f64; N_PARAMS],
+    /// Camera-frame vertex normals at `start`, where the texture was taken.
+    normals0: Vec<[f32; 3]>,
 }
 
 impl Tracker {
@@ -315,7 +332,9 @@ impl Tracker {
             *f = f64::from(*r);
         }
         let start = params_of(&subject.pose, &fsp);
+        let normals0 = camera_normals(&face, &start);
         Ok(Tracker {
+            normals0,
             face,
             camera,
             backend,
@@ -427,7 +446,15 @@ impl Tracker {
                     .as_ref()
                     .and_then(|pos| cpu_render(&self.face, pos, &weights, img.dimensions()).ok());
                 if let (Some(positions), Some(out)) = (positions, out) {
-                    if let Some(g) = fit_gain(&out, &img, sigma) {
+                    // The shading terms need the texture's own normals: one texture only.
+                    let current = (self.options.shading && self.face.references.is_empty())
+                        .then(|| camera_normals(&self.face, p.as_slice()));
+                    let normals = current.as_deref().map(|current| Normals {
+                        triangles: &self.face.triangles,
+                        current,
+                        adaptation: &self.normals0,
+                    });
+                    if let Some(g) = fit_gain(&out, &img, sigma, normals) {
                         img = g.apply_inverse(&img);
                     }
                     self.backend
