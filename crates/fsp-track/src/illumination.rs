@@ -221,3 +221,208 @@ pub fn fit_gain(
         region,
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use fsp_render::cpu::{self, CpuRenderOptions, Light, Shading};
+    use fsp_render::images::vertex_normals;
+
+    const SIZE: u32 = 128;
+
+    /// A bumpy cap facing the camera (a sphere with a nose-like bump and ripples, so that its
+    /// normals are not a linear function of the image position): screen positions, camera-frame
+    /// points, triangles.
+    fn face_cap() -> (Vec<[f32; 3]>, Vec<[f32; 3]>, Vec<[u32; 3]>) {
+        let (cz, f) = (500.0f64, 500.0f64);
+        let n = 48;
+        let (mut screen, mut points, mut tris) = (Vec::new(), Vec::new(), Vec::new());
+        for i in 0..=n {
+            for j in 0..=n {
+                // Angles over ±55° in both directions.
+                let a = (i as f64 / n as f64 - 0.5) * 1.9;
+                let b = (j as f64 / n as f64 - 0.5) * 1.9;
+                let r = 60.0
+                    + 14.0 * (-(a * a + b * b) / 0.06).exp()
+                    + 2.5 * (5.0 * a).sin() * (4.0 * b).cos();
+                let d = [a.sin() * b.cos(), b.sin(), -a.cos() * b.cos()];
+                let p = [r * d[0], r * d[1], cz + r * d[2]];
+                screen.push([
+                    (64.0 + f * p[0] / p[2]) as f32,
+                    (64.0 + f * p[1] / p[2]) as f32,
+                    p[2] as f32,
+                ]);
+                points.push(p.map(|c| c as f32));
+            }
+        }
+        let w = (n + 1) as u32;
+        for i in 0..n as u32 {
+            for j in 0..n as u32 {
+                let v = i * w + j;
+                tris.push([v, v + 1, v + w]);
+                tris.push([v + 1, v + w + 1, v + w]);
+            }
+        }
+        (screen, points, tris)
+    }
+
+    /// `points` turned by `angle` about the vertical axis through the cap's centre.
+    fn turned(points: &[[f32; 3]], angle: f32) -> Vec<[f32; 3]> {
+        let (s, c) = angle.sin_cos();
+        points
+            .iter()
+            .map(|p| {
+                let z = p[2] - 500.0;
+                [c * p[0] + s * z, p[1], 500.0 - s * p[0] + c * z]
+            })
+            .collect()
+    }
+
+    fn lambert(
+        pos: &[[f32; 3]],
+        tris: &[[u32; 3]],
+        normals: &[[f32; 3]],
+        direction: [f32; 3],
+    ) -> RenderOutput {
+        let light = Light {
+            direction,
+            ambient: 0.3,
+            diffuse: 0.8,
+        };
+        let shading = Shading::Lambert {
+            normals,
+            albedo: [1.0; 3],
+            light,
+        };
+        cpu::render(pos, tris, &shading, &CpuRenderOptions::new(SIZE, SIZE)).unwrap()
+    }
+
+    fn unit(v: [f32; 3]) -> [f32; 3] {
+        let l = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+        v.map(|c| c / l)
+    }
+
+    /// Mean |corrected frame − render| (8-bit levels) over the pixels the face covers fully.
+    fn corrected_error(out: &RenderOutput, frame: &RgbaImage, gain: &Gain) -> f64 {
+        let fixed = gain.apply_inverse(frame);
+        let vp = out.viewport;
+        let (mut sum, mut n) = (0.0, 0usize);
+        for j in 0..vp.height {
+            for i in 0..vp.width {
+                let k = out.index(i, j);
+                if out.coverage[k] < 1.0 {
+                    continue;
+                }
+                let p = fixed.get_pixel(vp.x0 + i, vp.y0 + j).0;
+                for c in 0..3 {
+                    sum += (f64::from(p[c]) - f64::from(out.colour[k][c]) * 255.0).abs();
+                }
+                n += 3;
+            }
+        }
+        sum / n as f64
+    }
+
+    /// The frame is the textured render times the exact Lambert ratio L(n, l) / L(n₀, l₀) (the
+    /// renderer's normalised per-pixel normals, the clamp at 0, the ambient term); the fit sees
+    /// only vertex normals and a first-order model. The shading terms must remove most of what
+    /// the linear field leaves, for a face turned 10° under a fixed light and for a light that
+    /// swings by 15°.
+    #[test]
+    fn normal_terms_absorb_a_turn_and_a_swinging_light() {
+        let (pos, points, tris) = face_cap();
+        let n0 = vertex_normals(&points, &tris);
+        // Texture: a colour pattern in vertex colours.
+        let colours: Vec<[f32; 3]> = (0..pos.len())
+            .map(|v| {
+                let t = v as f32 * 0.37;
+                [0.55 + 0.2 * t.sin(), 0.4 + 0.15 * (1.3 * t).cos(), 0.35]
+            })
+            .collect();
+        let opts = CpuRenderOptions::new(SIZE, SIZE);
+        let out = cpu::render(&pos, &tris, &Shading::VertexColours(&colours), &opts).unwrap();
+        let l0 = unit([-0.3, -0.4, -0.87]);
+        let turned = vertex_normals(&turned(&points, 10f32.to_radians()), &tris);
+        let (s, c) = 15f32.to_radians().sin_cos();
+        let l1 = unit([c * l0[0] + s * l0[2], l0[1], -s * l0[0] + c * l0[2]]);
+        for (name, n, l) in [("turn", &turned, l0), ("light", &n0, l1)] {
+            let before = lambert(&pos, &tris, &n0, l0);
+            let after = lambert(&pos, &tris, n, l);
+            let frame = RgbaImage::from_fn(SIZE, SIZE, |x, y| {
+                let vp = out.viewport;
+                let inside =
+                    x >= vp.x0 && y >= vp.y0 && x < vp.x0 + vp.width && y < vp.y0 + vp.height;
+                if !inside {
+                    return image::Rgba([90, 90, 90, 255]);
+                }
+                let k = out.index(x - vp.x0, y - vp.y0);
+                if out.coverage[k] <= 0.0 {
+                    return image::Rgba([90, 90, 90, 255]);
+                }
+                let ratio = after.colour[k][0] / before.colour[k][0].max(1e-3);
+                let c = out.colour[k].map(|c| ((c * ratio).clamp(0.0, 1.0) * 255.0).round() as u8);
+                image::Rgba([c[0], c[1], c[2], 255])
+            });
+            let normals = Normals {
+                triangles: &tris,
+                current: n,
+                adaptation: &n0,
+            };
+            let linear = fit_gain(&out, &frame, 0.01, None).unwrap();
+            let shaded = fit_gain(&out, &frame, 0.01, Some(normals)).unwrap();
+            assert!(linear.shading_field.is_empty() && linear.shading == [[0.0; 3]; 2]);
+            let (el, es) = (
+                corrected_error(&out, &frame, &linear),
+                corrected_error(&out, &frame, &shaded),
+            );
+            eprintln!(
+                "{name}: mean error linear {el:.2}, with normals {es:.2} levels; g {:.3?} s {:.3?}",
+                shaded.coefficients, shaded.shading
+            );
+            assert!(
+                el > 1.2,
+                "{name}: the case needs the normal terms ({el:.2})"
+            );
+            assert!(
+                es < 0.65 * el,
+                "{name}: linear {el:.2}, with normals {es:.2}"
+            );
+        }
+    }
+
+    /// On the adaptation frame itself (n = n₀, same light) the fit is the identity.
+    #[test]
+    fn no_change_no_correction() {
+        let (pos, points, tris) = face_cap();
+        let n0 = vertex_normals(&points, &tris);
+        let colours = vec![[0.6, 0.45, 0.4]; pos.len()];
+        let opts = CpuRenderOptions::new(SIZE, SIZE);
+        let out = cpu::render(&pos, &tris, &Shading::VertexColours(&colours), &opts).unwrap();
+        let frame = RgbaImage::from_fn(SIZE, SIZE, |x, y| {
+            let vp = out.viewport;
+            let inside = x >= vp.x0 && y >= vp.y0 && x < vp.x0 + vp.width && y < vp.y0 + vp.height;
+            let c = if inside && out.coverage[out.index(x - vp.x0, y - vp.y0)] > 0.0 {
+                out.colour[out.index(x - vp.x0, y - vp.y0)].map(|c| (c * 255.0).round() as u8)
+            } else {
+                [90, 90, 90]
+            };
+            image::Rgba([c[0], c[1], c[2], 255])
+        });
+        let normals = Normals {
+            triangles: &tris,
+            current: &n0,
+            adaptation: &n0,
+        };
+        let g = fit_gain(&out, &frame, 0.01, Some(normals)).unwrap();
+        let vp = out.viewport;
+        for y in vp.y0..vp.y0 + vp.height {
+            for x in vp.x0..vp.x0 + vp.width {
+                assert!(
+                    (g.at(x, y) - 1.0).abs() < 0.01,
+                    "g({x}, {y}) = {}",
+                    g.at(x, y)
+                );
+            }
+        }
+    }
+}
