@@ -80,8 +80,8 @@ pub struct TrackerOptions {
     pub downscale: u32,
     /// Compensate global lighting changes before each level ([`crate::illumination`]).
     pub illumination: bool,
-    /// With `illumination` and one texture: also the shading change from the model's normals
-    /// (a face that turns or deforms under a fixed light, a light that swings).
+    /// With `illumination`: also the shading change from the model's normals (a face that turns
+    /// or deforms under a fixed light, a light that swings; [`crate::illumination`]).
     pub shading: bool,
     /// One texture, or blended reference textures ([`crate::multitex`]); the two-pass
     /// schedule of the latter is run by [`crate::pipeline::track_source`] and
@@ -267,6 +267,19 @@ fn camera_normals(face: &TexturedFace, p: &[f64]) -> Vec<[f32; 3]> {
     fsp_render::images::vertex_normals(&cam, &face.triangles)
 }
 
+/// Σ_k w_k n_k per vertex.
+fn blend_normals(normals: &[Vec<[f32; 3]>], weights: &[f32]) -> Vec<[f32; 3]> {
+    let mut out = vec![[0.0f32; 3]; normals.first().map_or(0, Vec::len)];
+    for (n, &w) in normals.iter().zip(weights) {
+        for (o, v) in out.iter_mut().zip(n) {
+            for c in 0..3 {
+                o[c] += w * v[c];
+            }
+        }
+    }
+    out
+}
+
 /// The photometric tracker of one subject.
 #[derive(Debug)]
 pub struct Tracker {
@@ -286,6 +299,8 @@ pub struct Tracker {
     start: [f64; N_PARAMS],
     /// Camera-frame vertex normals at `start`, where the texture was taken.
     normals0: Vec<[f32; 3]>,
+    /// The same for each reference texture, at its own alignment (multi-texture tracking).
+    reference_normals: Vec<Vec<[f32; 3]>>,
 }
 
 impl Tracker {
@@ -335,6 +350,7 @@ impl Tracker {
         let normals0 = camera_normals(&face, &start);
         Ok(Tracker {
             normals0,
+            reference_normals: Vec::new(),
             face,
             camera,
             backend,
@@ -378,6 +394,16 @@ impl Tracker {
                 "references (at most 6, all of one texture size)",
             ));
         }
+        let start_pose = pose_of(&self.start);
+        self.reference_normals = references
+            .iter()
+            .map(|r| {
+                camera_normals(
+                    &self.face,
+                    &params_of(&r.pose.unwrap_or(start_pose), &r.fsp),
+                )
+            })
+            .collect();
         self.face.references = references;
         self.backend.set_face(&self.face)?;
         Ok(())
@@ -446,13 +472,23 @@ impl Tracker {
                     .as_ref()
                     .and_then(|pos| cpu_render(&self.face, pos, &weights, img.dimensions()).ok());
                 if let (Some(positions), Some(out)) = (positions, out) {
-                    // The shading terms need the texture's own normals: one texture only.
-                    let current = (self.options.shading && self.face.references.is_empty())
+                    // The texture's own normals: the adaptation frame's, or the references'
+                    // blended with the textures' weights.
+                    let blended;
+                    let adaptation = if self.reference_normals.is_empty() {
+                        &self.normals0
+                    } else {
+                        blended = blend_normals(&self.reference_normals, &weights);
+                        &blended
+                    };
+                    let current = self
+                        .options
+                        .shading
                         .then(|| camera_normals(&self.face, p.as_slice()));
                     let normals = current.as_deref().map(|current| Normals {
                         triangles: &self.face.triangles,
                         current,
-                        adaptation: &self.normals0,
+                        adaptation,
                     });
                     if let Some(g) = fit_gain(&out, &img, sigma, normals) {
                         img = g.apply_inverse(&img);
