@@ -2,7 +2,7 @@
 //!
 //! `cargo run --release -p fsp-track --example synth_eval -- frames=60 noise=0.0078 light=1
 //!  motion=1 head=1 off=1 seed=1 w=360 h=288 jac=analytic|fd backend=cpu|gpu levels=2 iters=10 illum=1 shade=1 prior=0.002 rs=0.01
-//!  insub=0 oracle=0 identity=N v=0 cmp=0 scan=0 dump=FRAME`
+//!  insub=0 lambert=1 oracle=0 identity=N v=0 cmp=0 scan=0 dump=FRAME`
 //!
 //! `identity=N` renders ICT-FaceKit identity N (needs ../shared/data/ict-facekit) instead of the
 //! built-in head (identity 0).
@@ -36,6 +36,7 @@ fn main() {
         head_motion: f("head", 1.0),
         off_subspace: f("off", 1.0),
         in_subspace: f("insub", 0.0) != 0.0,
+        lambert: f("lambert", 1.0) != 0.0,
         head: kv.get("identity").map(|v| {
             let ict = fsp_core::ict::IctData::load(std::path::Path::new(concat!(
                 env!("CARGO_MANIFEST_DIR"),

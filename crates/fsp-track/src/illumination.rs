@@ -23,6 +23,7 @@
 use fsp_render::{RenderOutput, Viewport};
 use image::RgbaImage;
 use nalgebra::{SMatrix, SVector};
+use rayon::prelude::*;
 
 /// Per-vertex normals for the shading terms of [`fit_gain`]: the mesh's triangles and its
 /// camera-frame vertex normals at the current parameters and at the adaptation frame.
@@ -35,6 +36,9 @@ pub struct Normals<'a> {
 
 /// Number of regressors of the gain field: 1, u, v, n (3), n₀ (3).
 const N_GAIN: usize = 9;
+
+/// Pixels the fit samples at most (about: every n-th pixel of every n-th row).
+const MAX_SAMPLES: f64 = 4000.0;
 
 /// Ridge on the normal terms, relative to the summed weight of the fit.
 const NORMAL_RIDGE: f64 = 1e-3;
@@ -79,15 +83,22 @@ impl Gain {
     pub fn apply_inverse(&self, frame: &RgbaImage) -> RgbaImage {
         let mut out = frame.clone();
         let [x0, y0, x1, y1] = self.region;
-        for y in y0..y1.min(frame.height()) {
-            for x in x0..x1.min(frame.width()) {
-                let g = (1.0 / self.at(x, y)) as f32;
-                let p = out.get_pixel_mut(x, y);
-                for c in 0..3 {
-                    p.0[c] = (f32::from(p.0[c]) * g + 0.5).min(255.0) as u8;
+        let (x1, y1) = (x1.min(frame.width()), y1.min(frame.height()));
+        let row = frame.width() as usize * 4;
+        // Rows in parallel: each pixel's value depends on that pixel alone.
+        out.par_chunks_mut(row)
+            .enumerate()
+            .skip(y0 as usize)
+            .take(y1.saturating_sub(y0) as usize)
+            .for_each(|(y, line)| {
+                for x in x0..x1 {
+                    let g = (1.0 / self.at(x, y as u32)) as f32;
+                    let p = &mut line[x as usize * 4..x as usize * 4 + 3];
+                    for v in p {
+                        *v = (f32::from(*v) * g + 0.5).min(255.0) as u8;
+                    }
                 }
-            }
-        }
+            });
         out
     }
 }
@@ -125,7 +136,11 @@ pub fn fit_gain(
                 .sum()
         })
     };
-    // Samples: (u, v, rendered colour, frame colour) of covered pixels.
+    // Samples: (u, v, rendered colour, frame colour, normals) of covered pixels, on a grid of
+    // every `stride`-th pixel when the face covers more than MAX_SAMPLES (the field has nine
+    // unknowns); the face's box from every covered pixel.
+    let covered = out.coverage.iter().filter(|&&c| c >= 1.0).count();
+    let stride = ((covered as f64 / MAX_SAMPLES).sqrt().ceil() as u32).max(1);
     let mut samples = Vec::new();
     let (mut xmin, mut xmax, mut ymin, mut ymax) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
     for j in 0..vp.height {
@@ -140,6 +155,9 @@ pub fn fit_gain(
             xmax = xmax.max(fx);
             ymin = ymin.min(fy);
             ymax = ymax.max(fy);
+            if i % stride != 0 || j % stride != 0 {
+                continue;
+            }
             let f = frame.get_pixel(x, y).0;
             let r = out.colour[k];
             samples.push((

@@ -260,9 +260,16 @@ pub fn synthetic_subject(
 fn camera_normals(face: &TexturedFace, p: &[f64]) -> Vec<[f32; 3]> {
     let x = face.shape(&p[6..]);
     let pose = pose_of(p);
+    let r = pose.rotation_matrix();
+    let t = pose.translation;
     let cam: Vec<[f32; 3]> = x
-        .iter()
-        .map(|v| pose.transform(v.map(f64::from)).map(|c| c as f32))
+        .par_iter()
+        .map(|v| {
+            let v = v.map(f64::from);
+            std::array::from_fn(|i| {
+                (r[i][0] * v[0] + r[i][1] * v[1] + r[i][2] * v[2] + t[i]) as f32
+            })
+        })
         .collect();
     fsp_render::images::vertex_normals(&cam, &face.triangles)
 }

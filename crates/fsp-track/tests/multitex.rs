@@ -3,29 +3,14 @@
 //! mesh with Lambert shading from each frame's own normals (so the shading changes with the
 //! lips' shape and the drifting light), and the open mouth shows the lit teeth, gums, tongue
 //! and mouth socket, none of which frame 0's texture shows.
-use std::path::PathBuf;
-use std::sync::Arc;
+mod common;
 
+use common::{head, ict_dir};
 use fsp_core::ict::IctData;
 use fsp_core::SpeechModel;
 use fsp_track::multitex::Textures;
-use fsp_track::synth::{astronaut, track_synthetic, SynthHead, SynthOptions};
+use fsp_track::synth::{track_synthetic, SynthOptions};
 use fsp_track::tracker::{BackendChoice, TrackerOptions};
-
-fn ict_dir() -> PathBuf {
-    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/ict-facekit");
-    assert!(
-        p.exists(),
-        "{} is missing: the tests need ../shared/data next to the clone",
-        p.display()
-    );
-    p
-}
-
-fn head(ict: &IctData, identity: usize) -> Arc<SynthHead> {
-    let (photo, lm) = astronaut();
-    Arc::new(SynthHead::from_ict(ict, Some(identity), SpeechModel::builtin(), &photo, &lm).unwrap())
-}
 
 #[test]
 fn multi_texture_tracks_synthetic_speech_within_5_percent_and_rounding_better() {

@@ -96,6 +96,10 @@ pub struct SynthOptions {
     /// Diagnostic: move only the model's vertices, by the truth's 4-mode shape (no motion
     /// outside the subspace; an "inverse crime" apart from the head, texture and renderer).
     pub in_subspace: bool,
+    /// Diagnostic: false = no Lambert shading (each pixel the texture times the light's
+    /// intensity), so the face's shading does not change with its shape, pose or the light's
+    /// direction.
+    pub lambert: bool,
     /// Scale of the head motion (1 = up to ±15° and a few cm, 0 = still at the frontal pose).
     pub head_motion: f64,
 }
@@ -118,6 +122,7 @@ impl Default for SynthOptions {
             head_motion: 1.0,
             off_subspace: 1.0,
             in_subspace: false,
+            lambert: true,
         }
     }
 }
@@ -304,6 +309,7 @@ pub fn synthesize_with_model(
         background: &bg,
         supersample: opts.supersample,
         noise: opts.noise,
+        lambert: opts.lambert,
     };
     for (k, truth) in plan.truth.iter().enumerate() {
         let mut shape = head.shape(&plan.trajectory.weights[k]);

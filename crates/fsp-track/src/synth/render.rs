@@ -81,6 +81,8 @@ pub struct FrameStyle<'a> {
     pub supersample: u32,
     /// σ of the Gaussian pixel noise, in [0, 1] units.
     pub noise: f64,
+    /// Lambert shading from the frame's normals; false: the light's intensity only.
+    pub lambert: bool,
 }
 
 /// Screen positions `[x_px, y_px, z_cam]` and camera-frame points of a head shape at `pose`.
@@ -128,20 +130,24 @@ pub fn render_frame(
     )?;
     // Same geometry and options, so the same viewport and coverage.
     opts.viewport = Some(tex.viewport);
-    let lit = cpu::render(
-        &screen,
-        style.triangles,
-        &Shading::Lambert {
-            normals: &normals,
-            albedo: [light.intensity; 3],
-            light: Light {
-                direction: light.direction,
-                ambient: AMBIENT,
-                diffuse: DIFFUSE,
+    let lit = if style.lambert {
+        Some(cpu::render(
+            &screen,
+            style.triangles,
+            &Shading::Lambert {
+                normals: &normals,
+                albedo: [light.intensity; 3],
+                light: Light {
+                    direction: light.direction,
+                    ambient: AMBIENT,
+                    diffuse: DIFFUSE,
+                },
             },
-        },
-        &opts,
-    )?;
+            &opts,
+        )?)
+    } else {
+        None
+    };
     let mut img: Vec<[f32; 3]> = style.background.to_vec();
     let vp = tex.viewport;
     for y in 0..vp.height {
@@ -153,7 +159,8 @@ pub fn render_frame(
             }
             let o = ((vp.y0 + y) * w + vp.x0 + x) as usize;
             for c in 0..3 {
-                let face = tex.colour[k][c] * lit.colour[k][c];
+                let face =
+                    tex.colour[k][c] * lit.as_ref().map_or(light.intensity, |l| l.colour[k][c]);
                 img[o][c] = a * face + (1.0 - a) * img[o][c];
             }
         }
