@@ -125,6 +125,10 @@ pub struct TrackArgs {
     /// u, p, f). Blending tracks the clip twice.
     #[arg(long, value_name = "SPEC", default_value = "single")]
     pub textures: Textures,
+    /// Leave the normal (shading) terms out of the gain fit: only g₀ + g₁u + g₂v absorbs
+    /// lighting changes (how fsp tracked before they were added).
+    #[arg(long)]
+    pub no_shading: bool,
     /// No progress bar or summary.
     #[arg(long, short)]
     pub quiet: bool,
@@ -152,6 +156,7 @@ impl TrackArgs {
             downscale: None,
             fsp_prior: TrackerOptions::default().fsp_prior,
             textures: Textures::Single,
+            no_shading: false,
             quiet: true,
         }
     }
@@ -384,6 +389,7 @@ pub(crate) fn track(a: &TrackArgs) -> Result<TrackOutcome> {
             .downscale
             .unwrap_or_else(|| auto_downscale(info.width, info.height)),
         textures: a.textures.clone(),
+        shading: !a.no_shading,
         ..TrackerOptions::default()
     };
     let (backend, backend_desc) = make_backend(a.backend.into())?;
