@@ -7,7 +7,6 @@ mod common;
 
 use common::{head, ict_dir};
 use fsp_core::ict::IctData;
-use fsp_core::SpeechModel;
 use fsp_track::multitex::Textures;
 use fsp_track::synth::{track_synthetic, SynthOptions};
 use fsp_track::tracker::{BackendChoice, TrackerOptions};
