@@ -480,22 +480,16 @@ impl Tracker {
                     .and_then(|pos| cpu_render(&self.face, pos, &weights, img.dimensions()).ok());
                 if let (Some(positions), Some(out)) = (positions, out) {
                     // The texture's own normals: the adaptation frame's, or the references'
-                    // blended with the textures' weights.
-                    let blended;
-                    let adaptation = if self.reference_normals.is_empty() {
-                        &self.normals0
-                    } else {
-                        blended = blend_normals(&self.reference_normals, &weights);
-                        &blended
-                    };
-                    let current = self
-                        .options
-                        .shading
-                        .then(|| camera_normals(&self.face, p.as_slice()));
-                    let normals = current.as_deref().map(|current| Normals {
+                    // blended with the textures' weights; both only with the shading terms.
+                    let shading = self.options.shading.then(|| {
+                        let adaptation = (!self.reference_normals.is_empty())
+                            .then(|| blend_normals(&self.reference_normals, &weights));
+                        (camera_normals(&self.face, p.as_slice()), adaptation)
+                    });
+                    let normals = shading.as_ref().map(|(current, blended)| Normals {
                         triangles: &self.face.triangles,
                         current,
-                        adaptation,
+                        adaptation: blended.as_deref().unwrap_or(&self.normals0),
                     });
                     if let Some(g) = fit_gain(&out, &img, sigma, normals) {
                         img = g.apply_inverse(&img);
