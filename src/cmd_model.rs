@@ -49,8 +49,10 @@ pub enum ModelCommand {
     /// displacement, on all tracking-mesh vertices, by unweighted least squares onto
     /// ICT-FaceKit's 29 speech expression blendshapes (ARKit names; _L/_R kept as Left/Right,
     /// cheekPuff's halves as one). The model's corpus shapes are combinations of these
-    /// expressions, so the fit is exact to rounding (the residuals are printed and stored);
-    /// weights(a) = clamp(mean + Σ_k a_k c_k, 0, 1).
+    /// expressions, so the fit is exact to rounding (the residuals are printed and stored).
+    /// `fsp export arkit` writes, per frame, the bounded least-squares fit of the model's shape
+    /// X(a) with every weight in [0, 1] (the table stores BᵀB and Bᵀd for it); inside the box
+    /// that is the linear map mean + Σ_k a_k c_k.
     ArkitMap {
         /// The ICT-FaceKit Light folder the model was built from.
         #[arg(long, value_name = "DIR", default_value = "../shared/data/ict-facekit")]
