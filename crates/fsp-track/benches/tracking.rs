@@ -3,7 +3,9 @@
 //! 640×480, CPU renderer and, when wgpu finds an adapter, the GPU renderer; one table.
 //!
 //! `cargo bench -p fsp-track --bench tracking [-- FRAMES]` (default 20 frames; the defaults of
-//! `SynthOptions` otherwise: head motion, lighting change, noise σ = 2/255).
+//! `SynthOptions` otherwise: head motion, lighting change, noise σ = 2/255). Besides the
+//! wall-clock median per frame, the process CPU time per frame (all threads), which other work
+//! on a busy machine inflates less: compare builds on it, side by side.
 use fsp_track::photometric::JacobianMode;
 use fsp_track::synth::{track_synthetic, SynthOptions};
 use fsp_track::tracker::{BackendChoice, TrackerOptions};
@@ -19,9 +21,9 @@ fn main() {
         gpu.as_deref().unwrap_or("none")
     );
     println!(
-        "| size | renderer | jacobian | ms/frame (median) | FSP RMSE jaw / round / close / raise (σ) | rotation RMSE, worst (°) | lost |"
+        "| size | renderer | jacobian | ms/frame (median) | CPU ms/frame (mean, all threads) | FSP RMSE jaw / round / close / raise (σ) | rotation RMSE, worst (°) | lost |"
     );
-    println!("|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|");
     for (w, h) in [(360u32, 288u32), (640, 480)] {
         let opts = SynthOptions {
             frames,
@@ -49,11 +51,12 @@ fn main() {
                 let m = run.median_ms();
                 medians.push((backend, jac, m));
                 println!(
-                    "| {w}×{h} | {backend} | {} | {m:.0} | {:.3} / {:.3} / {:.3} / {:.3} | {:.3} | {} |",
+                    "| {w}×{h} | {backend} | {} | {m:.0} | {} | {:.3} / {:.3} / {:.3} / {:.3} | {:.3} | {} |",
                     match jac {
                         JacobianMode::Analytic => "analytic",
                         JacobianMode::FiniteDifference => "finite diff.",
                     },
+                    run.step_cpu_ms.map_or("–".into(), |c| format!("{c:.1}")),
                     e.fsp_rmse[0],
                     e.fsp_rmse[1],
                     e.fsp_rmse[2],
@@ -65,7 +68,7 @@ fn main() {
         }
         for pair in medians.chunks(2) {
             if let [(b, _, a), (_, _, f)] = pair {
-                println!("|  | {b} | FD / analytic | {:.1}× |  |  |  |", f / a);
+                println!("|  | {b} | FD / analytic | {:.1}× |  |  |  |  |", f / a);
             }
         }
     }

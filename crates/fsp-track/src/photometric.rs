@@ -30,7 +30,6 @@ use fsp_render::{
 };
 use image::{Rgba, RgbaImage};
 use nalgebra::{DMatrix, DVector};
-use rayon::prelude::*;
 
 use crate::lm::{Normal, Problem};
 
@@ -235,21 +234,16 @@ impl TexturedFace {
 
     /// `X(a) = μ_new + Φ₄ a`.
     pub fn shape(&self, a: &[f64]) -> Vec<[f32; 3]> {
+        // On one thread: see the note above `screen`.
         let mut x = self.mean.clone();
-        // Vertices in pieces, in parallel; each vertex's sum is the same as on one thread.
-        x.par_chunks_mut(VERTICES_PER_TASK)
-            .enumerate()
-            .for_each(|(i, xs)| {
-                let o = i * VERTICES_PER_TASK;
-                for (k, &ak) in a.iter().enumerate().take(N_FSP) {
-                    let ak = ak as f32;
-                    for (xv, d) in xs.iter_mut().zip(&self.modes[k][o..]) {
-                        for c in 0..3 {
-                            xv[c] += ak * d[c];
-                        }
-                    }
+        for (k, &ak) in a.iter().enumerate().take(N_FSP) {
+            let ak = ak as f32;
+            for (xv, d) in x.iter_mut().zip(&self.modes[k]) {
+                for c in 0..3 {
+                    xv[c] += ak * d[c];
                 }
-            });
+            }
+        }
         x
     }
 
@@ -273,12 +267,16 @@ impl TexturedFace {
     }
 }
 
+// The per-vertex work of an evaluation (shape, projection, Jacobians) runs on one thread: for
+// these ~8,000 vertices, waking rayon's workers cost more than splitting saved (measured per
+// evaluation on the 2-core machine, synthetic tracking at 360×288: shape + projection 0.26 →
+// 0.16 ms, the Jacobians of the vertices seen 0.30 → 0.19 ms). The rendering and the
+// reductions, with far more work per call, stay parallel.
 fn screen(camera: &Camera, pose: &Pose, shape: &[[f32; 3]]) -> Option<Vec<[f32; 3]>> {
     let r = pose.rotation_matrix();
     let t = pose.translation;
-    let out: Vec<Option<[f32; 3]>> = shape
-        .par_iter()
-        .with_min_len(VERTICES_PER_TASK)
+    shape
+        .iter()
         .map(|x| {
             let x = x.map(f64::from);
             let y: [f64; 3] =
@@ -289,8 +287,7 @@ fn screen(camera: &Camera, pose: &Pose, shape: &[[f32; 3]]) -> Option<Vec<[f32; 
             let uv = camera.project_camera_point(y);
             Some([uv[0] as f32, uv[1] as f32, y[2] as f32])
         })
-        .collect();
-    out.into_iter().collect()
+        .collect()
 }
 
 /// The CPU render of `face` at `positions`, its layers blended with `weights`.
@@ -309,9 +306,6 @@ pub fn cpu_render(
     cpu::render(positions, &face.triangles, &shading, &opts)
 }
 
-/// Vertices per parallel task of the per-vertex work (shape, projection, Jacobians).
-const VERTICES_PER_TASK: usize = 1024;
-
 /// What the analytic Jacobian of an evaluation is made from: the per-vertex Jacobians of the
 /// projected positions (2 × 10 each, [`projection_jacobians`]) at `pose` and `shape`.
 #[derive(Debug)]
@@ -323,25 +317,20 @@ pub struct JacobianInputs<'a> {
 }
 
 impl JacobianInputs<'_> {
-    /// The per-vertex Jacobians, vertices in parallel pieces (each computed as on one thread);
-    /// with `needed`, only those of the vertices marked (the others are left zero: a CPU
+    /// The per-vertex Jacobians; with `needed`, only those of the vertices marked (the others are left zero: a CPU
     /// reduction reads only the vertices of the triangles it sees).
     pub fn compute(&self, needed: Option<&[bool]>) -> Vec<VertexJacobian> {
+        // On one thread: see the note above `screen`.
         let mut jac = vec![[[0.0f32; N_PARAMS]; 2]; self.shape.len()];
-        jac.par_chunks_mut(VERTICES_PER_TASK)
-            .enumerate()
-            .for_each(|(i, out)| {
-                let r = i * VERTICES_PER_TASK..i * VERTICES_PER_TASK + out.len();
-                let m = |k: usize| &self.modes[k][r.clone()];
-                projection_jacobians(
-                    self.camera,
-                    self.pose,
-                    &self.shape[r.clone()],
-                    [m(0), m(1), m(2), m(3)],
-                    needed.map(|n| &n[r.clone()]),
-                    out,
-                );
-            });
+        let m = |k: usize| self.modes[k].as_slice();
+        projection_jacobians(
+            self.camera,
+            self.pose,
+            self.shape,
+            [m(0), m(1), m(2), m(3)],
+            needed,
+            &mut jac,
+        );
         jac
     }
 }

@@ -262,8 +262,10 @@ fn camera_normals(face: &TexturedFace, p: &[f64]) -> Vec<[f32; 3]> {
     let pose = pose_of(p);
     let r = pose.rotation_matrix();
     let t = pose.translation;
+    // On one thread, as the photometric problem's per-vertex work (photometric.rs, above
+    // `screen`).
     let cam: Vec<[f32; 3]> = x
-        .par_iter()
+        .iter()
         .map(|v| {
             let v = v.map(f64::from);
             std::array::from_fn(|i| {

@@ -81,6 +81,10 @@ pub struct SyntheticRun {
     pub errors: TruthErrors,
     /// Milliseconds of each `Tracker::step` (of the blended pass, with multi-texture).
     pub step_ms: Vec<f64>,
+    /// Process CPU time (user + system, every thread) per frame over those steps, in ms, mean;
+    /// `None` where `/proc/self/stat` is not readable. Less inflated than wall-clock time by
+    /// other work on a busy machine.
+    pub step_cpu_ms: Option<f64>,
     /// Multi-texture tracking: the first, single-texture pass's errors on the same sequence.
     pub first_pass: Option<TruthErrors>,
     /// Multi-texture tracking: the references blended (viseme, frame).
@@ -124,15 +128,19 @@ pub fn track_synthetic(
     let pass = |tracker: &mut crate::tracker::Tracker| {
         let mut records = Vec::with_capacity(frames.len());
         let mut step_ms = Vec::with_capacity(frames.len());
+        let cpu0 = process_cpu_ms();
         for f in &frames {
             let t0 = std::time::Instant::now();
             let r = tracker.step(&f.image)?;
             step_ms.push(t0.elapsed().as_secs_f64() * 1e3);
             records.push(r.to_record(model, &subject.mean, f.index, f.time_s));
         }
-        Ok::<_, crate::pipeline::PipelineError>((records, step_ms))
+        let cpu = cpu0
+            .zip(process_cpu_ms())
+            .map(|(a, b)| (b - a) / frames.len().max(1) as f64);
+        Ok::<_, crate::pipeline::PipelineError>((records, step_ms, cpu))
     };
-    let (mut records, mut step_ms) = pass(&mut tracker)?;
+    let (mut records, mut step_ms, mut step_cpu_ms) = pass(&mut tracker)?;
     let mut first_pass = None;
     let mut references = Vec::new();
     if tracker.options().textures.is_multi() {
@@ -158,14 +166,25 @@ pub fn track_synthetic(
             .into_iter()
             .map(|r| (r.viseme, r.frame))
             .collect();
-        (records, step_ms) = pass(&mut tracker)?;
+        (records, step_ms, step_cpu_ms) = pass(&mut tracker)?;
     }
     let errors = compare_with_truth(&seq.truth, &records);
     Ok(SyntheticRun {
         records,
         errors,
         step_ms,
+        step_cpu_ms,
         first_pass,
         references,
     })
+}
+
+/// User + system CPU time of this process so far, in ms (Linux: `/proc/self/stat`, 10 ms
+/// ticks); `None` elsewhere.
+fn process_cpu_ms() -> Option<f64> {
+    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
+    // The fields after the command name (which may hold spaces), from the state (field 3).
+    let fields: Vec<&str> = stat.rsplit(')').next()?.split_whitespace().collect();
+    let ticks: f64 = fields.get(11)?.parse::<f64>().ok()? + fields.get(12)?.parse::<f64>().ok()?;
+    Some(ticks * 10.0) // USER_HZ = 100
 }
