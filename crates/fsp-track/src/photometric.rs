@@ -39,8 +39,19 @@ pub const N_FSP: usize = 4;
 pub const MOUTH_INTERIOR_RGB: [u8; 3] = [40, 20, 20];
 /// Colour of the teeth patch of the texture.
 pub const TEETH_RGB: [u8; 3] = [200, 195, 185];
-/// Paper's finite-difference steps: 0.002 rad, 0.5 mm, 0.05 σ.
-pub const FD_STEPS: [f32; N_PARAMS] = [0.002, 0.002, 0.002, 0.5, 0.5, 0.5, 0.05, 0.05, 0.05, 0.05];
+/// Finite-difference steps (the paper perturbs "by a small δ" and gives no value): 6e-5 rad,
+/// 0.015 mm, 0.0015 σ, a few thousandths of a pixel at GRID's size. Steps 33× larger (0.002
+/// rad, 0.5 mm, 0.05 σ, ~0.1–0.3 px), used before, gave much worse synthetic tracking in this
+/// mode (`synth_eval jac=fd`, 60 frames: rotation RMSE 2–4° on 3 ICT identities at 360×288
+/// against 0.2–0.7° now, and 32 of 60 frames lost at 640×480 against none). Over a larger
+/// step more pixels change triangle between the renders (the lips over the teeth and the mouth
+/// interior), and there the difference is a colour jump / h, not the shading's derivative. The
+/// renders are f32 colour (CPU and GPU), so these steps still change the image far above
+/// rounding (on the GPU too: `synth_eval jac=fd backend=gpu`, 20 frames, gave the CPU's
+/// errors within 0.02 σ).
+pub const FD_STEPS: [f32; N_PARAMS] = [
+    6e-5, 6e-5, 6e-5, 0.015, 0.015, 0.015, 0.0015, 0.0015, 0.0015, 0.0015,
+];
 /// Typical changes of the parameters between frames, used as LM scales: 0.01 rad, 1 mm, 0.1 σ.
 pub const PARAM_SCALES: [f64; N_PARAMS] = [0.01, 0.01, 0.01, 1.0, 1.0, 1.0, 0.1, 0.1, 0.1, 0.1];
 /// Points closer to the camera than this (mm) make a parameter vector infeasible.

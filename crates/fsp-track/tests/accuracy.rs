@@ -1,8 +1,8 @@
 //! Where the tracker's error on synthetic speech comes from: with the appearance the model can
 //! render (no Lambert shading in the generator, so the face's shading does not change with its
 //! shape, pose or light; no light drift; the head still; motion inside the 4-mode subspace) and
-//! no FSP prior, analytic tracking of a landmark-adapted subject recovers the truth closely for
-//! three identities. The generator is otherwise as always (ICT's full mesh, the photo texture,
+//! no FSP prior, tracking a landmark-adapted subject recovers the truth closely for three
+//! identities, with the analytic Jacobian and with finite differences. The generator is otherwise as always (ICT's full mesh, the photo texture,
 //! the CPU reference renderer supersampled 3×, noise 2/255), so this measures the optimiser and
 //! the adaptation, and fails when either regresses; the full sequences (shading, light drift,
 //! head motion, smile) are measured by `cargo bench -p fsp-track --bench tracking` and the
@@ -11,13 +11,19 @@ mod common;
 
 use common::{head, ict_dir};
 use fsp_core::ict::IctData;
+use fsp_track::photometric::JacobianMode;
 use fsp_track::synth::{track_synthetic, SynthOptions};
 use fsp_track::tracker::{BackendChoice, TrackerOptions};
 
 #[test]
-fn analytic_tracking_recovers_the_truth_when_the_appearance_matches() {
+fn tracking_recovers_the_truth_when_the_appearance_matches_in_both_jacobian_modes() {
     let ict = IctData::load(&ict_dir()).unwrap();
-    for identity in [0, 5, 11] {
+    for (identity, jacobian) in [0, 5, 11].into_iter().flat_map(|i| {
+        [
+            (i, JacobianMode::Analytic),
+            (i, JacobianMode::FiniteDifference),
+        ]
+    }) {
         let opts = SynthOptions {
             frames: 60,
             seed: identity as u64 + 1,
@@ -30,24 +36,25 @@ fn analytic_tracking_recovers_the_truth_when_the_appearance_matches() {
         };
         let options = TrackerOptions {
             fsp_prior: 0.0,
+            jacobian,
             ..TrackerOptions::default()
         };
         let e = track_synthetic(&opts, options, BackendChoice::Cpu)
             .unwrap()
             .errors;
         eprintln!(
-            "identity {identity}: FSP RMSE {:.3?} σ, rotation RMSE {:.3?}°",
+            "identity {identity} {jacobian:?}: FSP RMSE {:.3?} σ, rotation RMSE {:.3?}°",
             e.fsp_rmse, e.rotation_rmse_deg
         );
-        assert_eq!(e.lost, 0, "identity {identity}");
+        assert_eq!(e.lost, 0, "identity {identity} {jacobian:?}");
         assert!(
             e.worst_fsp_rmse() <= 0.2,
-            "identity {identity}: FSP RMSE {:.3?} σ",
+            "identity {identity} {jacobian:?}: FSP RMSE {:.3?} σ",
             e.fsp_rmse
         );
         assert!(
             e.worst_rotation_rmse_deg() <= 0.5,
-            "identity {identity}: rotation RMSE {:.3?}°",
+            "identity {identity} {jacobian:?}: rotation RMSE {:.3?}°",
             e.rotation_rmse_deg
         );
     }

@@ -292,7 +292,6 @@ fn recovers_known_perturbation_cpu_analytic() {
 }
 
 #[test]
-#[ignore = "finite-difference mode does not yet converge within 0.1σ on the current astronaut texture (0.5–0.96σ jaw error seen in CI; open in issue 4)"]
 fn recovers_known_perturbation_cpu_finite_difference() {
     recover(BackendChoice::Cpu, JacobianMode::FiniteDifference);
 }
@@ -306,7 +305,6 @@ fn recovers_known_perturbation_gpu_analytic() {
 }
 
 #[test]
-#[ignore = "finite-difference mode does not yet converge within 0.1σ on the current astronaut texture (0.5–0.96σ jaw error seen in CI; open in issue 4)"]
 fn recovers_known_perturbation_gpu_finite_difference() {
     recover(
         BackendChoice::Gpu(Box::new(gpu_context())),
