@@ -11,25 +11,17 @@
 use std::time::Instant;
 
 use fsp_render::cpu::{self, CpuRenderOptions, Shading};
-use fsp_render::synthetic::{background, smooth_texture, Camera, SyntheticFace};
+use fsp_render::synthetic::{background, process_cpu_ms, smooth_texture, Camera, SyntheticFace};
 use fsp_render::{
     GpuContext, GpuRenderer, RobustParams, TextureLayer, Viewport, DEFAULT_MARGIN, FD_RENDERS,
 };
-
-/// User + system CPU time of this process in ms (Linux; `None` elsewhere).
-fn cpu_ms() -> Option<f64> {
-    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
-    let fields: Vec<&str> = stat.rsplit(')').next()?.split_whitespace().collect();
-    let ticks: f64 = fields.get(11)?.parse::<f64>().ok()? + fields.get(12)?.parse::<f64>().ok()?;
-    Some(ticks * 10.0) // USER_HZ = 100
-}
 
 /// (median wall ms, CPU ms per run).
 fn median_ms(runs: usize, mut f: impl FnMut()) -> (f64, Option<f64>) {
     for _ in 0..5 {
         f();
     }
-    let c0 = cpu_ms();
+    let c0 = process_cpu_ms();
     let mut t: Vec<f64> = (0..runs)
         .map(|_| {
             let s = Instant::now();
@@ -37,7 +29,7 @@ fn median_ms(runs: usize, mut f: impl FnMut()) -> (f64, Option<f64>) {
             s.elapsed().as_secs_f64() * 1e3
         })
         .collect();
-    let cpu = c0.zip(cpu_ms()).map(|(a, b)| (b - a) / runs as f64);
+    let cpu = c0.zip(process_cpu_ms()).map(|(a, b)| (b - a) / runs as f64);
     t.sort_by(|a, b| a.partial_cmp(b).unwrap());
     (t[runs / 2], cpu)
 }

@@ -10,7 +10,7 @@
 //!   (test oracle, CPU fallback, supersampled ground truth).
 //! * [`images`] — pictures for people: textured model over a frame, wire-frame, shaded model.
 //! * [`synthetic`] — a procedurally made "face" (ellipsoid cap, pinhole camera, smooth texture)
-//!   for tests and benchmarks.
+//!   for tests and benchmarks, and their CPU clock ([`synthetic::process_cpu_ms`]).
 //!
 //! The crate takes screen-space geometry only; see [`types`] for the conventions.
 

@@ -251,3 +251,14 @@ pub fn background(width: u32, height: u32) -> RgbaImage {
         ])
     })
 }
+
+/// User + system CPU time of this process so far, in ms (Linux: `/proc/self/stat`, 10 ms
+/// ticks; `None` elsewhere). For benchmarks: CPU time per run is inflated less than wall-clock
+/// time by other work on a busy machine.
+pub fn process_cpu_ms() -> Option<f64> {
+    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
+    // The fields after the command name (which may hold spaces), from the state (field 3).
+    let fields: Vec<&str> = stat.rsplit(')').next()?.split_whitespace().collect();
+    let ticks: f64 = fields.get(11)?.parse::<f64>().ok()? + fields.get(12)?.parse::<f64>().ok()?;
+    Some(ticks * 10.0) // USER_HZ = 100
+}

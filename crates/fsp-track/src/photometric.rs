@@ -328,8 +328,8 @@ pub struct JacobianInputs<'a> {
 }
 
 impl JacobianInputs<'_> {
-    /// The per-vertex Jacobians; with `needed`, only those of the vertices marked (the others are left zero: a CPU
-    /// reduction reads only the vertices of the triangles it sees).
+    /// The per-vertex Jacobians; with `needed`, only those of the vertices marked (the others
+    /// are left zero: a CPU reduction reads only the vertices of the triangles it sees).
     pub fn compute(&self, needed: Option<&[bool]>) -> Vec<VertexJacobian> {
         // On one thread: see the note above `screen`.
         let mut jac = vec![[[0.0f32; N_PARAMS]; 2]; self.shape.len()];

@@ -2,8 +2,9 @@
 //! render (no Lambert shading in the generator, so the face's shading does not change with its
 //! shape, pose or light; no light drift; the head still; motion inside the 4-mode subspace) and
 //! no FSP prior, tracking a landmark-adapted subject recovers the truth closely for three
-//! identities, with the analytic Jacobian and with finite differences. The generator is otherwise as always (ICT's full mesh, the photo texture,
-//! the CPU reference renderer supersampled 3×, noise 2/255), so this measures the optimiser and
+//! identities, with the analytic Jacobian and with finite differences. The generator is
+//! otherwise as always (ICT's full mesh, the photo texture, the CPU reference renderer
+//! supersampled 3×, noise 2/255), so this measures the optimiser and
 //! the adaptation, and fails when either regresses; the full sequences (shading, light drift,
 //! head motion, smile) are measured by `cargo bench -p fsp-track --bench tracking` and the
 //! `synth_eval` example.

@@ -81,7 +81,8 @@ pub struct SyntheticRun {
     pub errors: TruthErrors,
     /// Milliseconds of each `Tracker::step` (of the blended pass, with multi-texture).
     pub step_ms: Vec<f64>,
-    /// Process CPU time (user + system, every thread) per frame over those steps, in ms, mean;
+    /// Process CPU time (user + system, every thread) per frame over the pass of those steps
+    /// (steps and records), in ms, mean;
     /// `None` where `/proc/self/stat` is not readable. Less inflated than wall-clock time by
     /// other work on a busy machine.
     pub step_cpu_ms: Option<f64>,
@@ -128,7 +129,7 @@ pub fn track_synthetic(
     let pass = |tracker: &mut crate::tracker::Tracker| {
         let mut records = Vec::with_capacity(frames.len());
         let mut step_ms = Vec::with_capacity(frames.len());
-        let cpu0 = process_cpu_ms();
+        let cpu0 = fsp_render::synthetic::process_cpu_ms();
         for f in &frames {
             let t0 = std::time::Instant::now();
             let r = tracker.step(&f.image)?;
@@ -136,7 +137,7 @@ pub fn track_synthetic(
             records.push(r.to_record(model, &subject.mean, f.index, f.time_s));
         }
         let cpu = cpu0
-            .zip(process_cpu_ms())
+            .zip(fsp_render::synthetic::process_cpu_ms())
             .map(|(a, b)| (b - a) / frames.len().max(1) as f64);
         Ok::<_, crate::pipeline::PipelineError>((records, step_ms, cpu))
     };
@@ -177,14 +178,4 @@ pub fn track_synthetic(
         first_pass,
         references,
     })
-}
-
-/// User + system CPU time of this process so far, in ms (Linux: `/proc/self/stat`, 10 ms
-/// ticks); `None` elsewhere.
-fn process_cpu_ms() -> Option<f64> {
-    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
-    // The fields after the command name (which may hold spaces), from the state (field 3).
-    let fields: Vec<&str> = stat.rsplit(')').next()?.split_whitespace().collect();
-    let ticks: f64 = fields.get(11)?.parse::<f64>().ok()? + fields.get(12)?.parse::<f64>().ok()?;
-    Some(ticks * 10.0) // USER_HZ = 100
 }
