@@ -119,6 +119,11 @@ pub struct TrackArgs {
     /// Weight of the Gaussian FSP prior β Σ (a − a_rest)² added to the photometric cost (0 = bounds only).
     #[arg(long, value_name = "BETA", default_value_t = TrackerOptions::default().fsp_prior)]
     pub fsp_prior: f64,
+    /// Start each frame's search with the head pose at the previous solution plus this fraction
+    /// of its last frame-to-frame change (constant-velocity prediction; the FSP at the previous
+    /// solution; 0 = the whole previous solution, as the paper; 0..=1).
+    #[arg(long, value_name = "F", default_value_t = TrackerOptions::default().pose_prediction)]
+    pub pose_prediction: f64,
     /// Appearance: `single` (the adaptation frame's texture), `auto` (paper §5: a first pass,
     /// then the frames closest to the rest position, [a], [i], [u], [p] and [f] are blended),
     /// or chosen frames as FRAME:VISEME pairs, e.g. `0:rest,31:a,52:u` (visemes rest, a, i,
@@ -155,6 +160,7 @@ impl TrackArgs {
             iterations: 10,
             downscale: None,
             fsp_prior: TrackerOptions::default().fsp_prior,
+            pose_prediction: TrackerOptions::default().pose_prediction,
             textures: Textures::Single,
             no_shading: false,
             quiet: true,
@@ -305,6 +311,12 @@ pub(crate) fn track(a: &TrackArgs) -> Result<TrackOutcome> {
             a.fsp_prior
         );
     }
+    if !(0.0..=1.0).contains(&a.pose_prediction) {
+        bail!(
+            "--pose-prediction must be a number from 0 to 1, got {}",
+            a.pose_prediction
+        );
+    }
     if let Some(k) = a.downscale {
         if !(1..=16).contains(&k) {
             bail!("--downscale must be 1..=16, got {k}");
@@ -385,6 +397,7 @@ pub(crate) fn track(a: &TrackArgs) -> Result<TrackOutcome> {
         levels: a.levels,
         max_iterations: a.iterations,
         fsp_prior: a.fsp_prior,
+        pose_prediction: a.pose_prediction,
         downscale: a
             .downscale
             .unwrap_or_else(|| auto_downscale(info.width, info.height)),
@@ -466,6 +479,7 @@ pub(crate) fn track(a: &TrackArgs) -> Result<TrackOutcome> {
                 "iterations_per_level": options.max_iterations,
                 "robust_sigma": options.robust_sigma,
                 "fsp_prior": options.fsp_prior,
+                "pose_prediction": options.pose_prediction,
                 "illumination": options.illumination,
                 "shading": options.shading,
                 "textures": options.textures.to_string(),

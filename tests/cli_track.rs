@@ -587,6 +587,26 @@ fn usage_errors_exit_2() {
         err.contains("--end 5 must be greater than --start 5"),
         "{err}"
     );
+    for bad in ["1.5", "-0.5", "NaN"] {
+        let out = tempfile::tempdir().unwrap();
+        let csv = out.path().join("t.csv");
+        let err = run_err(
+            fsp()
+                .arg("track")
+                .arg(grid("bbaf2n"))
+                .arg("--landmarks")
+                .arg(fixture("bbaf2n.mediapipe468.json"))
+                .arg(format!("--pose-prediction={bad}"))
+                .arg("--out")
+                .arg(&csv),
+            1,
+        );
+        assert!(
+            err.contains("--pose-prediction must be a number from 0 to 1"),
+            "{bad}: {err}"
+        );
+        assert_no_file(&csv);
+    }
 }
 
 #[test]

@@ -31,7 +31,9 @@ use crate::subject::{PyFit, PySubject};
 /// differences); ``backend`` ``"auto"`` (a hardware GPU when there is one, else the CPU
 /// renderer), ``"gpu"`` or ``"cpu"``; ``levels`` pyramid levels, ``iterations`` LM iterations
 /// per level, ``downscale`` the working-resolution factor (default max(W, H) // 640, at least 1),
-/// ``fsp_prior`` the weight of the FSP prior; ``initial`` a :class:`Fit` to start from (default:
+/// ``fsp_prior`` the weight of the FSP prior, ``pose_prediction`` the fraction (0 to 1) of the
+/// head pose's last frame-to-frame change added to where each frame's search starts (as
+/// ``fsp track --pose-prediction``); ``initial`` a :class:`Fit` to start from (default:
 /// the subject's adaptation pose and a_rest). The defaults are those of ``fsp track``.
 ///
 /// :meth:`track` tracks a whole clip from that start, as ``fsp track`` does; :meth:`step`
@@ -118,7 +120,7 @@ fn make_tracker(
 #[pymethods]
 impl PyTracker {
     #[new]
-    #[pyo3(signature = (subject, jacobian="analytic", backend="auto", *, levels=2, iterations=10, downscale=None, fsp_prior=TrackerOptions::default().fsp_prior, initial=None, textures="single"))]
+    #[pyo3(signature = (subject, jacobian="analytic", backend="auto", *, levels=2, iterations=10, downscale=None, fsp_prior=TrackerOptions::default().fsp_prior, pose_prediction=TrackerOptions::default().pose_prediction, initial=None, textures="single"))]
     fn py_new(
         py: Python<'_>,
         subject: PyRef<'_, PySubject>,
@@ -128,6 +130,7 @@ impl PyTracker {
         iterations: usize,
         downscale: Option<u32>,
         fsp_prior: f64,
+        pose_prediction: f64,
         initial: Option<PyRef<'_, PyFit>>,
         textures: &str,
     ) -> PyResult<Self> {
@@ -147,6 +150,11 @@ impl PyTracker {
                 "fsp_prior must be a finite number >= 0, got {fsp_prior}"
             )));
         }
+        if !(0.0..=1.0).contains(&pose_prediction) {
+            return Err(value(format!(
+                "pose_prediction must be a number from 0 to 1, got {pose_prediction}"
+            )));
+        }
         if let Some(k) = downscale {
             if !(1..=16).contains(&k) {
                 return Err(value(format!("downscale must be 1..=16, got {k}")));
@@ -159,6 +167,7 @@ impl PyTracker {
             levels,
             max_iterations: iterations,
             fsp_prior,
+            pose_prediction,
             downscale: downscale.unwrap_or_else(|| auto_downscale(cam.width, cam.height)),
             textures,
             ..TrackerOptions::default()
@@ -340,7 +349,7 @@ impl PyTracker {
     }
 
     /// The options in force: ``{"jacobian", "levels", "iterations", "downscale", "fsp_prior",
-    /// "robust_sigma", "illumination", "shading", "textures"}``.
+    /// "pose_prediction", "robust_sigma", "illumination", "shading", "textures"}``.
     #[getter]
     fn options<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let o = &self.options;
@@ -356,6 +365,7 @@ impl PyTracker {
         d.set_item("iterations", o.max_iterations)?;
         d.set_item("downscale", o.downscale)?;
         d.set_item("fsp_prior", o.fsp_prior)?;
+        d.set_item("pose_prediction", o.pose_prediction)?;
         d.set_item("robust_sigma", o.robust_sigma)?;
         d.set_item("illumination", o.illumination)?;
         d.set_item("shading", o.shading)?;

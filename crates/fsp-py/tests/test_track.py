@@ -81,9 +81,13 @@ def test_iterables_and_options(seq, subject, track):
     np.testing.assert_array_equal(t.fsp, track.fsp[:3])
     lst = fsp.Tracker(subject).track(list(seq.frames[:2]))
     np.testing.assert_array_equal(lst.fsp, track.fsp[:2])
-    one = fsp.Tracker(subject, levels=1, iterations=3, fsp_prior=0.0, downscale=2)
+    one = fsp.Tracker(
+        subject, levels=1, iterations=3, fsp_prior=0.0, downscale=2, pose_prediction=0.5
+    )
     o = one.options
     assert (o["levels"], o["iterations"], o["downscale"], o["fsp_prior"]) == (1, 3, 2, 0.0)
+    assert o["pose_prediction"] == 0.5
+    assert fsp.Tracker(subject).options["pose_prediction"] == 1.0
     assert one.track(seq.frames[:2]).fsp.shape == (2, 4)
     assert "cpu" in one.backend and "Tracker(" in repr(one)
     fd = fsp.Tracker(subject, jacobian="fd", levels=1, iterations=2)
@@ -104,6 +108,9 @@ def test_tracker_argument_errors(seq, subject):
         fsp.Tracker(subject, iterations=0)
     with pytest.raises(ValueError, match="fsp_prior"):
         fsp.Tracker(subject, fsp_prior=float("nan"))
+    for bad in (-0.1, 1.5, float("nan")):
+        with pytest.raises(ValueError, match="pose_prediction must be a number from 0 to 1"):
+            fsp.Tracker(subject, pose_prediction=bad)
     with pytest.raises(ValueError, match="downscale must be"):
         fsp.Tracker(subject, downscale=0)
     with pytest.raises(TypeError):

@@ -5,7 +5,8 @@
 //! `cargo bench -p fsp-track --bench tracking [-- FRAMES]` (default 20 frames; the defaults of
 //! `SynthOptions` otherwise: head motion, lighting change, noise σ = 2/255). Besides the
 //! wall-clock median per frame, the process CPU time per frame (all threads), which other work
-//! on a busy machine inflates less: compare builds on it, side by side.
+//! on a busy machine inflates less: compare builds on it, side by side. One more row per size
+//! tracks with the search starting at the previous solution (no pose prediction), CPU renderer.
 use fsp_track::photometric::JacobianMode;
 use fsp_track::synth::{track_synthetic, SynthOptions};
 use fsp_track::tracker::{BackendChoice, TrackerOptions};
@@ -66,6 +67,25 @@ fn main() {
                 );
             }
         }
+        // The default's constant-velocity pose prediction against the search from the
+        // previous solution (TrackerOptions::pose_prediction = 0), CPU renderer.
+        let options = TrackerOptions {
+            pose_prediction: 0.0,
+            ..TrackerOptions::default()
+        };
+        let run = track_synthetic(&opts, options, BackendChoice::Cpu).expect("tracking");
+        let e = &run.errors;
+        println!(
+            "| {w}×{h} | cpu | analytic, no pose prediction | {:.0} | {} | {:.3} / {:.3} / {:.3} / {:.3} | {:.3} | {} |",
+            run.median_ms(),
+            run.step_cpu_ms.map_or("–".into(), |c| format!("{c:.1}")),
+            e.fsp_rmse[0],
+            e.fsp_rmse[1],
+            e.fsp_rmse[2],
+            e.fsp_rmse[3],
+            e.worst_rotation_rmse_deg(),
+            e.lost
+        );
         for pair in medians.chunks(2) {
             if let [(b, _, a), (_, _, f)] = pair {
                 println!("|  | {b} | FD / analytic | {:.1}× |  |  |  |  |", f / a);

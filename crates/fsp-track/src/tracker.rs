@@ -1,5 +1,6 @@
 //! The per-frame tracking loop (paper §4): coarse-to-fine LM on the photometric problem, starting
-//! from the previous frame's solution, with loss detection and restart from the last good one.
+//! from the previous frame's solution, its head pose moved on by the last frame-to-frame change
+//! ([`TrackerOptions::pose_prediction`]), with loss detection and restart from the last good one.
 //!
 //! Pyramid: level 0 is the coarsest; level `l` of `L` is the frame box-filtered by
 //! `k = 2^(L−1−l)` (k × k blocks, the remainder cropped), seen by the camera with `fx, fy, cx, cy`
@@ -56,6 +57,14 @@ pub const STEP_TOLERANCE: f64 = 0.2;
 /// See [`STEP_TOLERANCE`].
 pub const COST_TOLERANCE: f64 = 1e-3;
 
+/// [`TrackerOptions::pose_prediction`]'s default. LM stops on a level within its tolerances of
+/// the optimum, on the side it came from, so a search that starts at the previous pose lags a
+/// turning head, and the lag leaks into the FSP; starting at the constant-velocity prediction
+/// removes most of it and leaves LM less to do. The FSP are not predicted: at 25 frames/s the
+/// lips reverse within a few frames (predicting them too lowered the labiodental AUC on GRID;
+/// the README's tracking section has the figures).
+pub const DEFAULT_POSE_PREDICTION: f64 = 1.0;
+
 /// Tracker settings.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TrackerOptions {
@@ -83,6 +92,12 @@ pub struct TrackerOptions {
     /// With `illumination`: also the shading change from the model's normals (a face that turns
     /// or deforms under a fixed light, a light that swings; [`crate::illumination`]).
     pub shading: bool,
+    /// Where each frame's search starts: the head pose at the previous frame's solution plus
+    /// this fraction (0..=1) of its change between the two frames before (constant-velocity
+    /// prediction), the FSP at the previous solution; 0 starts from the previous solution, as
+    /// the paper does. Used only when those two frames were both tracked. See
+    /// [`DEFAULT_POSE_PREDICTION`].
+    pub pose_prediction: f64,
     /// One texture, or blended reference textures ([`crate::multitex`]); the two-pass
     /// schedule of the latter is run by [`crate::pipeline::track_source`] and
     /// [`crate::synth::track_synthetic`], the tracker itself blends what
@@ -104,6 +119,7 @@ impl Default for TrackerOptions {
             shading: true,
             downscale: 1,
             fsp_prior: 0.002,
+            pose_prediction: DEFAULT_POSE_PREDICTION,
             textures: Textures::Single,
         }
     }
@@ -301,6 +317,11 @@ pub struct Tracker {
     current: [f64; N_PARAMS],
     /// Last good solution.
     good: [f64; N_PARAMS],
+    /// The pose (rotation, translation) of `good` minus that of the frame before, when both
+    /// frames were tracked.
+    velocity: Option<[f64; 6]>,
+    /// Whether the last frame was tracked (not lost, not restarted since).
+    tracked_last: bool,
     first_pixels: Option<u64>,
     /// The model's rest FSP (centre of the prior).
     rest: [f64; N_FSP],
@@ -331,6 +352,9 @@ impl Tracker {
         }
         if !(options.robust_sigma > 0.0 && options.robust_sigma.is_finite()) {
             return Err(TrackError::Option("robust_sigma (> 0)"));
+        }
+        if !(0.0..=1.0).contains(&options.pose_prediction) {
+            return Err(TrackError::Option("pose_prediction (0..=1)"));
         }
         let tex = image::DynamicImage::ImageRgb8(texture.clone()).to_rgba8();
         let face = TexturedFace::new(model, subject, &tex);
@@ -367,6 +391,8 @@ impl Tracker {
             options,
             current: start,
             good: start,
+            velocity: None,
+            tracked_last: false,
             first_pixels: None,
             rest: fsp,
             start,
@@ -439,6 +465,8 @@ impl Tracker {
     pub fn restart(&mut self) {
         self.current = self.start;
         self.good = self.start;
+        self.velocity = None;
+        self.tracked_last = false;
         self.first_pixels = None;
     }
 
@@ -446,9 +474,12 @@ impl Tracker {
     pub fn reinit(&mut self, pose: Pose, fsp: [f64; N_FSP]) {
         self.current = params_of(&pose, &fsp);
         self.good = self.current;
+        self.velocity = None;
+        self.tracked_last = false;
     }
 
-    /// Track one frame (the camera's size) from the previous solution.
+    /// Track one frame (the camera's size) from the previous solution (the pose predicted,
+    /// [`TrackerOptions::pose_prediction`]).
     pub fn step(&mut self, frame: &RgbImage) -> Result<FrameResult, TrackError> {
         let expected = (self.camera.width, self.camera.height);
         if frame.dimensions() != expected {
@@ -460,7 +491,7 @@ impl Tracker {
         let robust = RobustParams {
             sigma: self.options.robust_sigma,
         };
-        let mut p = DVector::from_row_slice(&self.current);
+        let mut p = DVector::from_row_slice(&self.start_of_search());
         let mut iterations = 0;
         let mut converged = false;
         let mut cost = f64::NAN;
@@ -523,8 +554,15 @@ impl Tracker {
         let lost = infeasible || !cost.is_finite() || self.is_lost(&ps, pixels, cost);
         if lost {
             self.current = self.good;
+            self.velocity = None;
+            self.tracked_last = false;
         } else {
             self.first_pixels.get_or_insert(pixels);
+            self.velocity = self
+                .tracked_last
+                .then(|| std::array::from_fn(|i| ps[i] - self.good[i]));
+            // (the first six parameters: rotation, translation)
+            self.tracked_last = true;
             self.current = ps;
             self.good = ps;
         }
@@ -537,6 +575,17 @@ impl Tracker {
             converged,
             lost,
         })
+    }
+
+    /// Where the next frame's search starts ([`TrackerOptions::pose_prediction`]).
+    fn start_of_search(&self) -> [f64; N_PARAMS] {
+        let mut p = self.current;
+        if let Some(v) = self.velocity {
+            for (pi, vi) in p.iter_mut().zip(v) {
+                *pi += self.options.pose_prediction * vi;
+            }
+        }
+        p
     }
 
     fn is_lost(&self, p: &[f64; N_PARAMS], pixels: u64, cost: f64) -> bool {

@@ -60,3 +60,49 @@ fn tracking_recovers_the_truth_when_the_appearance_matches_in_both_jacobian_mode
         );
     }
 }
+
+/// Starting each frame's search with the head pose at its constant-velocity prediction (the
+/// default) instead of at the previous solution: on the full synthetic sequence (shading,
+/// light drift, head motion, motion outside the FSP subspace) the track lags the truth less,
+/// FSP included, and LM needs fewer iterations. Fails if the prediction stops being used, or
+/// stops helping.
+#[test]
+fn constant_velocity_prediction_reduces_lag_and_iterations() {
+    let opts = SynthOptions {
+        frames: 60,
+        ..SynthOptions::default()
+    };
+    let run = |pose_prediction: f64| {
+        let options = TrackerOptions {
+            pose_prediction,
+            ..TrackerOptions::default()
+        };
+        let r = track_synthetic(&opts, options, BackendChoice::Cpu).unwrap();
+        let iterations: u32 = r.records.iter().map(|f| f.iterations).sum();
+        let e = r.errors;
+        let mean = e.fsp_rmse.iter().sum::<f64>() / 4.0;
+        eprintln!(
+            "pose prediction {pose_prediction}: FSP RMSE {:.3?} σ (mean {mean:.3}), rotation RMSE {:.3?}°, {:.2} LM iterations per frame",
+            e.fsp_rmse,
+            e.rotation_rmse_deg,
+            iterations as f64 / r.records.len() as f64
+        );
+        assert_eq!(e.lost, 0, "pose prediction {pose_prediction}");
+        (mean, iterations, e.worst_rotation_rmse_deg())
+    };
+    assert_eq!(TrackerOptions::default().pose_prediction, 1.0);
+    let (mean0, it0, rot0) = run(0.0);
+    let (mean1, it1, rot1) = run(1.0);
+    assert!(
+        mean1 < 0.85 * mean0,
+        "mean FSP RMSE {mean1:.3} σ with the prediction, {mean0:.3} without"
+    );
+    assert!(
+        (it1 as f64) < 0.85 * it0 as f64,
+        "{it1} LM iterations with the prediction, {it0} without"
+    );
+    assert!(
+        rot1 < rot0 + 0.1,
+        "worst rotation RMSE {rot1:.3}° with the prediction, {rot0:.3}° without"
+    );
+}
