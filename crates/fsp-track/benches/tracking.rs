@@ -8,7 +8,7 @@
 //! on a busy machine inflates less: compare builds on it, side by side. One more row per size
 //! tracks with the search starting at the previous solution (no pose prediction), CPU renderer.
 use fsp_track::photometric::JacobianMode;
-use fsp_track::synth::{track_synthetic, SynthOptions};
+use fsp_track::synth::{track_synthetic, SynthOptions, SyntheticRun};
 use fsp_track::tracker::{BackendChoice, TrackerOptions};
 
 fn main() {
@@ -48,23 +48,12 @@ fn main() {
                     ..TrackerOptions::default()
                 };
                 let run = track_synthetic(&opts, options, choice).expect("tracking");
-                let e = &run.errors;
-                let m = run.median_ms();
-                medians.push((backend, jac, m));
-                println!(
-                    "| {w}×{h} | {backend} | {} | {m:.0} | {} | {:.3} / {:.3} / {:.3} / {:.3} | {:.3} | {} |",
-                    match jac {
-                        JacobianMode::Analytic => "analytic",
-                        JacobianMode::FiniteDifference => "finite diff.",
-                    },
-                    run.step_cpu_ms.map_or("–".into(), |c| format!("{c:.1}")),
-                    e.fsp_rmse[0],
-                    e.fsp_rmse[1],
-                    e.fsp_rmse[2],
-                    e.fsp_rmse[3],
-                    e.worst_rotation_rmse_deg(),
-                    e.lost
-                );
+                medians.push((backend, jac, run.median_ms()));
+                let name = match jac {
+                    JacobianMode::Analytic => "analytic",
+                    JacobianMode::FiniteDifference => "finite diff.",
+                };
+                print_row(&format!("{w}×{h}"), backend, name, &run);
             }
         }
         // The default's constant-velocity pose prediction against the search from the
@@ -74,17 +63,11 @@ fn main() {
             ..TrackerOptions::default()
         };
         let run = track_synthetic(&opts, options, BackendChoice::Cpu).expect("tracking");
-        let e = &run.errors;
-        println!(
-            "| {w}×{h} | cpu | analytic, no pose prediction | {:.0} | {} | {:.3} / {:.3} / {:.3} / {:.3} | {:.3} | {} |",
-            run.median_ms(),
-            run.step_cpu_ms.map_or("–".into(), |c| format!("{c:.1}")),
-            e.fsp_rmse[0],
-            e.fsp_rmse[1],
-            e.fsp_rmse[2],
-            e.fsp_rmse[3],
-            e.worst_rotation_rmse_deg(),
-            e.lost
+        print_row(
+            &format!("{w}×{h}"),
+            "cpu",
+            "analytic, no pose prediction",
+            &run,
         );
         for pair in medians.chunks(2) {
             if let [(b, _, a), (_, _, f)] = pair {
@@ -92,4 +75,20 @@ fn main() {
             }
         }
     }
+}
+
+/// One row of the table.
+fn print_row(size: &str, backend: &str, jacobian: &str, run: &SyntheticRun) {
+    let e = &run.errors;
+    println!(
+        "| {size} | {backend} | {jacobian} | {:.0} | {} | {:.3} / {:.3} / {:.3} / {:.3} | {:.3} | {} |",
+        run.median_ms(),
+        run.step_cpu_ms.map_or("–".into(), |c| format!("{c:.1}")),
+        e.fsp_rmse[0],
+        e.fsp_rmse[1],
+        e.fsp_rmse[2],
+        e.fsp_rmse[3],
+        e.worst_rotation_rmse_deg(),
+        e.lost
+    );
 }
