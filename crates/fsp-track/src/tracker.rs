@@ -558,10 +558,10 @@ impl Tracker {
             self.tracked_last = false;
         } else {
             self.first_pixels.get_or_insert(pixels);
+            // The pose's change (the first six parameters: rotation, translation).
             self.velocity = self
                 .tracked_last
                 .then(|| std::array::from_fn(|i| ps[i] - self.good[i]));
-            // (the first six parameters: rotation, translation)
             self.tracked_last = true;
             self.current = ps;
             self.good = ps;
