@@ -574,15 +574,16 @@ fn bad_subject_file_is_named() {
 fn usage_errors_exit_2() {
     run_err(fsp().args(["track"]), 2);
     run_err(fsp().args(["track", "x.mp4", "--jacobian", "magic"]), 2);
-    let err = run_err(
-        fsp()
-            .arg("track")
+    // `fsp track` of a GRID clip with its landmarks, before the options under test.
+    let track_bbaf2n = || {
+        let mut c = fsp();
+        c.arg("track")
             .arg(grid("bbaf2n"))
             .arg("--landmarks")
-            .arg(fixture("bbaf2n.mediapipe468.json"))
-            .args(["--start", "5", "--end", "5"]),
-        1,
-    );
+            .arg(fixture("bbaf2n.mediapipe468.json"));
+        c
+    };
+    let err = run_err(track_bbaf2n().args(["--start", "5", "--end", "5"]), 1);
     assert!(
         err.contains("--end 5 must be greater than --start 5"),
         "{err}"
@@ -591,11 +592,7 @@ fn usage_errors_exit_2() {
         let out = tempfile::tempdir().unwrap();
         let csv = out.path().join("t.csv");
         let err = run_err(
-            fsp()
-                .arg("track")
-                .arg(grid("bbaf2n"))
-                .arg("--landmarks")
-                .arg(fixture("bbaf2n.mediapipe468.json"))
+            track_bbaf2n()
                 .arg(format!("--pose-prediction={bad}"))
                 .arg("--out")
                 .arg(&csv),
