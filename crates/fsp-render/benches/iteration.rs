@@ -7,6 +7,8 @@
 //! 320-byte result. FD iteration = 11 renders + resolves + finite-difference reduction + the same
 //! sum and readback. Besides wall-clock medians the table gives the process CPU time per
 //! iteration (all lavapipe threads, from /proc/self/stat), which a busy machine inflates less.
+//! The CPU rows hand each render's buffers back (`cpu::recycle`) for the next, as the tracker
+//! does.
 
 use std::time::Instant;
 
@@ -123,6 +125,8 @@ fn main() {
             ccount = cpu::reduce_analytic(&out, &face.triangles, &jac, &frame, &robust)
                 .unwrap()
                 .count;
+            // As the tracker does: the next render fills these buffers.
+            cpu::recycle(out);
         });
         let c_fd = fd_sets.as_ref().map(|sets| {
             median_ms(31, || {
@@ -136,6 +140,7 @@ fn main() {
                     renders.push(cpu::render(s, &face.triangles, &shading, &o).unwrap());
                 }
                 cpu::reduce_fd(&renders, &steps, &frame, &robust).unwrap();
+                renders.into_iter().for_each(cpu::recycle);
             })
         });
         let (fd_s, fd_cpu, ratio) = fd_columns(c_fd, c_analytic);

@@ -535,7 +535,9 @@ impl Backend {
                     }
                 }
                 let jacobians = jacobians.compute(Some(&needed));
-                cpu::reduce_analytic(&out, &face.triangles, &jacobians, frame, robust)
+                let n = cpu::reduce_analytic(&out, &face.triangles, &jacobians, frame, robust);
+                cpu::recycle(out);
+                n
             }
         }
     }
@@ -573,7 +575,9 @@ impl Backend {
                 for s in &sets[1..] {
                     renders.push(cpu::render(s, &face.triangles, &shading, &opts)?);
                 }
-                cpu::reduce_fd(&renders, &FD_STEPS, frame, robust)
+                let n = cpu::reduce_fd(&renders, &FD_STEPS, frame, robust);
+                renders.into_iter().for_each(cpu::recycle);
+                n
             }
         }
     }

@@ -14,7 +14,7 @@
 mod raster;
 mod reduce;
 
-pub use raster::{render, sample_bilinear};
+pub use raster::{recycle, render, sample_bilinear};
 pub use reduce::{reduce_analytic, reduce_fd};
 
 use crate::types::{TextureLayer, Viewport, DEFAULT_MARGIN};

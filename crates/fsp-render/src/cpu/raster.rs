@@ -5,6 +5,7 @@ use image::RgbaImage;
 use super::{CpuRenderOptions, Shading};
 use crate::error::{RenderError, Result};
 use rayon::prelude::*;
+use std::sync::Mutex;
 
 use super::threads;
 use crate::types::{RenderOutput, Viewport, MAX_TEXTURES, NO_TRIANGLE};
@@ -26,22 +27,33 @@ pub fn sample_bilinear(img: &RgbaImage, uv: [f32; 2]) -> [f32; 3] {
     let (xf, yf) = (floor(x), floor(y));
     let (fx, fy) = (x - xf, y - yf);
     let raw = img.as_raw();
+    let (i, j) = (xf as i64, yf as i64);
     let texel = |i: i64, j: i64| {
         let k = 4 * (j.clamp(0, h - 1) * w + i.clamp(0, w - 1)) as usize;
         [raw[k] as f64, raw[k + 1] as f64, raw[k + 2] as f64]
     };
-    let (i, j) = (xf as i64, yf as i64);
-    let (a, b, c, d) = (
-        texel(i, j),
-        texel(i + 1, j),
-        texel(i, j + 1),
-        texel(i + 1, j + 1),
-    );
+    let (a, b, c, d) = if i >= 0 && j >= 0 && i + 1 < w && j + 1 < h {
+        // All four texels inside (nearly every sample): no clamping.
+        let k = 4 * (j * w + i) as usize;
+        let k2 = k + 4 * w as usize;
+        let t = |k: usize| [raw[k] as f64, raw[k + 1] as f64, raw[k + 2] as f64];
+        (t(k), t(k + 4), t(k2), t(k2 + 4))
+    } else {
+        (
+            texel(i, j),
+            texel(i + 1, j),
+            texel(i, j + 1),
+            texel(i + 1, j + 1),
+        )
+    };
+    // The horizontal weights with the 1/255 folded in (a division per channel was a fifth of
+    // the rendering's time).
+    let (tx0, tx1) = ((1.0 - fx) * (1.0 / 255.0), fx * (1.0 / 255.0));
     let mut out = [0.0f32; 3];
     for k in 0..3 {
-        let top = a[k] * (1.0 - fx) + b[k] * fx;
-        let bottom = c[k] * (1.0 - fx) + d[k] * fx;
-        out[k] = ((top * (1.0 - fy) + bottom * fy) / 255.0) as f32;
+        let top = a[k] * tx0 + b[k] * tx1;
+        let bottom = c[k] * tx0 + d[k] * tx1;
+        out[k] = (top * (1.0 - fy) + bottom * fy) as f32;
     }
     out
 }
@@ -171,6 +183,55 @@ struct Samples {
     bary: Vec<[f32; 3]>,
 }
 
+/// Sample buffers kept for the next render: allocating and zeroing fresh ones for every render
+/// (the tracker renders ten times a frame) cost more than the drawing at small sizes, mostly
+/// in page faults.
+static POOL: Mutex<Vec<Samples>> = Mutex::new(Vec::new());
+/// Most buffers kept in [`POOL`] (one per raster piece of a render, one per thread).
+const POOL_BUFFERS: usize = 8;
+/// Largest buffer kept in [`POOL`], in samples (24 bytes each): 2^18 is a 512² viewport.
+const POOL_MAX_SAMPLES: usize = 1 << 18;
+
+/// Render outputs handed back by [`recycle`], for [`render`]'s next outputs.
+static OUTPUTS: Mutex<Vec<RenderOutput>> = Mutex::new(Vec::new());
+
+/// Hands a render's buffers back for the next [`render`] to fill, instead of that render
+/// allocating (and the system zeroing) fresh ones: what a loop of renders of about the same
+/// size, like the tracker's, saves by calling it when it is done with each output. Dropping an
+/// output instead is always fine.
+pub fn recycle(out: RenderOutput) {
+    if out.colour.capacity() > POOL_MAX_SAMPLES {
+        return;
+    }
+    let mut pool = OUTPUTS.lock().unwrap_or_else(|e| e.into_inner());
+    if pool.len() < POOL_BUFFERS {
+        pool.push(out);
+    }
+}
+
+/// [`RenderOutput::empty`] of `vp`, in recycled buffers when there are some; without `ids`
+/// the triangle ids and barycentrics are left for the caller to replace.
+fn empty_output(vp: Viewport, ids: bool) -> RenderOutput {
+    let kept = OUTPUTS.lock().unwrap_or_else(|e| e.into_inner()).pop();
+    let Some(mut out) = kept else {
+        return RenderOutput::empty(vp);
+    };
+    let n = vp.area();
+    out.viewport = vp;
+    out.colour.clear();
+    out.colour.resize(n, [0.0; 3]);
+    out.coverage.clear();
+    out.coverage.resize(n, 0.0);
+    if !ids {
+        return out;
+    }
+    out.triangle.clear();
+    out.triangle.resize(n, NO_TRIANGLE);
+    out.bary.clear();
+    out.bary.resize(n, [0.0; 3]);
+    out
+}
+
 impl Samples {
     fn new(n: usize) -> Self {
         Self {
@@ -180,17 +241,55 @@ impl Samples {
         }
     }
 
+    /// Empty samples (as [`Samples::new`], except that the barycentrics of samples without a
+    /// triangle are undefined), in a buffer from [`POOL`] when one is there.
+    fn take(n: usize) -> Self {
+        let kept = POOL.lock().unwrap_or_else(|e| e.into_inner()).pop();
+        let Some(mut s) = kept else {
+            return Self::new(n);
+        };
+        s.depth.clear();
+        s.depth.resize(n, 0.0);
+        s.tri.clear();
+        s.tri.resize(n, NO_TRIANGLE);
+        // Barycentrics are read only where a triangle was drawn: not cleared.
+        s.bary.resize(n, [0.0; 3]);
+        s.bary.truncate(n);
+        s
+    }
+
+    /// Hands the buffers back to [`POOL`] (unless it is full or they are large).
+    fn give_back(self) {
+        if self.depth.len() > POOL_MAX_SAMPLES {
+            return;
+        }
+        let mut pool = POOL.lock().unwrap_or_else(|e| e.into_inner());
+        if pool.len() < POOL_BUFFERS {
+            pool.push(self);
+        }
+    }
+
     /// Takes `later`'s sample wherever it is strictly nearer. With `later` the raster of
     /// triangles after all of `self`'s, this is what drawing them all in order gives (nearest
     /// wins, first drawn on ties), bit for bit.
     fn merge(&mut self, later: &Samples) {
-        for k in 0..self.depth.len() {
-            if later.depth[k] > self.depth[k] {
-                self.depth[k] = later.depth[k];
-                self.tri[k] = later.tri[k];
-                self.bary[k] = later.bary[k];
-            }
-        }
+        const CHUNK: usize = 4096;
+        self.depth
+            .par_chunks_mut(CHUNK)
+            .zip(self.tri.par_chunks_mut(CHUNK))
+            .zip(self.bary.par_chunks_mut(CHUNK))
+            .zip(later.depth.par_chunks(CHUNK))
+            .zip(later.tri.par_chunks(CHUNK))
+            .zip(later.bary.par_chunks(CHUNK))
+            .for_each(|(((((depth, tri), bary), l_depth), l_tri), l_bary)| {
+                for k in 0..depth.len() {
+                    if l_depth[k] > depth[k] {
+                        depth[k] = l_depth[k];
+                        tri[k] = l_tri[k];
+                        bary[k] = l_bary[k];
+                    }
+                }
+            });
     }
 }
 
@@ -205,7 +304,7 @@ fn rasterise(screen: &[ScreenVertex], triangles: &[[u32; 3]], sw: usize, sh: usi
         .min(triangles.len() / MIN_TRIANGLES_PER_PIECE)
         .max(1);
     if pieces == 1 {
-        let mut out = Samples::new(sw * sh);
+        let mut out = Samples::take(sw * sh);
         raster_range(screen, triangles, 0..triangles.len(), sw, sh, &mut out);
         return out;
     }
@@ -214,7 +313,7 @@ fn rasterise(screen: &[ScreenVertex], triangles: &[[u32; 3]], sw: usize, sh: usi
         .into_par_iter()
         .map(|i| {
             let r = i * per..((i + 1) * per).min(triangles.len());
-            let mut out = Samples::new(sw * sh);
+            let mut out = Samples::take(sw * sh);
             raster_range(screen, triangles, r, sw, sh, &mut out);
             out
         })
@@ -223,6 +322,7 @@ fn rasterise(screen: &[ScreenVertex], triangles: &[[u32; 3]], sw: usize, sh: usi
     let mut out = parts.next().expect("at least one piece");
     for p in parts {
         out.merge(&p);
+        p.give_back();
     }
     out
 }
@@ -367,11 +467,35 @@ pub fn render(
             })
         })
         .collect();
-    let samples = rasterise(&screen, triangles, sw, sh);
-    let (sample_tri, sample_bary) = (&samples.tri, &samples.bary);
-    let mut out = RenderOutput::empty(vp);
-    let centre = (s / 2) as usize;
+    let mut samples = rasterise(&screen, triangles, sw, sh);
     let w = vp.width as usize;
+    if s == 1 {
+        // One sample per pixel: the samples' ids and barycentrics are the output's, and the
+        // colour that of the one sample (the mean below, without the arithmetic).
+        let mut out = empty_output(vp, false);
+        std::mem::swap(&mut out.triangle, &mut samples.tri);
+        std::mem::swap(&mut out.bary, &mut samples.bary);
+        samples.give_back();
+        out.colour
+            .par_chunks_mut(w)
+            .zip(out.coverage.par_chunks_mut(w))
+            .zip(out.triangle.par_chunks(w))
+            .zip(out.bary.par_chunks_mut(w))
+            .for_each(|(((colour, coverage), tri), bary)| {
+                for px in 0..w {
+                    if tri[px] == NO_TRIANGLE {
+                        bary[px] = [0.0; 3];
+                    } else {
+                        colour[px] = shade(shading, triangles[tri[px] as usize], bary[px]);
+                        coverage[px] = 1.0;
+                    }
+                }
+            });
+        return Ok(out);
+    }
+    let (sample_tri, sample_bary) = (&samples.tri, &samples.bary);
+    let mut out = empty_output(vp, true);
+    let centre = (s / 2) as usize;
     let s = s as usize;
     // One row of pixels from its s rows of samples; rows in parallel (each row is written by
     // one task, so the result does not depend on the thread count).
@@ -405,9 +529,12 @@ pub fn render(
             }
             let kc = (py * s + centre) * sw + px * s + centre;
             triangle[px] = sample_tri[kc];
-            bary[px] = sample_bary[kc];
+            if sample_tri[kc] != NO_TRIANGLE {
+                bary[px] = sample_bary[kc];
+            }
         }
     });
+    samples.give_back();
     Ok(out)
 }
 
