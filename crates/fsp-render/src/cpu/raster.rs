@@ -73,6 +73,19 @@ fn floor(x: f64) -> f64 {
     }
 }
 
+/// `x.round()` (half away from zero) without a libm call, like [`floor`]: the same value for
+/// every finite `x` below 2^52 in magnitude; NaN or ±∞ pass through.
+#[inline]
+fn round(x: f64) -> f64 {
+    if x.is_nan() || x.abs() >= 4.5e15 {
+        return x.round();
+    }
+    let a = x.abs();
+    let t = a as i64 as f64;
+    let r = if a - t >= 0.5 { t + 1.0 } else { t };
+    r.copysign(x)
+}
+
 /// Edge function of fixed-point positions (exact).
 fn edge(a: [i64; 2], b: [i64; 2], p: [i64; 2]) -> i64 {
     (b[0] - a[0]) * (p[1] - a[1]) - (b[1] - a[1]) * (p[0] - a[0])
@@ -448,7 +461,7 @@ pub fn render(
     // coverage tests (integers in 1/SUBPIXEL samples, exact edge tests) and unsnapped for the
     // barycentrics; None for a vertex that cannot be drawn: z ≤ 0, not finite, or more than
     // MAX_OFFSET samples from the viewport (so that the edge products fit in an i64).
-    let snap = |v: f32, o: u32| ((v as f64 - o as f64) * SUBPIXEL).round() as i64 * s as i64;
+    let snap = |v: f32, o: u32| round((v as f64 - o as f64) * SUBPIXEL) as i64 * s as i64;
     let exact = |v: f32, o: u32| (v as f64 - o as f64) * sf;
     let far = |v: f32, o: u32| {
         let d = exact(v, o).abs();
@@ -568,6 +581,34 @@ mod tests {
             tris.push([3 * t as u32, 3 * t as u32 + 1, 3 * t as u32 + 2]);
         }
         (screen, tris)
+    }
+
+    #[test]
+    fn round_and_floor_match_the_library() {
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        let mut values = vec![
+            0.5,
+            -0.5,
+            1.5,
+            -2.5,
+            0.49999999999999994,
+            -0.0,
+            4.4e15,
+            -4.6e15,
+        ];
+        for _ in 0..100_000 {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            let u = (state >> 11) as f64 / (1u64 << 53) as f64;
+            values.push((u - 0.5) * 2e6);
+            values.push(((u - 0.5) * 4000.0).round() / 2.0); // halves
+        }
+        for v in values {
+            assert_eq!(round(v), v.round(), "round({v})");
+            assert_eq!(floor(v), v.floor(), "floor({v})");
+        }
+        assert!(round(f64::NAN).is_nan() && floor(f64::NAN).is_nan());
     }
 
     #[test]

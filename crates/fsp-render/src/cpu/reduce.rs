@@ -162,15 +162,15 @@ fn simd_available() -> bool {
 /// with them the reduction always takes this path, so its sums are the same bits run to run.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-fn analytic_rows_avx2(args: RowsArgs<'_>) -> Normal {
+fn analytic_rows_avx2(args: RowsArgs<'_>) -> Result<Normal> {
     analytic_rows::<true>(args)
 }
 
-/// The analytic sums of some rows of a render; indices already checked by the caller.
+/// The analytic sums of some rows of a render (the frame's size checked by the caller).
 #[inline(always)]
 fn analytic_rows<const FMA: bool>(
     (out, triangles, jacobians, frame, robust, rows): RowsArgs<'_>,
-) -> Normal {
+) -> Result<Normal> {
     let vp = out.viewport;
     let (w, h) = (vp.width as usize, vp.height as usize);
     let covered = |k: usize| out.triangle[k] != NO_TRIANGLE;
@@ -199,10 +199,14 @@ fn analytic_rows<const FMA: bool>(
             let m = [wt * dot(&gx, &gx), wt * dot(&gx, &gy), wt * dot(&gy, &gy)];
             let q = [-wt * dot(&r, &gx), -wt * dot(&r, &gy)];
             let b = out.bary[k];
-            let tri = triangles[t as usize];
+            let tri = triangles.get(t as usize).ok_or_else(|| {
+                RenderError::invalid("triangle id", format!("< {}", triangles.len()), t)
+            })?;
             let mut dp = [[0.0f64; PADDED]; 2];
             for (i, &v) in tri.iter().enumerate() {
-                let jv = &jacobians[v as usize];
+                let jv = jacobians.get(v as usize).ok_or_else(|| {
+                    RenderError::invalid("jacobians", format!("> {v}"), jacobians.len())
+                })?;
                 let bi = b[i] as f64;
                 for a in 0..2 {
                     for p in 0..NPARAMS {
@@ -213,7 +217,7 @@ fn analytic_rows<const FMA: bool>(
             acc.add::<FMA>(&dp, m, q, robust.rho(e));
         }
     }
-    acc.normal()
+    Ok(acc.normal())
 }
 
 /// Analytic normal equations of one render (see [`Normal`]): per covered pixel,
@@ -227,33 +231,11 @@ pub fn reduce_analytic(
     robust: &RobustParams,
 ) -> Result<Normal> {
     check_frame(out, frame)?;
-    if let Some(&t) = out
-        .triangle
-        .iter()
-        .find(|&&t| t != NO_TRIANGLE && t as usize >= triangles.len())
-    {
-        return Err(RenderError::invalid(
-            "triangle id",
-            format!("< {}", triangles.len()),
-            t,
-        ));
-    }
-    if let Some(&v) = triangles
-        .iter()
-        .flatten()
-        .find(|&&v| v as usize >= jacobians.len())
-    {
-        return Err(RenderError::invalid(
-            "jacobians",
-            format!("> {v}"),
-            jacobians.len(),
-        ));
-    }
     let rows = out.viewport.height as usize;
     let avx2 = simd_available();
     // Rows in blocks of ROWS_PER_BLOCK, each summed on its own (in parallel), then the block
     // sums added in block order: the same bits for any number of threads.
-    let blocks: Vec<Normal> = (0..rows.div_ceil(ROWS_PER_BLOCK))
+    let blocks: Vec<Result<Normal>> = (0..rows.div_ceil(ROWS_PER_BLOCK))
         .into_par_iter()
         .map(|blk| {
             let rows = blk * ROWS_PER_BLOCK..((blk + 1) * ROWS_PER_BLOCK).min(rows);
@@ -270,8 +252,8 @@ pub fn reduce_analytic(
         })
         .collect();
     let mut n = Normal::default();
-    for b in &blocks {
-        n.add(b);
+    for b in blocks {
+        n.add(&b?);
     }
     Ok(n)
 }
@@ -372,16 +354,16 @@ mod tests {
                 rows.clone(),
             )
         };
-        let plain = analytic_rows::<false>(args());
+        let plain = analytic_rows::<false>(args()).unwrap();
         assert_eq!(plain.count as usize, out.covered_count());
         assert!(plain.count > 2000, "{} pixels", plain.count);
-        let fused = analytic_rows::<true>(args());
+        let fused = analytic_rows::<true>(args()).unwrap();
         #[cfg(target_arch = "x86_64")]
         let simd = simd_available().then(|| {
             #[allow(unsafe_code)]
             // SAFETY: the CPU has AVX2 and FMA.
             unsafe {
-                analytic_rows_avx2(args())
+                analytic_rows_avx2(args()).unwrap()
             }
         });
         #[cfg(not(target_arch = "x86_64"))]
@@ -399,6 +381,10 @@ mod tests {
                 assert!(close(other.h[i], plain.h[i], hs), "h[{i}]");
             }
         }
+        // Too few Jacobians for the mesh: an error naming them, not a panic.
+        let e = reduce_analytic(&out, &face.triangles, &jac[..jac.len() / 2], &frame, &robust)
+            .unwrap_err();
+        assert!(e.to_string().contains("jacobians"), "{e}");
         // The whole reduction is the plain one's block sums to rounding, too.
         let whole = reduce_analytic(&out, &face.triangles, &jac, &frame, &robust).unwrap();
         assert_eq!(whole.count, plain.count);
