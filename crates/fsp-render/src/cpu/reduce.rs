@@ -1,5 +1,7 @@
 //! The reference reductions: the same per-pixel maths as reduce_analytic.wgsl / reduce_fd.wgsl,
-//! accumulated in f64.
+//! accumulated in f64. The analytic one forms each pixel's H as dPᵀ M dP (M the 2 × 2 moment of
+//! the colour gradients) and runs an AVX2 + FMA build of its loop where the CPU has those
+//! (chosen at run time; on one machine the sums are the same bits from run to run either way).
 
 use image::RgbaImage;
 use rayon::prelude::*;
