@@ -384,8 +384,14 @@ mod tests {
             }
         }
         // Too few Jacobians for the mesh: an error naming them, not a panic.
-        let e = reduce_analytic(&out, &face.triangles, &jac[..jac.len() / 2], &frame, &robust)
-            .unwrap_err();
+        let e = reduce_analytic(
+            &out,
+            &face.triangles,
+            &jac[..jac.len() / 2],
+            &frame,
+            &robust,
+        )
+        .unwrap_err();
         assert!(e.to_string().contains("jacobians"), "{e}");
         // The whole reduction is the plain one's block sums to rounding, too.
         let whole = reduce_analytic(&out, &face.triangles, &jac, &frame, &robust).unwrap();
