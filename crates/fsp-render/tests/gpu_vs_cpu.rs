@@ -294,3 +294,82 @@ fn invalid_input_is_a_typed_error() {
     let e = r.render(&ctx, &pos, &[1.0], (FRAME, FRAME)).unwrap_err();
     assert!(e.to_string().contains("weights"), "{e}");
 }
+
+/// Back-face culling, GPU and CPU alike: the face (wound to face the camera) plus a copy of it
+/// 5 mm nearer the camera with every triangle's winding reversed. Drawn with both windings, the nearer (back-facing) copy
+/// hides the face; with back faces culled, the face shows, with the same triangle ids on both
+/// renderers.
+#[test]
+fn back_faces_are_culled_alike_on_gpu_and_cpu() {
+    let ctx = gpu();
+    let s = Setup::new();
+    let p = s.scene.pose(WIDTH_PX);
+    let pos = s.scene.face.project(&s.scene.cam, &p);
+    let n = pos.len() as u32;
+    // The synthetic cap's triangles run clockwise on screen: reversed, they face the camera.
+    let tris: Vec<[u32; 3]> = s
+        .scene
+        .face
+        .triangles
+        .iter()
+        .map(|t| [t[0], t[2], t[1]])
+        .collect();
+    let nt = tris.len() as u32;
+    // The face's triangles are now front-facing by the documented rule.
+    let cross = |t: &[u32; 3]| {
+        let [a, b, c] = t.map(|v| pos[v as usize]);
+        (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
+    };
+    let front = tris.iter().filter(|t| cross(t) < 0.0).count();
+    assert!(
+        front as f64 > 0.99 * tris.len() as f64,
+        "{front} of {nt} front-facing"
+    );
+    let mut positions = pos.clone();
+    positions.extend(pos.iter().map(|q| [q[0], q[1], q[2] - 5.0]));
+    let mut triangles = tris.clone();
+    triangles.extend(tris.iter().map(|t| [t[0] + n, t[2] + n, t[1] + n]));
+    let uvs: Vec<[f32; 2]> = s.uvs[0].iter().chain(&s.uvs[0]).copied().collect();
+    let layer = [TextureLayer {
+        image: &s.scene.textures[0],
+        uvs: &uvs,
+    }];
+    let mut r = GpuRenderer::new(&ctx, positions.len(), &triangles, &layer).unwrap();
+    let shading = Shading::Textured {
+        layers: &layer,
+        weights: &[1.0],
+    };
+    for cull in [false, true] {
+        r.set_cull_back_faces(cull);
+        let g = r.render(&ctx, &positions, &[1.0], (FRAME, FRAME)).unwrap();
+        let mut o = CpuRenderOptions::new(FRAME, FRAME);
+        o.cull_back_faces = cull;
+        let c = cpu::render(&positions, &triangles, &shading, &o).unwrap();
+        let covered: Vec<usize> = (0..c.triangle.len())
+            .filter(|&k| c.triangle[k] != NO_TRIANGLE)
+            .collect();
+        assert!(covered.len() > 15_000, "{} px", covered.len());
+        let same = covered
+            .iter()
+            .filter(|&&k| g.triangle[k] == c.triangle[k])
+            .count();
+        let of_face = covered.iter().filter(|&&k| c.triangle[k] < nt).count();
+        println!(
+            "cull {cull}: {} covered px, GPU id = CPU id on {same}, the face's own triangles on {of_face}",
+            covered.len()
+        );
+        assert!(same as f64 >= 0.995 * covered.len() as f64, "cull {cull}");
+        if cull {
+            assert_eq!(
+                of_face,
+                covered.len(),
+                "culled: only the front-facing face shows"
+            );
+        } else {
+            assert!(
+                of_face < covered.len() / 100,
+                "both windings: the nearer copy hides it"
+            );
+        }
+    }
+}

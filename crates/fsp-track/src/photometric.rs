@@ -301,7 +301,15 @@ fn screen(camera: &Camera, pose: &Pose, shape: &[[f32; 3]]) -> Option<Vec<[f32; 
         .collect()
 }
 
-/// The CPU render of `face` at `positions`, its layers blended with `weights`.
+/// Whether the tracker's renders (both backends) skip back-facing triangles. The tracking
+/// mesh's visible surface faces the camera (every covered pixel of a frontal view is a front
+/// face), and about a third of its triangles face away, hidden behind it; drawing them cost
+/// the CPU renderer a third of its rasterising. Where a back face would show (a fold at the
+/// silhouette of a head turned by 0.5 rad or more) the surface behind it shows instead.
+pub const CULL_BACK_FACES: bool = true;
+
+/// The CPU render of `face` at `positions`, its layers blended with `weights` (back faces
+/// culled: [`CULL_BACK_FACES`]).
 pub fn cpu_render(
     face: &TexturedFace,
     positions: &[[f32; 3]],
@@ -313,7 +321,10 @@ pub fn cpu_render(
         layers: &layers,
         weights,
     };
-    let opts = CpuRenderOptions::new(size.0, size.1);
+    let opts = CpuRenderOptions {
+        cull_back_faces: CULL_BACK_FACES,
+        ..CpuRenderOptions::new(size.0, size.1)
+    };
     cpu::render(positions, &face.triangles, &shading, &opts)
 }
 
@@ -426,7 +437,9 @@ impl PrimedRender {
 impl Backend {
     /// A GPU backend for `face` on `ctx`.
     pub fn gpu(ctx: GpuContext, face: &TexturedFace) -> Result<Backend, RenderError> {
-        let renderer = GpuRenderer::new(&ctx, face.mean.len(), &face.triangles, &face.layers())?;
+        let mut renderer =
+            GpuRenderer::new(&ctx, face.mean.len(), &face.triangles, &face.layers())?;
+        renderer.set_cull_back_faces(CULL_BACK_FACES);
         Ok(Backend::Gpu {
             ctx: Box::new(ctx),
             renderer: Box::new(renderer),
@@ -459,6 +472,7 @@ impl Backend {
         } = self
         {
             **renderer = GpuRenderer::new(ctx, face.mean.len(), &face.triangles, &face.layers())?;
+            renderer.set_cull_back_faces(CULL_BACK_FACES);
             *frame_size = None;
         }
         Ok(())
@@ -563,6 +577,7 @@ impl Backend {
                 };
                 let size = frame.dimensions();
                 let mut opts = CpuRenderOptions::new(size.0, size.1);
+                opts.cull_back_faces = CULL_BACK_FACES;
                 let base = match PrimedRender::take_if(primed, &sets[0], weights, size) {
                     Some(out) => out,
                     None => cpu::render(&sets[0], &face.triangles, &shading, &opts)?,

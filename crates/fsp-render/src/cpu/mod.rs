@@ -87,16 +87,23 @@ pub struct CpuRenderOptions {
     /// mean over covered samples, coverage the covered fraction, and triangle / barycentrics
     /// those of sample (s/2, s/2) (the pixel centre when s is odd).
     pub supersample: u32,
+    /// Skip back-facing triangles: those whose vertices run clockwise on screen as the viewer
+    /// sees it, i.e. with (p₁ − p₀) × (p₂ − p₀) > 0 in pixel coordinates (x right, y down).
+    /// [`crate::GpuRenderer::set_cull_back_faces`] culls the same ones. Off by default (both
+    /// windings drawn, nearest wins).
+    pub cull_back_faces: bool,
 }
 
 impl CpuRenderOptions {
-    /// Defaults for a frame: bounding-box viewport, [`DEFAULT_MARGIN`], no supersampling.
+    /// Defaults for a frame: bounding-box viewport, [`DEFAULT_MARGIN`], no supersampling, both
+    /// windings drawn.
     pub fn new(frame_width: u32, frame_height: u32) -> Self {
         Self {
             frame_size: (frame_width, frame_height),
             viewport: None,
             margin: DEFAULT_MARGIN,
             supersample: 1,
+            cull_back_faces: false,
         }
     }
 }

@@ -312,13 +312,27 @@ const MIN_TRIANGLES_PER_PIECE: usize = 2048;
 /// Draws `triangles` into a `sw` × `sh` sample grid: in one contiguous piece of triangles per
 /// thread, each into its own buffers, merged in order ([`Samples::merge`]). That is exactly
 /// what drawing them all in order gives, so the result does not depend on the thread count.
-fn rasterise(screen: &[ScreenVertex], triangles: &[[u32; 3]], sw: usize, sh: usize) -> Samples {
+fn rasterise(
+    screen: &[ScreenVertex],
+    triangles: &[[u32; 3]],
+    sw: usize,
+    sh: usize,
+    cull: bool,
+) -> Samples {
     let pieces = threads()
         .min(triangles.len() / MIN_TRIANGLES_PER_PIECE)
         .max(1);
     if pieces == 1 {
         let mut out = Samples::take(sw * sh);
-        raster_range(screen, triangles, 0..triangles.len(), sw, sh, &mut out);
+        raster_range(
+            screen,
+            triangles,
+            0..triangles.len(),
+            sw,
+            sh,
+            cull,
+            &mut out,
+        );
         return out;
     }
     let per = triangles.len().div_ceil(pieces);
@@ -327,7 +341,7 @@ fn rasterise(screen: &[ScreenVertex], triangles: &[[u32; 3]], sw: usize, sh: usi
         .map(|i| {
             let r = i * per..((i + 1) * per).min(triangles.len());
             let mut out = Samples::take(sw * sh);
-            raster_range(screen, triangles, r, sw, sh, &mut out);
+            raster_range(screen, triangles, r, sw, sh, cull, &mut out);
             out
         })
         .collect();
@@ -346,6 +360,7 @@ fn raster_range(
     range: std::ops::Range<usize>,
     sw: usize,
     sh: usize,
+    cull: bool,
     out: &mut Samples,
 ) {
     // Sample (sx, sy) has its centre at (sx·S + S/2, sy·S + S/2) in the snapped vertices'
@@ -380,7 +395,8 @@ fn raster_range(
             continue; // between sample centres (most triangles of a dense mesh at small sizes)
         }
         let area = edge(v[0], v[1], v[2]);
-        if area == 0 {
+        // area > 0: clockwise on screen, a back face (see CpuRenderOptions::cull_back_faces).
+        if area == 0 || (cull && area > 0) {
             continue;
         }
         let mut u: [[f64; 2]; 3] = [a.1, b.1, c.1];
@@ -438,7 +454,8 @@ fn raster_range(
 }
 
 /// Rasterise the mesh (`positions` = `[x_px, y_px, z_cam]` per vertex, see [`crate::types`]) with
-/// `shading`. Triangles with a vertex at z ≤ 0 are skipped; both windings are drawn.
+/// `shading`. Triangles with a vertex at z ≤ 0 are skipped; both windings are drawn unless
+/// `opts.cull_back_faces`.
 pub fn render(
     positions: &[[f32; 3]],
     triangles: &[[u32; 3]],
@@ -480,7 +497,7 @@ pub fn render(
             })
         })
         .collect();
-    let mut samples = rasterise(&screen, triangles, sw, sh);
+    let mut samples = rasterise(&screen, triangles, sw, sh, opts.cull_back_faces);
     let w = vp.width as usize;
     if s == 1 {
         // One sample per pixel: the samples' ids and barycentrics are the output's, and the
@@ -616,7 +633,7 @@ mod tests {
         let n = 48;
         let (screen, tris) = soup(n, 3000);
         let mut whole = Samples::new(n * n);
-        raster_range(&screen, &tris, 0..tris.len(), n, n, &mut whole);
+        raster_range(&screen, &tris, 0..tris.len(), n, n, false, &mut whole);
         let covered = whole.tri.iter().filter(|&&t| t != NO_TRIANGLE).count();
         assert!(covered > n * n / 2, "the soup covers {covered} samples");
         for cuts in [vec![1000], vec![7, 1500, 2999], vec![1, 2, 3, 2000]] {
@@ -624,10 +641,18 @@ mod tests {
             bounds.extend(&cuts);
             bounds.push(tris.len());
             let mut merged = Samples::new(n * n);
-            raster_range(&screen, &tris, bounds[0]..bounds[1], n, n, &mut merged);
+            raster_range(
+                &screen,
+                &tris,
+                bounds[0]..bounds[1],
+                n,
+                n,
+                false,
+                &mut merged,
+            );
             for w in bounds[1..].windows(2) {
                 let mut part = Samples::new(n * n);
-                raster_range(&screen, &tris, w[0]..w[1], n, n, &mut part);
+                raster_range(&screen, &tris, w[0]..w[1], n, n, false, &mut part);
                 merged.merge(&part);
             }
             assert_eq!(merged.tri, whole.tri, "cuts {cuts:?}");
@@ -646,7 +671,7 @@ mod tests {
         let mut checked = 0;
         for (t, tri) in tris.iter().enumerate() {
             let mut one = Samples::new(n * n);
-            raster_range(&screen, &tris, t..t + 1, n, n, &mut one);
+            raster_range(&screen, &tris, t..t + 1, n, n, false, &mut one);
             let mut v = tri.map(|i| f(screen[i as usize].unwrap().0));
             let area = edge_f(v[0], v[1], v[2]);
             if area < 0.0 {

@@ -71,6 +71,7 @@ pub struct GpuRenderer {
     frame: Option<Frame>,
     targets: Option<Targets>,
     reduce_bgs: Option<(wgpu::BindGroup, wgpu::BindGroup)>,
+    cull_back_faces: bool,
 }
 
 /// f32 → IEEE half bits, round to nearest, for values in [0, 1] (texels are byte / 255 ≥ 1/255,
@@ -330,7 +331,14 @@ impl GpuRenderer {
             frame: None,
             targets: None,
             reduce_bgs: None,
+            cull_back_faces: false,
         })
+    }
+
+    /// Skip back-facing triangles in every later render (off after [`GpuRenderer::new`]): the
+    /// same triangles as [`crate::cpu::CpuRenderOptions::cull_back_faces`] skips.
+    pub fn set_cull_back_faces(&mut self, on: bool) {
+        self.cull_back_faces = on;
     }
 
     /// Number of vertices the mesh was made with.

@@ -91,6 +91,9 @@ const D2: wgpu::TextureViewDimension = wgpu::TextureViewDimension::D2;
 pub(crate) struct Pipelines {
     pub render_bgl: wgpu::BindGroupLayout,
     pub render: wgpu::RenderPipeline,
+    /// `render` with back faces culled (counter-clockwise in NDC, y up, is the front: the
+    /// CPU renderer's (p₁ − p₀) × (p₂ − p₀) < 0 in pixels, y down).
+    pub render_culled: wgpu::RenderPipeline,
     pub resolve_bgl: wgpu::BindGroupLayout,
     pub resolve: wgpu::ComputePipeline,
     pub analytic_bgl: wgpu::BindGroupLayout,
@@ -208,39 +211,46 @@ impl Pipelines {
             bind_group_layouts: &[Some(&render_bgl)],
             immediate_size: 0,
         });
-        let render = scoped(device, "render pipeline", true, || {
-            device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-                label: Some("render"),
-                layout: Some(&render_pl),
-                vertex: wgpu::VertexState {
-                    module: &render_module,
-                    entry_point: Some(vs),
-                    compilation_options: Default::default(),
-                    buffers: &[],
-                },
-                primitive: wgpu::PrimitiveState {
-                    topology: wgpu::PrimitiveTopology::TriangleList,
-                    cull_mode: None,
-                    ..Default::default()
-                },
-                depth_stencil: Some(wgpu::DepthStencilState {
-                    format: DEPTH_FORMAT,
-                    depth_write_enabled: Some(true),
-                    depth_compare: Some(wgpu::CompareFunction::Less),
-                    stencil: Default::default(),
-                    bias: Default::default(),
-                }),
-                multisample: Default::default(),
-                fragment: Some(wgpu::FragmentState {
-                    module: &render_module,
-                    entry_point: Some(fs),
-                    compilation_options: Default::default(),
-                    targets: &[Some(ID_FORMAT.into())],
-                }),
-                multiview_mask: None,
-                cache: None,
+        // Two id pipelines: both windings drawn, and back faces culled
+        // (GpuRenderer::set_cull_back_faces).
+        let render_pipeline = |cull_mode: Option<wgpu::Face>| {
+            scoped(device, "render pipeline", true, || {
+                device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+                    label: Some("render"),
+                    layout: Some(&render_pl),
+                    vertex: wgpu::VertexState {
+                        module: &render_module,
+                        entry_point: Some(vs),
+                        compilation_options: Default::default(),
+                        buffers: &[],
+                    },
+                    primitive: wgpu::PrimitiveState {
+                        topology: wgpu::PrimitiveTopology::TriangleList,
+                        cull_mode,
+                        front_face: wgpu::FrontFace::Ccw,
+                        ..Default::default()
+                    },
+                    depth_stencil: Some(wgpu::DepthStencilState {
+                        format: DEPTH_FORMAT,
+                        depth_write_enabled: Some(true),
+                        depth_compare: Some(wgpu::CompareFunction::Less),
+                        stencil: Default::default(),
+                        bias: Default::default(),
+                    }),
+                    multisample: Default::default(),
+                    fragment: Some(wgpu::FragmentState {
+                        module: &render_module,
+                        entry_point: Some(fs),
+                        compilation_options: Default::default(),
+                        targets: &[Some(ID_FORMAT.into())],
+                    }),
+                    multiview_mask: None,
+                    cache: None,
+                })
             })
-        })?;
+        };
+        let render = render_pipeline(None)?;
+        let render_culled = render_pipeline(Some(wgpu::Face::Back))?;
 
         let resolve_bgl = bgl("resolve", &resolve_entries);
         let resolve_module = compile("resolve.wgsl", sources::RESOLVE.to_string())?;
@@ -274,6 +284,7 @@ impl Pipelines {
         Ok(Self {
             render_bgl,
             render,
+            render_culled,
             resolve_bgl,
             resolve,
             analytic_bgl,

@@ -111,7 +111,11 @@ impl GpuRenderer {
         });
         pass.set_viewport(0.0, 0.0, vp.width as f32, vp.height as f32, 0.0, 1.0);
         pass.set_scissor_rect(0, 0, vp.width, vp.height);
-        pass.set_pipeline(&self.pipelines.render);
+        pass.set_pipeline(if self.cull_back_faces {
+            &self.pipelines.render_culled
+        } else {
+            &self.pipelines.render
+        });
         pass.set_bind_group(0, &self.render_bg, &[]);
         pass.draw(0..3 * self.num_triangles as u32, instance..instance + 1);
     }
