@@ -82,7 +82,8 @@ fn round(x: f64) -> f64 {
     }
     let a = x.abs();
     let t = a as i64 as f64;
-    let r = if a - t >= 0.5 { t + 1.0 } else { t };
+    // Branch-free: the fraction's test is a coin toss for snapped vertex coordinates.
+    let r = t + f64::from(u8::from(a - t >= 0.5));
     r.copysign(x)
 }
 
