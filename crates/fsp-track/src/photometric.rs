@@ -245,17 +245,22 @@ impl TexturedFace {
 
     /// `X(a) = μ_new + Φ₄ a`.
     pub fn shape(&self, a: &[f64]) -> Vec<[f32; 3]> {
-        // On one thread: see the note above `screen`.
-        let mut x = self.mean.clone();
-        for (k, &ak) in a.iter().enumerate().take(N_FSP) {
-            let ak = ak as f32;
-            for (xv, d) in x.iter_mut().zip(&self.modes[k]) {
-                for c in 0..3 {
-                    xv[c] += ak * d[c];
+        // On one thread: see the note above `screen`. One pass over the vertices, adding the
+        // modes in order (the same sums as adding each mode over all vertices in turn).
+        let ak: [f32; N_FSP] = std::array::from_fn(|k| a.get(k).map_or(0.0, |&v| v as f32));
+        let n = a.len().min(N_FSP);
+        let [m0, m1, m2, m3] = &self.modes;
+        (0..self.mean.len())
+            .map(|v| {
+                let mut x = self.mean[v];
+                for (k, m) in [m0, m1, m2, m3].into_iter().enumerate().take(n) {
+                    for c in 0..3 {
+                        x[c] += ak[k] * m[v][c];
+                    }
                 }
-            }
-        }
-        x
+                x
+            })
+            .collect()
     }
 
     /// Screen positions `[x_px, y_px, z_cam]` of every vertex at `p`, or `None` when a parameter
