@@ -247,15 +247,13 @@ impl TexturedFace {
     pub fn shape(&self, a: &[f64]) -> Vec<[f32; 3]> {
         // On one thread: see the note above `screen`. One pass over the vertices, adding the
         // modes in order (the same sums as adding each mode over all vertices in turn).
-        let ak: [f32; N_FSP] = std::array::from_fn(|k| a.get(k).map_or(0.0, |&v| v as f32));
-        let n = a.len().min(N_FSP);
-        let [m0, m1, m2, m3] = &self.modes;
         (0..self.mean.len())
             .map(|v| {
                 let mut x = self.mean[v];
-                for (k, m) in [m0, m1, m2, m3].into_iter().enumerate().take(n) {
+                for (&ak, m) in a.iter().zip(&self.modes) {
+                    let ak = ak as f32;
                     for c in 0..3 {
-                        x[c] += ak[k] * m[v][c];
+                        x[c] += ak * m[v][c];
                     }
                 }
                 x
@@ -308,9 +306,10 @@ fn screen(camera: &Camera, pose: &Pose, shape: &[[f32; 3]]) -> Option<Vec<[f32; 
 
 /// Whether the tracker's renders (both backends) skip back-facing triangles. The tracking
 /// mesh's visible surface faces the camera (every covered pixel of a frontal view is a front
-/// face), and about a third of its triangles face away, hidden behind it; drawing them cost
-/// the CPU renderer a third of its rasterising. Where a back face would show (a fold at the
-/// silhouette of a head turned by 0.5 rad or more) the surface behind it shows instead.
+/// face), and about a third of its triangles face away, hidden behind it; skipping them took
+/// about 16 % off the single-thread CPU time of synthetic tracking at 360×288. Where a back
+/// face would show (a fold at the silhouette of a head turned by 0.5 rad or more) the surface
+/// behind it shows instead.
 pub const CULL_BACK_FACES: bool = true;
 
 /// The CPU render of `face` at `positions`, its layers blended with `weights` (back faces
@@ -435,7 +434,11 @@ impl PrimedRender {
         size: (u32, u32),
     ) -> Option<RenderOutput> {
         let p = slot.take()?;
-        (p.positions == positions && p.weights == weights && p.size == size).then_some(p.out)
+        if p.positions == positions && p.weights == weights && p.size == size {
+            return Some(p.out);
+        }
+        cpu::recycle(p.out);
+        None
     }
 }
 
@@ -511,13 +514,16 @@ impl Backend {
         size: (u32, u32),
         out: RenderOutput,
     ) {
-        if let Backend::Cpu { primed, .. } = self {
-            *primed = Some(Box::new(PrimedRender {
-                positions,
-                weights,
-                size,
-                out,
-            }));
+        match self {
+            Backend::Cpu { primed, .. } => {
+                *primed = Some(Box::new(PrimedRender {
+                    positions,
+                    weights,
+                    size,
+                    out,
+                }))
+            }
+            Backend::Gpu { .. } => cpu::recycle(out),
         }
     }
 

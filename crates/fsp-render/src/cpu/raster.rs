@@ -214,35 +214,47 @@ static OUTPUTS: Mutex<Vec<RenderOutput>> = Mutex::new(Vec::new());
 /// size, like the tracker's, saves by calling it when it is done with each output. Dropping an
 /// output instead is always fine.
 pub fn recycle(out: RenderOutput) {
-    if out.colour.capacity() > POOL_MAX_SAMPLES {
+    let n = out.colour.len();
+    keep(&OUTPUTS, out, n);
+}
+
+/// A buffer set kept in `pool`, if there is one.
+fn kept<T>(pool: &Mutex<Vec<T>>) -> Option<T> {
+    pool.lock().unwrap_or_else(|e| e.into_inner()).pop()
+}
+
+/// Keeps `item` (buffers of `samples` entries) in `pool` for a later render, unless the pool is
+/// full or the buffers are large.
+fn keep<T>(pool: &Mutex<Vec<T>>, item: T, samples: usize) {
+    if samples > POOL_MAX_SAMPLES {
         return;
     }
-    let mut pool = OUTPUTS.lock().unwrap_or_else(|e| e.into_inner());
+    let mut pool = pool.lock().unwrap_or_else(|e| e.into_inner());
     if pool.len() < POOL_BUFFERS {
-        pool.push(out);
+        pool.push(item);
     }
+}
+
+/// `v` as `n` copies of `value`, in its own allocation.
+fn refill<T: Clone>(v: &mut Vec<T>, n: usize, value: T) {
+    v.clear();
+    v.resize(n, value);
 }
 
 /// [`RenderOutput::empty`] of `vp`, in recycled buffers when there are some; without `ids`
 /// the triangle ids and barycentrics are left for the caller to replace.
 fn empty_output(vp: Viewport, ids: bool) -> RenderOutput {
-    let kept = OUTPUTS.lock().unwrap_or_else(|e| e.into_inner()).pop();
-    let Some(mut out) = kept else {
+    let Some(mut out) = kept(&OUTPUTS) else {
         return RenderOutput::empty(vp);
     };
     let n = vp.area();
     out.viewport = vp;
-    out.colour.clear();
-    out.colour.resize(n, [0.0; 3]);
-    out.coverage.clear();
-    out.coverage.resize(n, 0.0);
-    if !ids {
-        return out;
+    refill(&mut out.colour, n, [0.0; 3]);
+    refill(&mut out.coverage, n, 0.0);
+    if ids {
+        refill(&mut out.triangle, n, NO_TRIANGLE);
+        refill(&mut out.bary, n, [0.0; 3]);
     }
-    out.triangle.clear();
-    out.triangle.resize(n, NO_TRIANGLE);
-    out.bary.clear();
-    out.bary.resize(n, [0.0; 3]);
     out
 }
 
@@ -258,29 +270,20 @@ impl Samples {
     /// Empty samples (as [`Samples::new`], except that the barycentrics of samples without a
     /// triangle are undefined), in a buffer from [`POOL`] when one is there.
     fn take(n: usize) -> Self {
-        let kept = POOL.lock().unwrap_or_else(|e| e.into_inner()).pop();
-        let Some(mut s) = kept else {
+        let Some(mut s) = kept(&POOL) else {
             return Self::new(n);
         };
-        s.depth.clear();
-        s.depth.resize(n, 0.0);
-        s.tri.clear();
-        s.tri.resize(n, NO_TRIANGLE);
+        refill(&mut s.depth, n, 0.0);
+        refill(&mut s.tri, n, NO_TRIANGLE);
         // Barycentrics are read only where a triangle was drawn: not cleared.
         s.bary.resize(n, [0.0; 3]);
-        s.bary.truncate(n);
         s
     }
 
     /// Hands the buffers back to [`POOL`] (unless it is full or they are large).
     fn give_back(self) {
-        if self.depth.len() > POOL_MAX_SAMPLES {
-            return;
-        }
-        let mut pool = POOL.lock().unwrap_or_else(|e| e.into_inner());
-        if pool.len() < POOL_BUFFERS {
-            pool.push(self);
-        }
+        let n = self.depth.len();
+        keep(&POOL, self, n);
     }
 
     /// Takes `later`'s sample wherever it is strictly nearer. With `later` the raster of

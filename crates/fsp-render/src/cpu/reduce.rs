@@ -176,7 +176,6 @@ fn analytic_rows<const FMA: bool>(
     let vp = out.viewport;
     let (w, h) = (vp.width as usize, vp.height as usize);
     let covered = |k: usize| out.triangle[k] != NO_TRIANGLE;
-    let (fw, raw) = (frame.width() as usize, frame.as_raw());
     let mut acc = Block::new();
     for y in rows {
         for x in 0..w {
@@ -193,8 +192,8 @@ fn analytic_rows<const FMA: bool>(
             let down = nb(y + 1 < h && covered(k + w), k + w);
             let gx = diff(c, left, right);
             let gy = diff(c, up, down);
-            let fk = 4 * ((vp.y0 as usize + y) * fw + vp.x0 as usize + x);
-            let r: [f64; 3] = std::array::from_fn(|ch| c[ch] as f64 - raw[fk + ch] as f64 / 255.0);
+            let f = frame_colour(frame, vp.x0 + x as u32, vp.y0 + y as u32);
+            let r: [f64; 3] = std::array::from_fn(|ch| c[ch] as f64 - f[ch]);
             let e = r[0] * r[0] + r[1] * r[1] + r[2] * r[2];
             let wt = robust.weight(e);
             let dot = |a: &[f64; 3], b: &[f64; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
