@@ -421,9 +421,10 @@ fn raster_range(
         // λ_i/z_i = e_i(q) · c_i with c_i = 1 / (area · z_i).
         let area_exact = edge_f(u[0], u[1], u[2]);
         let cz = z.map(|zi| 1.0 / (area_exact * zi));
-        for sy in y0..=y1 {
+        // Exclusive ranges: an inclusive one costs an extra exhaustion test per step.
+        for sy in y0..y1 + 1 {
             let qy = sy * sub + half;
-            for sx in x0..=x1 {
+            for sx in x0..x1 + 1 {
                 let q = [sx * sub + half, qy];
                 let w = [
                     edge(v[1], v[2], q),
