@@ -30,6 +30,7 @@ use fsp_render::{
 };
 use image::{Rgba, RgbaImage};
 use nalgebra::{DMatrix, DVector};
+use rayon::prelude::*;
 
 use crate::lm::{Normal, Problem};
 
@@ -245,9 +246,11 @@ impl TexturedFace {
 
     /// `X(a) = μ_new + Φ₄ a`.
     pub fn shape(&self, a: &[f64]) -> Vec<[f32; 3]> {
-        // On one thread: see the note above `screen`. One pass over the vertices, adding the
-        // modes in order (the same sums as adding each mode over all vertices in turn).
+        // One pass over the vertices, adding the modes in order (the same sums as adding each
+        // mode over all vertices in turn); in chunks: see the note above `screen`.
         (0..self.mean.len())
+            .into_par_iter()
+            .with_min_len(VERTEX_CHUNK)
             .map(|v| {
                 let mut x = self.mean[v];
                 for (&ak, m) in a.iter().zip(&self.modes) {
@@ -281,16 +284,20 @@ impl TexturedFace {
     }
 }
 
-// The per-vertex work of an evaluation (shape, projection, Jacobians) runs on one thread: for
-// these ~8,000 vertices, waking rayon's workers cost more than splitting saved (measured per
-// evaluation on the 2-core machine, synthetic tracking at 360×288: shape + projection 0.26 →
-// 0.16 ms, the Jacobians of the vertices seen 0.30 → 0.19 ms). The rendering and the
-// reductions, with far more work per call, stay parallel.
+/// Vertices per parallel task of an evaluation's per-vertex work (shape, projection,
+/// Jacobians). Called from outside rayon's pool, those loops cost more to hand to the workers
+/// than they saved and ran on one thread; within [`crate::tracker::Tracker::step`], which runs
+/// on a worker, a fork is cheap: in chunks of 2048 the synthetic sequence at 360×288 took
+/// 11.7–12.8 ms a frame against 12.5–13.2 ms for the loops on one thread (six alternating runs,
+/// 2 cores).
+pub const VERTEX_CHUNK: usize = 2048;
+
 fn screen(camera: &Camera, pose: &Pose, shape: &[[f32; 3]]) -> Option<Vec<[f32; 3]>> {
     let r = pose.rotation_matrix();
     let t = pose.translation;
     shape
-        .iter()
+        .par_iter()
+        .with_min_len(VERTEX_CHUNK)
         .map(|x| {
             let x = x.map(f64::from);
             let y: [f64; 3] =
@@ -346,17 +353,22 @@ impl JacobianInputs<'_> {
     /// The per-vertex Jacobians; with `needed`, only those of the vertices marked (the others
     /// are left zero: a CPU reduction reads only the vertices of the triangles it sees).
     pub fn compute(&self, needed: Option<&[bool]>) -> Vec<VertexJacobian> {
-        // On one thread: see the note above `screen`.
+        // In chunks of vertices: see the note above `screen`.
         let mut jac = vec![[[0.0f32; N_PARAMS]; 2]; self.shape.len()];
-        let m = |k: usize| self.modes[k].as_slice();
-        projection_jacobians(
-            self.camera,
-            self.pose,
-            self.shape,
-            [m(0), m(1), m(2), m(3)],
-            needed,
-            &mut jac,
-        );
+        jac.par_chunks_mut(VERTEX_CHUNK)
+            .enumerate()
+            .for_each(|(c, out)| {
+                let r = c * VERTEX_CHUNK..c * VERTEX_CHUNK + out.len();
+                let m = |k: usize| &self.modes[k][r.clone()];
+                projection_jacobians(
+                    self.camera,
+                    self.pose,
+                    &self.shape[r.clone()],
+                    [m(0), m(1), m(2), m(3)],
+                    needed.map(|n| &n[r.clone()]),
+                    out,
+                );
+            });
         jac
     }
 }
