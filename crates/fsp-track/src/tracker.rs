@@ -278,8 +278,9 @@ fn camera_normals(face: &TexturedFace, p: &[f64]) -> Vec<[f32; 3]> {
     let pose = pose_of(p);
     let r = pose.rotation_matrix();
     let t = pose.translation;
-    // On one thread, as the photometric problem's per-vertex work (photometric.rs, above
-    // `screen`).
+    // On one thread: splitting this and `vertex_normals` across the cores (as the photometric
+    // problem's per-vertex work is) changed the frame time by less than the machine's noise
+    // (11.3–12.6 against 11.6–13.7 ms, six alternating runs), so it is not done.
     let cam: Vec<[f32; 3]> = x
         .iter()
         .map(|v| {
