@@ -1,11 +1,12 @@
 //! Where the tracker's error on synthetic speech comes from: with the appearance the model can
 //! render (no Lambert shading in the generator, so the face's shading does not change with its
-//! shape, pose or light; no light drift; the head still; motion inside the 4-mode subspace) and
+//! shape, pose or the light's direction; the lighting change is then a global one, the light's
+//! intensity drifting by up to ±18 %; the head still; motion inside the 4-mode subspace) and
 //! no FSP prior, tracking a landmark-adapted subject recovers the truth closely for three
 //! identities, with the analytic Jacobian and with finite differences. The generator is
 //! otherwise as always (ICT's full mesh, the photo texture, the CPU reference renderer
-//! supersampled 3×, noise 2/255), so this measures the optimiser and
-//! the adaptation, and fails when either regresses; the full sequences (shading, light drift,
+//! supersampled 3×, noise 2/255), so this measures the optimiser, the gain compensation and
+//! the adaptation, and fails when any regresses; the full sequences (shading, light drift,
 //! head motion, smile) are measured by `cargo bench -p fsp-track --bench tracking` and the
 //! `synth_eval` example.
 mod common;
@@ -30,7 +31,7 @@ fn tracking_recovers_the_truth_when_the_appearance_matches_in_both_jacobian_mode
             seed: identity as u64 + 1,
             head: Some(head(&ict, identity)),
             lambert: false,
-            lighting_change: false,
+            lighting_change: true,
             head_motion: 0.0,
             in_subspace: true,
             ..SynthOptions::default()
