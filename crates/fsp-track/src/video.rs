@@ -128,8 +128,16 @@ impl FrameRange {
 
 #[derive(Debug, Clone)]
 enum Kind {
-    /// A video file; `start_time` of the file and of its video stream (s).
-    File { file_start: f64, stream_start: f64 },
+    /// A video file; `start_time` of the file and of its video stream (s), and whether the
+    /// installed ffmpeg's `showinfo` filter takes `checksum=0` (libavfilter 8, FFmpeg 5, or
+    /// later): the frame times are all the decoder reads of its log, and the checksums it
+    /// otherwise computes of every frame cost ffmpeg a fifth of its decoding time on a
+    /// 1080×1920 HEVC clip (2.30 against 2.85–2.91 s for latentsync's 250 frames).
+    File {
+        file_start: f64,
+        stream_start: f64,
+        showinfo_no_checksum: bool,
+    },
     /// Numbered images sorted by their number.
     Images(Vec<PathBuf>),
 }
@@ -301,7 +309,8 @@ fn parse_rate(s: Option<&str>) -> Option<f64> {
 
 fn probe(path: PathBuf) -> Result<VideoSource> {
     let out = Command::new("ffprobe")
-        .args(["-v", "error", "-select_streams", "v:0", "-show_entries"])
+        .args(["-v", "error", "-show_library_versions", "-select_streams", "v:0"])
+        .arg("-show_entries")
         .arg("stream=width,height,r_frame_rate,avg_frame_rate,nb_frames,duration,start_time:format=duration,start_time")
         .args(["-of", "json"])
         .arg(&path)
@@ -350,12 +359,24 @@ fn probe(path: PathBuf) -> Result<VideoSource> {
     let kind = Kind::File {
         file_start,
         stream_start,
+        showinfo_no_checksum: showinfo_takes_checksum_option(&json),
     };
     Ok(VideoSource {
         path,
         info,
         kind,
         remembered: Arc::default(),
+    })
+}
+
+/// Whether ffprobe's `-show_library_versions` output names libavfilter 8 or later (FFmpeg 5+),
+/// whose `showinfo` takes `checksum=0`; false when it names none.
+fn showinfo_takes_checksum_option(probe: &serde_json::Value) -> bool {
+    probe["library_versions"].as_array().is_some_and(|libs| {
+        libs.iter()
+            .find(|l| l["name"] == "libavfilter")
+            .and_then(|l| l["major"].as_u64())
+            .is_some_and(|major| major >= 8)
     })
 }
 
@@ -465,4 +486,27 @@ fn read_image(source: &VideoSource, path: &Path, index: usize) -> Result<Frame> 
         time_s,
         image,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::showinfo_takes_checksum_option;
+    use serde_json::json;
+
+    #[test]
+    fn showinfo_checksum_option_needs_libavfilter_8() {
+        let libs = |major: u64| {
+            json!({"library_versions": [
+                {"name": "libavutil", "major": 57},
+                {"name": "libavfilter", "major": major},
+            ]})
+        };
+        assert!(showinfo_takes_checksum_option(&libs(8)));
+        assert!(showinfo_takes_checksum_option(&libs(10)));
+        assert!(!showinfo_takes_checksum_option(&libs(7)));
+        assert!(!showinfo_takes_checksum_option(&json!({"streams": []})));
+        assert!(!showinfo_takes_checksum_option(
+            &json!({"library_versions": [{"name": "libavutil", "major": 60}]})
+        ));
+    }
 }

@@ -47,8 +47,18 @@ impl FfmpegReader {
     }
 
     fn spawn_with(source: &VideoSource, range: FrameRange, seek: Option<f64>) -> Result<Self> {
-        let Kind::File { stream_start, .. } = source.kind else {
+        let Kind::File {
+            stream_start,
+            showinfo_no_checksum,
+            ..
+        } = source.kind
+        else {
             unreachable!("ffmpeg reads video files")
+        };
+        let showinfo = if showinfo_no_checksum {
+            "showinfo=checksum=0"
+        } else {
+            "showinfo"
         };
         let mut cmd = Command::new("ffmpeg");
         cmd.args([
@@ -63,10 +73,10 @@ impl FfmpegReader {
             Some(t) => {
                 cmd.args(["-ss", &format!("{t:.6}")]);
                 let t0 = stream_start + (range.start as f64 - 0.5) / source.info.fps;
-                format!("select=gte(t\\,{t0:.6}),showinfo")
+                format!("select=gte(t\\,{t0:.6}),{showinfo}")
             }
-            None if range.start > 0 => format!("select=gte(n\\,{}),showinfo", range.start),
-            None => "showinfo".to_string(),
+            None if range.start > 0 => format!("select=gte(n\\,{}),{showinfo}", range.start),
+            None => showinfo.to_string(),
         };
         cmd.arg("-i").arg(&source.path);
         cmd.args(["-map", "0:v:0", "-an", "-sn", "-dn", "-vf", &filter]);
