@@ -247,7 +247,7 @@ impl TexturedFace {
     /// `X(a) = μ_new + Φ₄ a`.
     pub fn shape(&self, a: &[f64]) -> Vec<[f32; 3]> {
         // One pass over the vertices, adding the modes in order (the same sums as adding each
-        // mode over all vertices in turn); in chunks: see the note above `screen`.
+        // mode over all vertices in turn); in chunks of [`VERTEX_CHUNK`].
         (0..self.mean.len())
             .into_par_iter()
             .with_min_len(VERTEX_CHUNK)
@@ -332,11 +332,23 @@ pub fn cpu_render(
         layers: &layers,
         weights,
     };
-    let opts = CpuRenderOptions {
+    cpu::render(positions, &face.triangles, &shading, &render_options(size))
+}
+
+/// The CPU renderer's options for the tracker's renders of a `size` frame (back faces culled:
+/// [`CULL_BACK_FACES`]).
+fn render_options(size: (u32, u32)) -> CpuRenderOptions {
+    CpuRenderOptions {
         cull_back_faces: CULL_BACK_FACES,
         ..CpuRenderOptions::new(size.0, size.1)
-    };
-    cpu::render(positions, &face.triangles, &shading, &opts)
+    }
+}
+
+/// The GPU renderer of `face` on `ctx`, culling as [`render_options`] does.
+fn gpu_renderer(ctx: &GpuContext, face: &TexturedFace) -> Result<GpuRenderer, RenderError> {
+    let mut renderer = GpuRenderer::new(ctx, face.mean.len(), &face.triangles, &face.layers())?;
+    renderer.set_cull_back_faces(CULL_BACK_FACES);
+    Ok(renderer)
 }
 
 /// What the analytic Jacobian of an evaluation is made from: the per-vertex Jacobians of the
@@ -353,7 +365,7 @@ impl JacobianInputs<'_> {
     /// The per-vertex Jacobians; with `needed`, only those of the vertices marked (the others
     /// are left zero: a CPU reduction reads only the vertices of the triangles it sees).
     pub fn compute(&self, needed: Option<&[bool]>) -> Vec<VertexJacobian> {
-        // In chunks of vertices: see the note above `screen`.
+        // In chunks of [`VERTEX_CHUNK`] vertices.
         let mut jac = vec![[[0.0f32; N_PARAMS]; 2]; self.shape.len()];
         jac.par_chunks_mut(VERTEX_CHUNK)
             .enumerate()
@@ -457,9 +469,7 @@ impl PrimedRender {
 impl Backend {
     /// A GPU backend for `face` on `ctx`.
     pub fn gpu(ctx: GpuContext, face: &TexturedFace) -> Result<Backend, RenderError> {
-        let mut renderer =
-            GpuRenderer::new(&ctx, face.mean.len(), &face.triangles, &face.layers())?;
-        renderer.set_cull_back_faces(CULL_BACK_FACES);
+        let renderer = gpu_renderer(&ctx, face)?;
         Ok(Backend::Gpu {
             ctx: Box::new(ctx),
             renderer: Box::new(renderer),
@@ -491,8 +501,7 @@ impl Backend {
             frame_size,
         } = self
         {
-            **renderer = GpuRenderer::new(ctx, face.mean.len(), &face.triangles, &face.layers())?;
-            renderer.set_cull_back_faces(CULL_BACK_FACES);
+            **renderer = gpu_renderer(ctx, face)?;
             *frame_size = None;
         }
         Ok(())
@@ -599,8 +608,7 @@ impl Backend {
                     weights,
                 };
                 let size = frame.dimensions();
-                let mut opts = CpuRenderOptions::new(size.0, size.1);
-                opts.cull_back_faces = CULL_BACK_FACES;
+                let mut opts = render_options(size);
                 let base = match PrimedRender::take_if(primed, &sets[0], weights, size) {
                     Some(out) => out,
                     None => cpu::render(&sets[0], &face.triangles, &shading, &opts)?,
