@@ -7,7 +7,7 @@ use std::process::Command;
 use common::fsp;
 use fsp_core::camera::Pose;
 use fsp_core::SpeechModel;
-use fsp_track::export::{to_gltf, ARKIT_NAMES, LIVE_LINK_POSE_COLUMNS};
+use fsp_track::export::{to_gltf, ArkitMap, ARKIT_NAMES, LIVE_LINK_POSE_COLUMNS};
 use fsp_track::output::FrameRecord;
 
 /// A frame with FSP `a` and a pose that changes with the frame.
@@ -543,22 +543,52 @@ fn arkit_weights_mean_what_the_fsp_mean() {
     let top = |w: &[(String, f64)], n: usize| -> Vec<String> {
         w[..n].iter().map(|(s, _)| s.clone()).collect()
     };
+    // Each shape's share of the motion: weight times the displacement of the shape at weight 1
+    // (the shapes' weights are in different units).
+    let norms = ArkitMap::builtin(SpeechModel::builtin())
+        .unwrap()
+        .shape_norms_mm();
+    let motion = |w: &[(String, f64)]| -> Vec<(String, f64)> {
+        let mut m: Vec<(String, f64)> = w
+            .iter()
+            .map(|(n, v)| {
+                let j = ARKIT_NAMES.iter().position(|a| a == n).unwrap();
+                (n.clone(), v * norms[j])
+            })
+            .collect();
+        m.sort_by(|a, b| b.1.total_cmp(&a.1));
+        m
+    };
     eprintln!("+2σ jaw_opening: {:?}", &weights(0)[..5]);
     eprintln!("+2σ lip_rounding: {:?}", &weights(1)[..5]);
     eprintln!("+2σ lip_closure on +2σ jaw: {:?}", &delta(3, 2)[..5]);
+    eprintln!(
+        "+2σ lip_closure on +2σ jaw, motion (mm): {:?}",
+        &motion(&delta(3, 2))[..5]
+    );
     eprintln!("+2σ lip_raising: {:?}", &weights(4)[..5]);
     eprintln!("mean: {:?}", &weights(5)[..5]);
+    for (k, name) in [(0, "jaw_opening"), (1, "lip_rounding"), (4, "lip_raising")] {
+        eprintln!(
+            "+2σ {name} from the mean, motion (mm): {:?}",
+            &motion(&delta(k, 5))[..4]
+        );
+    }
     assert_eq!(top(&weights(0), 1), ["JawOpen"]);
-    let r = top(&weights(1), 2);
-    assert!(
-        r.iter().all(|n| n == "MouthPucker" || n == "MouthFunnel"),
-        "{r:?}"
-    );
-    // The honest fit of lip_closure (bounded least squares, as written): its largest increases
-    // are MouthRollLower, then MouthClose. The closure feature is the midline lip
-    // aperture, which the labiodentals [f v] (mouthRollLower) close as well as the bilabials
-    // (mouthClose), so the mode mixes both; the "mostly mouthClose" holds for the top
-    // two, not the top one.
+    // By motion, each mode's change from the mean (a = 0), whose own weights are not the mode's.
+    assert_eq!(top(&motion(&delta(0, 5)), 1), ["JawOpen"]);
+    for w in [weights(1), motion(&delta(1, 5))] {
+        let r = top(&w, 2);
+        assert!(
+            r.iter().all(|n| n == "MouthPucker" || n == "MouthFunnel"),
+            "{r:?}"
+        );
+    }
+    // lip_closure closed over an open jaw: mouthClose moves the face most. By weight alone
+    // mouthRollLower leads (the closure feature is the midline lip aperture, which the
+    // labiodentals [f v] close as well as the bilabials, so the mode mixes both), but
+    // mouthClose's shape moves 3.6 times as far per unit weight.
+    assert_eq!(top(&motion(&delta(3, 2)), 1), ["MouthClose"]);
     let closure = top(&delta(3, 2), 2);
     assert!(closure.contains(&"MouthClose".to_string()), "{closure:?}");
     assert!(
@@ -567,17 +597,19 @@ fn arkit_weights_mean_what_the_fsp_mean() {
             .all(|n| n == "MouthClose" || n == "MouthRollLower"),
         "{closure:?}"
     );
-    let raise = top(&weights(4), 1);
-    assert!(
-        [
-            "MouthRollLower",
-            "MouthShrugLower",
-            "MouthUpperUpLeft",
-            "MouthUpperUpRight"
-        ]
-        .contains(&raise[0].as_str()),
-        "{raise:?}"
-    );
+    for w in [weights(4), motion(&delta(4, 5))] {
+        let raise = top(&w, 1);
+        assert!(
+            [
+                "MouthRollLower",
+                "MouthShrugLower",
+                "MouthUpperUpLeft",
+                "MouthUpperUpRight"
+            ]
+            .contains(&raise[0].as_str()),
+            "{raise:?}"
+        );
+    }
 }
 
 fn fails_with(args: &[&std::ffi::OsStr], needles: &[&str], out: &Path) {

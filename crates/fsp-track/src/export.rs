@@ -38,7 +38,9 @@
 //! map wherever that lies in the box; elsewhere the other shapes make up for a bound (lips
 //! closed over an open jaw come out as ARKit's `mouthClose`, rather than as a clamped
 //! `mouthFunnel < 0`). ARKit shapes that ICT-FaceKit's speech set lacks (eyes, brows, nose,
-//! cheek squint, tongue) are 0.
+//! cheek squint, tongue) are 0. Weights of different shapes are in different units: to read
+//! which shapes carry a motion, weigh each by its shape's motion at weight 1
+//! ([`ArkitMap::shape_norms_mm`]).
 
 use std::fmt::Write as _;
 
@@ -610,6 +612,20 @@ impl ArkitMap {
         Ok(map)
     }
 
+    /// How far each of [`ARKIT_NAMES`]' shapes moves the face at weight 1: the root sum of
+    /// squares of its displacement over the tracking mesh's vertices (mm; from the stored BᵀB's
+    /// diagonal), 0 for the shapes ICT-FaceKit lacks. Weights of different shapes are in
+    /// different units (`mouthClose` at 1 moves 3.6 times as much as `mouthRollLower` at 1);
+    /// a weight times its shape's norm is that shape's share of the motion.
+    pub fn shape_norms_mm(&self) -> Vec<f64> {
+        let m = self.columns.len();
+        let mut n = vec![0.0; ARKIT_NAMES.len()];
+        for (i, &j) in self.columns.iter().enumerate() {
+            n[j] = self.gram[i * m + i].max(0.0).sqrt();
+        }
+        n
+    }
+
     /// The 52 weights of FSP `a`, unclamped (the exact linear map).
     pub fn linear_weights(&self, a: &[f64; 4]) -> Vec<f64> {
         let mut w = self.mean.clone();
@@ -940,6 +956,18 @@ mod tests {
         assert_eq!(timecode(0.04, 25.0), "00:00:00:01.000");
         assert_eq!(timecode(3725.5, 30.0), "01:02:05:15.000");
         assert_eq!(timecode(0.05, 25.0), "00:00:00:01.250");
+    }
+
+    #[test]
+    fn shape_norms_come_from_the_gram_diagonal() {
+        let map = ArkitMap::builtin(SpeechModel::builtin()).unwrap();
+        let n = map.shape_norms_mm();
+        let at = |name: &str| n[ARKIT_NAMES.iter().position(|a| *a == name).unwrap()];
+        let ratio = at("MouthClose") / at("MouthRollLower");
+        assert!((3.55..3.65).contains(&ratio), "{ratio}");
+        assert!(at("JawOpen") > at("MouthClose"));
+        assert_eq!(at("EyeBlinkLeft"), 0.0);
+        assert_eq!(n.iter().filter(|&&v| v > 0.0).count(), map.columns.len());
     }
 
     #[test]

@@ -4,8 +4,8 @@
 //! show what that frame did not (teeth, the inside of an open mouth, lips when rounded). The
 //! paper blends reference textures instead: each one a frame of the video with its own
 //! alignment of the subject mesh (its own pose and FSP, so its texture coordinates are the
-//! mesh projected in that frame), for the rest position, [a], [i], [u], [p] (in [apa]) and [f]
-//! (in [afa]).
+//! mesh projected in that frame), for the rest position, \[a\], \[i\], \[u\], \[p\] (in \[apa\]) and \[f\]
+//! (in \[afa\]).
 //!
 //! Blending: `ω_k(a) = exp(−λ_k ‖X(a) − X_k‖²)`, normalised to sum to 1, where X_k is the
 //! subject's shape at reference k's FSP and ‖·‖² the sum of squared vertex displacements over

@@ -485,7 +485,7 @@ impl Backend {
         }
     }
 
-    /// Short name for reports ("gpu: <adapter>" or "cpu").
+    /// Short name for reports (`"gpu: <adapter>"` or `"cpu"`).
     pub fn describe(&self) -> String {
         match self {
             Backend::Gpu { ctx, .. } => format!("gpu: {}", ctx.describe()),

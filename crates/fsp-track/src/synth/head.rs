@@ -116,7 +116,7 @@ pub struct SynthHead {
     pub triangles: Vec<[u32; 3]>,
     /// The displacements of [`EXPRESSIONS`], in that order.
     pub expressions: Vec<Expression>,
-    /// Per-vertex texture coordinates into [`SynthHead::atlas`] ([0, 1], origin top-left).
+    /// Per-vertex texture coordinates into [`atlas`] (\[0, 1\], origin top-left).
     pub uv: Vec<[f32; 2]>,
     /// Size (w, h) of the atlas the uvs were made for.
     pub atlas_size: (u32, u32),
