@@ -516,68 +516,48 @@ fn arkit_weights_mean_what_the_fsp_mean() {
     let out = dir.path().join("m.csv.arkit");
     export_arkit(&track, &out);
     let (header, rows) = read_arkit(&out);
-    let weights = |k: usize| -> Vec<(String, f64)> {
-        let mut w: Vec<(String, f64)> = header[2..54]
-            .iter()
-            .zip(&rows[k][2..54])
-            .map(|(n, v)| (n.clone(), v.parse().unwrap()))
-            .collect();
-        w.sort_by(|a, b| b.1.total_cmp(&a.1));
-        w
-    };
-    let delta = |k: usize, base: usize| -> Vec<(String, f64)> {
-        let (wk, wb) = (&rows[k][2..54], &rows[base][2..54]);
-        let mut w: Vec<(String, f64)> = header[2..54]
-            .iter()
-            .zip(wk.iter().zip(wb))
-            .map(|(n, (a, b))| {
-                (
-                    n.clone(),
-                    a.parse::<f64>().unwrap() - b.parse::<f64>().unwrap(),
-                )
-            })
-            .collect();
-        w.sort_by(|a, b| b.1.total_cmp(&a.1));
-        w
-    };
-    let top = |w: &[(String, f64)], n: usize| -> Vec<String> {
-        w[..n].iter().map(|(s, _)| s.clone()).collect()
-    };
+    let names = &header[2..54];
+    let w = |k: usize, j: usize| -> f64 { rows[k][2 + j].parse().unwrap() };
     // Each shape's share of the motion: weight times the displacement of the shape at weight 1
     // (the shapes' weights are in different units).
     let norms = ArkitMap::builtin(SpeechModel::builtin())
         .unwrap()
         .shape_norms_mm();
-    let motion = |w: &[(String, f64)]| -> Vec<(String, f64)> {
-        let mut m: Vec<(String, f64)> = w
-            .iter()
-            .map(|(n, v)| {
-                let j = ARKIT_NAMES.iter().position(|a| a == n).unwrap();
-                (n.clone(), v * norms[j])
-            })
+    let norm = |j: usize| norms[ARKIT_NAMES.iter().position(|a| *a == names[j]).unwrap()];
+    // The shapes by `value(column)`, largest first.
+    let ranked = |value: &dyn Fn(usize) -> f64| -> Vec<(String, f64)> {
+        let mut r: Vec<(String, f64)> = (0..names.len())
+            .map(|j| (names[j].clone(), value(j)))
             .collect();
-        m.sort_by(|a, b| b.1.total_cmp(&a.1));
-        m
+        r.sort_by(|a, b| b.1.total_cmp(&a.1));
+        r
+    };
+    let weights = |k: usize| ranked(&|j| w(k, j));
+    let delta = |k: usize, base: usize| ranked(&|j| w(k, j) - w(base, j));
+    // The motion of row k's change from row `base`.
+    let motion = |k: usize, base: usize| ranked(&|j| (w(k, j) - w(base, j)) * norm(j));
+    let top = |w: &[(String, f64)], n: usize| -> Vec<String> {
+        w[..n].iter().map(|(s, _)| s.clone()).collect()
     };
     eprintln!("+2σ jaw_opening: {:?}", &weights(0)[..5]);
     eprintln!("+2σ lip_rounding: {:?}", &weights(1)[..5]);
     eprintln!("+2σ lip_closure on +2σ jaw: {:?}", &delta(3, 2)[..5]);
     eprintln!(
         "+2σ lip_closure on +2σ jaw, motion (mm): {:?}",
-        &motion(&delta(3, 2))[..5]
+        &motion(3, 2)[..5]
     );
     eprintln!("+2σ lip_raising: {:?}", &weights(4)[..5]);
     eprintln!("mean: {:?}", &weights(5)[..5]);
     for (k, name) in [(0, "jaw_opening"), (1, "lip_rounding"), (4, "lip_raising")] {
         eprintln!(
             "+2σ {name} from the mean, motion (mm): {:?}",
-            &motion(&delta(k, 5))[..4]
+            &motion(k, 5)[..4]
         );
     }
     assert_eq!(top(&weights(0), 1), ["JawOpen"]);
     // By motion, each mode's change from the mean (a = 0), whose own weights are not the mode's.
-    assert_eq!(top(&motion(&delta(0, 5)), 1), ["JawOpen"]);
-    for w in [weights(1), motion(&delta(1, 5))] {
+    assert_eq!(top(&motion(0, 5), 1), ["JawOpen"]);
+    for w in [weights(1), motion(1, 5)] {
         let r = top(&w, 2);
         assert!(
             r.iter().all(|n| n == "MouthPucker" || n == "MouthFunnel"),
@@ -588,7 +568,7 @@ fn arkit_weights_mean_what_the_fsp_mean() {
     // mouthRollLower leads (the closure feature is the midline lip aperture, which the
     // labiodentals [f v] close as well as the bilabials, so the mode mixes both), but
     // mouthClose's shape moves 3.6 times as far per unit weight.
-    assert_eq!(top(&motion(&delta(3, 2)), 1), ["MouthClose"]);
+    assert_eq!(top(&motion(3, 2), 1), ["MouthClose"]);
     let closure = top(&delta(3, 2), 2);
     assert!(closure.contains(&"MouthClose".to_string()), "{closure:?}");
     assert!(
@@ -597,7 +577,7 @@ fn arkit_weights_mean_what_the_fsp_mean() {
             .all(|n| n == "MouthClose" || n == "MouthRollLower"),
         "{closure:?}"
     );
-    for w in [weights(4), motion(&delta(4, 5))] {
+    for w in [weights(4), motion(4, 5)] {
         let raise = top(&w, 1);
         assert!(
             [

@@ -2,8 +2,9 @@
 //! `fsp` command line and the Python package call.
 //!
 //! 1. [`adapt_on_frame`]: adapt the model on one frame from its landmarks (paper §3.2), or load a
-//!    [`SubjectFile`] saved earlier — optionally re-posed ([`repose_on_frame`]) and re-textured on the new clip from its
-//!    own landmarks, so that every clip of one speaker shares one μ_new.
+//!    [`SubjectFile`] saved earlier — optionally re-posed and re-textured on the new clip from
+//!    its own landmarks ([`repose_on_frame`]), so that every clip of one speaker shares one
+//!    μ_new.
 //! 2. [`track_source`]: stream the frames through the [`Tracker`], re-initialising from the
 //!    landmarks (when the file has them for later frames) after a lost frame, and return one
 //!    [`FrameRecord`] per frame.
