@@ -17,8 +17,8 @@
 //! `(a + l·n)/(a + l₀·n₀) ≈ const + k (l·n − l₀·n₀)`, so `s` follows the light of the frame and
 //! `s₀` that of the texture; together they absorb the shading change of a jaw that opens (n ≠ n₀
 //! on the chin and lips), of a head that turns under a fixed light, and of a light that swings.
-//! A small ridge keeps `s` and `s₀` at 0 when nothing tells them apart (n = n₀ on the adaptation
-//! frame). Without normals the field is the linear one `g₀ + g₁ u + g₂ v`.
+//! A small ridge ([`NORMAL_RIDGE`]) keeps the fit definite when nothing tells `s` from `s₀`
+//! (n = n₀ on the adaptation frame). Without normals the field is the linear one `g₀ + g₁ u + g₂ v`.
 
 use fsp_render::{RenderOutput, Viewport};
 use image::RgbaImage;
@@ -40,8 +40,17 @@ const N_GAIN: usize = 9;
 /// Pixels the fit samples at most (about: every n-th pixel of every n-th row).
 const MAX_SAMPLES: f64 = 4000.0;
 
-/// Ridge on the normal terms, relative to the summed weight of the fit.
-const NORMAL_RIDGE: f64 = 1e-3;
+/// Ridge on the normal terms, relative to the summed weight of the fit: enough to make the
+/// system definite when n = n₀ everywhere, too little to hide a change of normal on a small
+/// part of the face. On a head that holds still under a fixed light, only the deforming lips
+/// and chin tell `s` from `s₀`; the earlier 1e-3 outweighed them and left the lips' shading
+/// change to the FSP. There, with the generator's Lambert shading (`synth_eval lambert=1
+/// light=0 head=0 insub=1 prior=0`, ICT identities 0, 5, 11, analytic and finite
+/// differences), 1e-6 lowered the worst FSP RMSE from 0.70 to 0.25 σ (lip raising); on the
+/// full synthetic sequences (3 identities, analytic) the mean lip-raising RMSE from 0.65 to
+/// 0.46 σ and lip closure's from 0.33 to 0.25 σ; GRID's word AUCs moved by at most 0.013
+/// (docs/benchmarks.md).
+const NORMAL_RIDGE: f64 = 1e-6;
 
 /// The fitted gain field.
 #[derive(Debug, Clone, PartialEq)]
@@ -406,6 +415,88 @@ mod tests {
                 "{name}: linear {el:.2}, with normals {es:.2}"
             );
         }
+    }
+
+    /// A face that deforms locally under a fixed light (a lip that turns up): only the pixels of
+    /// a small patch change their normal, so only they tell `s` from `s₀`; the ridge must not
+    /// hide them. The frame is the textured render times the exact Lambert ratio; the shading
+    /// terms must remove most of the error the linear field leaves on the patch.
+    #[test]
+    fn normal_terms_follow_a_local_deformation_under_a_fixed_light() {
+        let (pos, points, tris) = face_cap();
+        let n0 = vertex_normals(&points, &tris);
+        // The patch: vertices within 18 mm of a point below the cap's centre, pushed out along
+        // the view axis by a bump that tilts their normals by up to ~25°.
+        let centre = [0.0f32, 28.0];
+        let bumped: Vec<[f32; 3]> = points
+            .iter()
+            .map(|p| {
+                let d2 = (p[0] - centre[0]).powi(2) + (p[1] - centre[1]).powi(2);
+                let h = 8.0 * (-d2 / (2.0 * 7.0f32.powi(2))).exp();
+                [p[0], p[1], p[2] - h]
+            })
+            .collect();
+        let n1 = vertex_normals(&bumped, &tris);
+        let in_patch = |x: u32, y: u32| -> bool {
+            // The patch's image region (the cap's centre projects to (64, 64), 1 mm ≈ 1.1 px).
+            let (px, py) = (
+                f64::from(x) - 64.0,
+                f64::from(y) - 64.0 - 28.0 * 500.0 / 440.0,
+            );
+            px * px + py * py < 14.0f64.powi(2)
+        };
+        let colours: Vec<[f32; 3]> = (0..pos.len())
+            .map(|v| {
+                let t = v as f32 * 0.37;
+                [0.55 + 0.2 * t.sin(), 0.4 + 0.15 * (1.3 * t).cos(), 0.35]
+            })
+            .collect();
+        let opts = CpuRenderOptions::new(SIZE, SIZE);
+        let out = cpu::render(&pos, &tris, &Shading::VertexColours(&colours), &opts).unwrap();
+        let l = unit([-0.3, -0.6, -0.74]);
+        let before = lambert(&pos, &tris, &n0, l);
+        let after = lambert(&pos, &tris, &n1, l);
+        let vp = out.viewport;
+        let frame = RgbaImage::from_fn(SIZE, SIZE, |x, y| {
+            let inside = x >= vp.x0 && y >= vp.y0 && x < vp.x0 + vp.width && y < vp.y0 + vp.height;
+            if !inside || out.coverage[out.index(x - vp.x0, y - vp.y0)] <= 0.0 {
+                return image::Rgba([90, 90, 90, 255]);
+            }
+            let k = out.index(x - vp.x0, y - vp.y0);
+            let ratio = after.colour[k][0] / before.colour[k][0].max(1e-3);
+            let c = out.colour[k].map(|c| ((c * ratio).clamp(0.0, 1.0) * 255.0).round() as u8);
+            image::Rgba([c[0], c[1], c[2], 255])
+        });
+        let patch_error = |gain: &Gain| -> f64 {
+            let fixed = gain.apply_inverse(&frame);
+            let (mut sum, mut n) = (0.0, 0usize);
+            for j in 0..vp.height {
+                for i in 0..vp.width {
+                    let k = out.index(i, j);
+                    if out.coverage[k] < 1.0 || !in_patch(vp.x0 + i, vp.y0 + j) {
+                        continue;
+                    }
+                    let p = fixed.get_pixel(vp.x0 + i, vp.y0 + j).0;
+                    for c in 0..3 {
+                        sum += (f64::from(p[c]) - f64::from(out.colour[k][c]) * 255.0).abs();
+                    }
+                    n += 3;
+                }
+            }
+            assert!(n > 300, "the patch covers {n} values");
+            sum / n as f64
+        };
+        let normals = Normals {
+            triangles: &tris,
+            current: &n1,
+            adaptation: &n0,
+        };
+        let linear = fit_gain(&out, &frame, 0.01, None).unwrap();
+        let shaded = fit_gain(&out, &frame, 0.01, Some(normals)).unwrap();
+        let (el, es) = (patch_error(&linear), patch_error(&shaded));
+        eprintln!("local deformation: patch error linear {el:.2}, with normals {es:.2} levels");
+        assert!(el > 3.0, "the case needs the normal terms ({el:.2})");
+        assert!(es < 0.5 * el, "linear {el:.2}, with normals {es:.2}");
     }
 
     /// On the adaptation frame itself (n = n₀, same light) the fit is the identity.

@@ -62,6 +62,57 @@ fn tracking_recovers_the_truth_when_the_appearance_matches_in_both_jacobian_mode
     }
 }
 
+/// The same, but the generator shades the face (Lambert, a fixed light from the upper left) and
+/// the light does not move: the head is still, so the shading changes only where the face
+/// deforms (the lips, the chin), and only the tracker's normal terms of the gain field
+/// ([`fsp_track::illumination`]) can tell that change from the FSP's. Fails when those terms
+/// are off or held back (with the ridge on them at its former 1e-3 the worst FSP RMSE here was
+/// 0.70 σ, lip raising of identity 5).
+#[test]
+fn tracking_follows_a_face_that_deforms_under_a_fixed_light_in_both_jacobian_modes() {
+    let ict = IctData::load(&ict_dir()).unwrap();
+    for (identity, jacobian) in [0, 5, 11].into_iter().flat_map(|i| {
+        [
+            (i, JacobianMode::Analytic),
+            (i, JacobianMode::FiniteDifference),
+        ]
+    }) {
+        let opts = SynthOptions {
+            frames: 60,
+            seed: identity as u64 + 1,
+            head: Some(head(&ict, identity)),
+            lambert: true,
+            lighting_change: false,
+            head_motion: 0.0,
+            in_subspace: true,
+            ..SynthOptions::default()
+        };
+        let options = TrackerOptions {
+            fsp_prior: 0.0,
+            jacobian,
+            ..TrackerOptions::default()
+        };
+        let e = track_synthetic(&opts, options, BackendChoice::Cpu)
+            .unwrap()
+            .errors;
+        eprintln!(
+            "identity {identity} {jacobian:?}: FSP RMSE {:.3?} σ, rotation RMSE {:.3?}°",
+            e.fsp_rmse, e.rotation_rmse_deg
+        );
+        assert_eq!(e.lost, 0, "identity {identity} {jacobian:?}");
+        assert!(
+            e.worst_fsp_rmse() <= 0.3,
+            "identity {identity} {jacobian:?}: FSP RMSE {:.3?} σ",
+            e.fsp_rmse
+        );
+        assert!(
+            e.worst_rotation_rmse_deg() <= 0.5,
+            "identity {identity} {jacobian:?}: rotation RMSE {:.3?}°",
+            e.rotation_rmse_deg
+        );
+    }
+}
+
 /// Starting each frame's search with the head pose at its constant-velocity prediction (the
 /// default) instead of at the previous solution: on the full synthetic sequence (shading,
 /// light drift, head motion, motion outside the FSP subspace) the track lags the truth less,
