@@ -329,15 +329,49 @@ mod tests {
         v.map(|c| c / l)
     }
 
-    /// Mean |corrected frame − render| (8-bit levels) over the pixels the face covers fully.
-    fn corrected_error(out: &RenderOutput, frame: &RgbaImage, gain: &Gain) -> f64 {
+    /// The cap rendered with a colour pattern in vertex colours: the texture.
+    fn patterned(pos: &[[f32; 3]], tris: &[[u32; 3]]) -> RenderOutput {
+        let colours: Vec<[f32; 3]> = (0..pos.len())
+            .map(|v| {
+                let t = v as f32 * 0.37;
+                [0.55 + 0.2 * t.sin(), 0.4 + 0.15 * (1.3 * t).cos(), 0.35]
+            })
+            .collect();
+        let opts = CpuRenderOptions::new(SIZE, SIZE);
+        cpu::render(pos, tris, &Shading::VertexColours(&colours), &opts).unwrap()
+    }
+
+    /// The frame: the texture `out` times the exact Lambert ratio `after / before` per pixel,
+    /// grey where the face is not.
+    fn lit_frame(out: &RenderOutput, before: &RenderOutput, after: &RenderOutput) -> RgbaImage {
+        let vp = out.viewport;
+        RgbaImage::from_fn(SIZE, SIZE, |x, y| {
+            let inside = x >= vp.x0 && y >= vp.y0 && x < vp.x0 + vp.width && y < vp.y0 + vp.height;
+            if !inside || out.coverage[out.index(x - vp.x0, y - vp.y0)] <= 0.0 {
+                return image::Rgba([90, 90, 90, 255]);
+            }
+            let k = out.index(x - vp.x0, y - vp.y0);
+            let ratio = after.colour[k][0] / before.colour[k][0].max(1e-3);
+            let c = out.colour[k].map(|c| ((c * ratio).clamp(0.0, 1.0) * 255.0).round() as u8);
+            image::Rgba([c[0], c[1], c[2], 255])
+        })
+    }
+
+    /// Mean |corrected frame − render| (8-bit levels) over the pixels the face covers fully and
+    /// `keep(x, y)` accepts, and how many values that mean is over.
+    fn corrected_error(
+        out: &RenderOutput,
+        frame: &RgbaImage,
+        gain: &Gain,
+        keep: impl Fn(u32, u32) -> bool,
+    ) -> (f64, usize) {
         let fixed = gain.apply_inverse(frame);
         let vp = out.viewport;
         let (mut sum, mut n) = (0.0, 0usize);
         for j in 0..vp.height {
             for i in 0..vp.width {
                 let k = out.index(i, j);
-                if out.coverage[k] < 1.0 {
+                if out.coverage[k] < 1.0 || !keep(vp.x0 + i, vp.y0 + j) {
                     continue;
                 }
                 let p = fixed.get_pixel(vp.x0 + i, vp.y0 + j).0;
@@ -347,7 +381,7 @@ mod tests {
                 n += 3;
             }
         }
-        sum / n as f64
+        (sum / n as f64, n)
     }
 
     /// The frame is the textured render times the exact Lambert ratio L(n, l) / L(n₀, l₀) (the
@@ -359,15 +393,7 @@ mod tests {
     fn normal_terms_absorb_a_turn_and_a_swinging_light() {
         let (pos, points, tris) = face_cap();
         let n0 = vertex_normals(&points, &tris);
-        // Texture: a colour pattern in vertex colours.
-        let colours: Vec<[f32; 3]> = (0..pos.len())
-            .map(|v| {
-                let t = v as f32 * 0.37;
-                [0.55 + 0.2 * t.sin(), 0.4 + 0.15 * (1.3 * t).cos(), 0.35]
-            })
-            .collect();
-        let opts = CpuRenderOptions::new(SIZE, SIZE);
-        let out = cpu::render(&pos, &tris, &Shading::VertexColours(&colours), &opts).unwrap();
+        let out = patterned(&pos, &tris);
         let l0 = unit([-0.3, -0.4, -0.87]);
         let turned = vertex_normals(&turned(&points, 10f32.to_radians()), &tris);
         let (s, c) = 15f32.to_radians().sin_cos();
@@ -375,21 +401,7 @@ mod tests {
         for (name, n, l) in [("turn", &turned, l0), ("light", &n0, l1)] {
             let before = lambert(&pos, &tris, &n0, l0);
             let after = lambert(&pos, &tris, n, l);
-            let frame = RgbaImage::from_fn(SIZE, SIZE, |x, y| {
-                let vp = out.viewport;
-                let inside =
-                    x >= vp.x0 && y >= vp.y0 && x < vp.x0 + vp.width && y < vp.y0 + vp.height;
-                if !inside {
-                    return image::Rgba([90, 90, 90, 255]);
-                }
-                let k = out.index(x - vp.x0, y - vp.y0);
-                if out.coverage[k] <= 0.0 {
-                    return image::Rgba([90, 90, 90, 255]);
-                }
-                let ratio = after.colour[k][0] / before.colour[k][0].max(1e-3);
-                let c = out.colour[k].map(|c| ((c * ratio).clamp(0.0, 1.0) * 255.0).round() as u8);
-                image::Rgba([c[0], c[1], c[2], 255])
-            });
+            let frame = lit_frame(&out, &before, &after);
             let normals = Normals {
                 triangles: &tris,
                 current: n,
@@ -399,8 +411,8 @@ mod tests {
             let shaded = fit_gain(&out, &frame, 0.01, Some(normals)).unwrap();
             assert!(linear.shading_field.is_empty() && linear.shading == [[0.0; 3]; 2]);
             let (el, es) = (
-                corrected_error(&out, &frame, &linear),
-                corrected_error(&out, &frame, &shaded),
+                corrected_error(&out, &frame, &linear, |_, _| true).0,
+                corrected_error(&out, &frame, &shaded, |_, _| true).0,
             );
             eprintln!(
                 "{name}: mean error linear {el:.2}, with normals {es:.2} levels; g {:.3?} s {:.3?}",
@@ -445,46 +457,15 @@ mod tests {
             );
             px * px + py * py < 14.0f64.powi(2)
         };
-        let colours: Vec<[f32; 3]> = (0..pos.len())
-            .map(|v| {
-                let t = v as f32 * 0.37;
-                [0.55 + 0.2 * t.sin(), 0.4 + 0.15 * (1.3 * t).cos(), 0.35]
-            })
-            .collect();
-        let opts = CpuRenderOptions::new(SIZE, SIZE);
-        let out = cpu::render(&pos, &tris, &Shading::VertexColours(&colours), &opts).unwrap();
+        let out = patterned(&pos, &tris);
         let l = unit([-0.3, -0.6, -0.74]);
         let before = lambert(&pos, &tris, &n0, l);
         let after = lambert(&pos, &tris, &n1, l);
-        let vp = out.viewport;
-        let frame = RgbaImage::from_fn(SIZE, SIZE, |x, y| {
-            let inside = x >= vp.x0 && y >= vp.y0 && x < vp.x0 + vp.width && y < vp.y0 + vp.height;
-            if !inside || out.coverage[out.index(x - vp.x0, y - vp.y0)] <= 0.0 {
-                return image::Rgba([90, 90, 90, 255]);
-            }
-            let k = out.index(x - vp.x0, y - vp.y0);
-            let ratio = after.colour[k][0] / before.colour[k][0].max(1e-3);
-            let c = out.colour[k].map(|c| ((c * ratio).clamp(0.0, 1.0) * 255.0).round() as u8);
-            image::Rgba([c[0], c[1], c[2], 255])
-        });
+        let frame = lit_frame(&out, &before, &after);
         let patch_error = |gain: &Gain| -> f64 {
-            let fixed = gain.apply_inverse(&frame);
-            let (mut sum, mut n) = (0.0, 0usize);
-            for j in 0..vp.height {
-                for i in 0..vp.width {
-                    let k = out.index(i, j);
-                    if out.coverage[k] < 1.0 || !in_patch(vp.x0 + i, vp.y0 + j) {
-                        continue;
-                    }
-                    let p = fixed.get_pixel(vp.x0 + i, vp.y0 + j).0;
-                    for c in 0..3 {
-                        sum += (f64::from(p[c]) - f64::from(out.colour[k][c]) * 255.0).abs();
-                    }
-                    n += 3;
-                }
-            }
+            let (e, n) = corrected_error(&out, &frame, gain, in_patch);
             assert!(n > 300, "the patch covers {n} values");
-            sum / n as f64
+            e
         };
         let normals = Normals {
             triangles: &tris,

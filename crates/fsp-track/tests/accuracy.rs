@@ -17,8 +17,10 @@ use fsp_track::photometric::JacobianMode;
 use fsp_track::synth::{track_synthetic, SynthOptions};
 use fsp_track::tracker::{BackendChoice, TrackerOptions};
 
-#[test]
-fn tracking_recovers_the_truth_when_the_appearance_matches_in_both_jacobian_modes() {
+/// Tracks 60 frames of ICT identities 0, 5 and 11 with the head still, motion inside the
+/// subspace and no FSP prior, in both Jacobian modes; asserts no lost frame, every FSP RMSE
+/// ≤ `fsp_bound` σ and every rotation RMSE ≤ 0.5°.
+fn recovers_the_truth_in_both_jacobian_modes(lambert: bool, lighting_change: bool, fsp_bound: f64) {
     let ict = IctData::load(&ict_dir()).unwrap();
     for (identity, jacobian) in [0, 5, 11].into_iter().flat_map(|i| {
         [
@@ -30,8 +32,8 @@ fn tracking_recovers_the_truth_when_the_appearance_matches_in_both_jacobian_mode
             frames: 60,
             seed: identity as u64 + 1,
             head: Some(head(&ict, identity)),
-            lambert: false,
-            lighting_change: true,
+            lambert,
+            lighting_change,
             head_motion: 0.0,
             in_subspace: true,
             ..SynthOptions::default()
@@ -50,7 +52,7 @@ fn tracking_recovers_the_truth_when_the_appearance_matches_in_both_jacobian_mode
         );
         assert_eq!(e.lost, 0, "identity {identity} {jacobian:?}");
         assert!(
-            e.worst_fsp_rmse() <= 0.2,
+            e.worst_fsp_rmse() <= fsp_bound,
             "identity {identity} {jacobian:?}: FSP RMSE {:.3?} σ",
             e.fsp_rmse
         );
@@ -62,6 +64,11 @@ fn tracking_recovers_the_truth_when_the_appearance_matches_in_both_jacobian_mode
     }
 }
 
+#[test]
+fn tracking_recovers_the_truth_when_the_appearance_matches_in_both_jacobian_modes() {
+    recovers_the_truth_in_both_jacobian_modes(false, true, 0.2);
+}
+
 /// The same, but the generator shades the face (Lambert, a fixed light from the upper left) and
 /// the light does not move: the head is still, so the shading changes only where the face
 /// deforms (the lips, the chin), and only the tracker's normal terms of the gain field
@@ -70,47 +77,7 @@ fn tracking_recovers_the_truth_when_the_appearance_matches_in_both_jacobian_mode
 /// 0.70 σ, lip raising of identity 5).
 #[test]
 fn tracking_follows_a_face_that_deforms_under_a_fixed_light_in_both_jacobian_modes() {
-    let ict = IctData::load(&ict_dir()).unwrap();
-    for (identity, jacobian) in [0, 5, 11].into_iter().flat_map(|i| {
-        [
-            (i, JacobianMode::Analytic),
-            (i, JacobianMode::FiniteDifference),
-        ]
-    }) {
-        let opts = SynthOptions {
-            frames: 60,
-            seed: identity as u64 + 1,
-            head: Some(head(&ict, identity)),
-            lambert: true,
-            lighting_change: false,
-            head_motion: 0.0,
-            in_subspace: true,
-            ..SynthOptions::default()
-        };
-        let options = TrackerOptions {
-            fsp_prior: 0.0,
-            jacobian,
-            ..TrackerOptions::default()
-        };
-        let e = track_synthetic(&opts, options, BackendChoice::Cpu)
-            .unwrap()
-            .errors;
-        eprintln!(
-            "identity {identity} {jacobian:?}: FSP RMSE {:.3?} σ, rotation RMSE {:.3?}°",
-            e.fsp_rmse, e.rotation_rmse_deg
-        );
-        assert_eq!(e.lost, 0, "identity {identity} {jacobian:?}");
-        assert!(
-            e.worst_fsp_rmse() <= 0.3,
-            "identity {identity} {jacobian:?}: FSP RMSE {:.3?} σ",
-            e.fsp_rmse
-        );
-        assert!(
-            e.worst_rotation_rmse_deg() <= 0.5,
-            "identity {identity} {jacobian:?}: rotation RMSE {:.3?}°",
-            e.rotation_rmse_deg
-        );
-    }
+    recovers_the_truth_in_both_jacobian_modes(true, false, 0.3);
 }
 
 /// Starting each frame's search with the head pose at its constant-velocity prediction (the
