@@ -18,7 +18,8 @@
 //! `s₀` that of the texture; together they absorb the shading change of a jaw that opens (n ≠ n₀
 //! on the chin and lips), of a head that turns under a fixed light, and of a light that swings.
 //! A small ridge ([`NORMAL_RIDGE`]) keeps the fit definite when nothing tells `s` from `s₀`
-//! (n = n₀ on the adaptation frame). Without normals the field is the linear one `g₀ + g₁ u + g₂ v`.
+//! (n = n₀ on the adaptation frame). Without normals the field is the linear one
+//! `g₀ + g₁ u + g₂ v`.
 
 use fsp_render::{RenderOutput, Viewport};
 use image::RgbaImage;
@@ -438,7 +439,8 @@ mod tests {
         let (pos, points, tris) = face_cap();
         let n0 = vertex_normals(&points, &tris);
         // The patch: vertices within 18 mm of a point below the cap's centre, pushed out along
-        // the view axis by a bump that tilts their normals by up to ~25°.
+        // the view axis by a Gaussian bump (8 mm high, σ 7 mm: slopes up to 8 / (7 √e) = 0.69,
+        // normals tilted by up to ~35°).
         let centre = [0.0f32, 28.0];
         let bumped: Vec<[f32; 3]> = points
             .iter()

@@ -52,7 +52,8 @@ pub const REFERENCE_VISEMES: [(&str, &str); 6] = [
 
 /// λ_k = LAMBDA_SCALE / d_k² ([`lambdas`]). Measured on the synthetic test
 /// (tests/multitex.rs, three identities, mean FSP RMSE over the four FSP, single texture
-/// 0.543 σ, with an earlier tracker): 0.1 → 0.543, 0.25 → 0.537, 0.5 → 0.533, 2 → 0.546, 8 → 0.583 σ.
+/// 0.543 σ, with an earlier tracker): 0.1 → 0.543, 0.25 → 0.537, 0.5 → 0.533, 2 → 0.546,
+/// 8 → 0.583 σ.
 pub const LAMBDA_SCALE: f64 = 0.5;
 
 /// Which textures the tracker blends.
