@@ -148,8 +148,9 @@ def auc(pos, neg):
 
 
 # --- running the two systems ------------------------------------------------------------------
-def run_fsp_batch(fsp_bin, speakers, videos, work, jobs, textures="single"):
-    """Tracks every clip with `fsp batch`; returns {name: csv path}."""
+def run_fsp_batch(fsp_bin, speakers, videos, work, jobs, textures="single", options=()):
+    """Tracks every clip with `fsp batch` (plus `options`, fitting options of `fsp track`);
+    returns {name: csv path}."""
     out = os.path.join(work, "fsp")
     os.makedirs(out, exist_ok=True)
     rows = []
@@ -167,7 +168,7 @@ def run_fsp_batch(fsp_bin, speakers, videos, work, jobs, textures="single"):
         w.writerow(["video", "subject"])
         w.writerows([os.path.abspath(v), os.path.abspath(s) if s else ""] for v, s in rows)
     cmd = [fsp_bin, "batch", manifest, "--out", out, "--repose", "--jobs", str(jobs),
-           "--textures", textures]
+           "--textures", textures] + list(options)
     log(f"tracking {len(rows)} videos: {' '.join(cmd)}")
     r = subprocess.run(cmd)
     summary = {}
@@ -352,6 +353,10 @@ def main():
     ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
     ap.add_argument("--textures", default="single", choices=["single", "auto"],
                     help="fsp's appearance model (fsp track --textures)")
+    ap.add_argument("--fsp-option", action="append", default=[], metavar="OPT",
+                    help="a fitting option for fsp batch, e.g. --fsp-option=--fsp-prior=0.0005 "
+                         "(repeatable; the timed runs keep the defaults; use a fresh --work, "
+                         "as tracks already in it are kept)")
     ap.add_argument("--speed-clips", type=int, default=2,
                     help="GRID clips (plus each --video) timed whole-process")
     a = ap.parse_args()
@@ -387,7 +392,8 @@ def main():
     t_start = time.time()
 
     # 1. fsp tracks everything (cached: fsp batch resumes).
-    out_dir, summary = run_fsp_batch(a.fsp, speakers, a.video, a.work, a.jobs, a.textures)
+    out_dir, summary = run_fsp_batch(a.fsp, speakers, a.video, a.work, a.jobs, a.textures,
+                                     a.fsp_option)
 
     # 2. MediaPipe on every clip (cached).
     every = [(n, v, al) for clips in speakers for n, v, al in clips]
@@ -491,6 +497,8 @@ def main():
     add(f"Written by `eval/run.sh` on {datetime.date.today().isoformat()}: "
         f"{machine()}.  ")
     add("Versions: " + ", ".join(f"{k} {v}" for k, v in ver.items()) + ".  ")
+    if a.fsp_option or a.textures != "single":
+        add(f"fsp batch options: `{' '.join(['--textures', a.textures] + a.fsp_option)}`.  ")
     n_clips = sum(len(c) for c in speakers)
     rel = lambda p: os.path.relpath(os.path.abspath(p), ROOT)  # noqa: E731
     fresh = sum(1 for r in summary.values() if r["status"] == "done")

@@ -15,7 +15,7 @@ use fsp_track::multitex::Textures;
 use fsp_track::output::{parse_manifest, ManifestError};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
-use crate::cmd_track::{track, BackendArg, TrackArgs};
+use crate::cmd_track::{track, BackendArg, TrackArgs, TuningArgs};
 
 /// Video file extensions taken from a folder manifest.
 const VIDEO_EXTENSIONS: [&str; 8] = ["mpg", "mpeg", "mp4", "mov", "avi", "mkv", "webm", "m4v"];
@@ -48,6 +48,8 @@ pub struct BatchArgs {
     /// so FRAME:VISEME pairs are refused here).
     #[arg(long, value_name = "SPEC", default_value = "single")]
     pub textures: Textures,
+    #[command(flatten)]
+    pub tuning: TuningArgs,
     /// Track again videos whose results exist.
     #[arg(long)]
     pub overwrite: bool,
@@ -196,7 +198,8 @@ fn panic_text(p: &(dyn std::any::Any + Send)) -> String {
 
 /// Tracks one item as `fsp track` does, writing `out`/NAME.csv and NAME.json; `subject` is used
 /// when the item has none. Never panics: failures (panics included) become a `failed` row.
-/// `repose`: as `fsp track --repose` (ignored for an item without a subject).
+/// `repose`: as `fsp track --repose` (ignored for an item without a subject); `tuning`: the
+/// fitting options (`fsp track`'s `--jacobian`, `--levels`, `--fsp-prior`, ...).
 pub fn track_item(
     item: &Item,
     out: &Path,
@@ -204,6 +207,7 @@ pub fn track_item(
     repose: bool,
     backend: BackendArg,
     textures: &Textures,
+    tuning: &TuningArgs,
 ) -> Row {
     let csv = out.join(format!("{}.csv", item.name));
     let subject = item
@@ -216,6 +220,7 @@ pub fn track_item(
         subject,
         backend,
         textures: textures.clone(),
+        tuning: tuning.clone(),
         ..TrackArgs::defaults(
             item.video.clone(),
             csv,
@@ -325,6 +330,8 @@ pub fn run(a: BatchArgs) -> Result<()> {
     if jobs == 0 {
         bail!("--jobs must be at least 1");
     }
+    // Once here rather than as every video's failure.
+    a.tuning.check()?;
     std::fs::create_dir_all(&a.out)
         .with_context(|| format!("creating the output folder {}", a.out.display()))?;
     let summary = a.out.join("summary.csv");
@@ -368,6 +375,7 @@ pub fn run(a: BatchArgs) -> Result<()> {
                     a.repose,
                     a.backend,
                     &a.textures,
+                    &a.tuning,
                 );
                 if row.status == "failed" {
                     bar.println(format!("{}: {}", items[i].video.display(), row.error));

@@ -59,6 +59,102 @@ impl From<BackendArg> for BackendKind {
     }
 }
 
+/// How each frame is fitted: the options `fsp track` and `fsp batch` share.
+#[derive(Debug, Clone, Args)]
+pub struct TuningArgs {
+    /// Jacobian of the photometric residuals.
+    #[arg(long, value_enum, default_value_t = JacobianArg::Analytic)]
+    pub jacobian: JacobianArg,
+    /// Pyramid levels (1 = full resolution only).
+    #[arg(long, value_name = "L", default_value_t = 2)]
+    pub levels: usize,
+    /// Levenberg–Marquardt iterations per pyramid level.
+    #[arg(long, value_name = "N", default_value_t = 10)]
+    pub iterations: usize,
+    /// Track at 1/K of the video's resolution (default: max(width, height) / 640, at least 1).
+    #[arg(long, value_name = "K")]
+    pub downscale: Option<u32>,
+    /// Weight of the Gaussian FSP prior β Σ (a − a_rest)² added to the photometric cost (0 = bounds only).
+    #[arg(long, value_name = "BETA", allow_negative_numbers = true,
+        default_value_t = TrackerOptions::default().fsp_prior)]
+    pub fsp_prior: f64,
+    /// Start each frame's search with the head pose at the previous solution plus this fraction
+    /// of its last frame-to-frame change (constant-velocity prediction; the FSP at the previous
+    /// solution; 0 = the whole previous solution, as the paper; 0..=1).
+    #[arg(long, value_name = "F", allow_negative_numbers = true,
+        default_value_t = TrackerOptions::default().pose_prediction)]
+    pub pose_prediction: f64,
+    /// Leave the normal (shading) terms out of the gain fit: only g₀ + g₁u + g₂v absorbs
+    /// lighting changes (how fsp tracked before they were added).
+    #[arg(long)]
+    pub no_shading: bool,
+}
+
+impl Default for TuningArgs {
+    fn default() -> TuningArgs {
+        let t = TrackerOptions::default();
+        TuningArgs {
+            jacobian: JacobianArg::Analytic,
+            levels: t.levels,
+            iterations: t.max_iterations,
+            downscale: None,
+            fsp_prior: t.fsp_prior,
+            pose_prediction: t.pose_prediction,
+            no_shading: !t.shading,
+        }
+    }
+}
+
+impl TuningArgs {
+    /// Checks every value's range, naming the option and the range it must be in.
+    pub fn check(&self) -> Result<()> {
+        if !(1..=6).contains(&self.levels) {
+            bail!("--levels must be 1..=6, got {}", self.levels);
+        }
+        if !(self.fsp_prior >= 0.0 && self.fsp_prior.is_finite()) {
+            bail!(
+                "--fsp-prior must be a finite number ≥ 0, got {}",
+                self.fsp_prior
+            );
+        }
+        if !(0.0..=1.0).contains(&self.pose_prediction) {
+            bail!(
+                "--pose-prediction must be a number from 0 to 1, got {}",
+                self.pose_prediction
+            );
+        }
+        if let Some(k) = self.downscale {
+            if !(1..=16).contains(&k) {
+                bail!("--downscale must be 1..=16, got {k}");
+            }
+        }
+        if self.iterations == 0 {
+            bail!("--iterations must be at least 1");
+        }
+        Ok(())
+    }
+
+    /// The tracker's options for a video of `width` × `height` with appearance `textures`.
+    pub fn tracker_options(&self, width: u32, height: u32, textures: &Textures) -> TrackerOptions {
+        TrackerOptions {
+            jacobian: match self.jacobian {
+                JacobianArg::Analytic => JacobianMode::Analytic,
+                JacobianArg::Fd => JacobianMode::FiniteDifference,
+            },
+            levels: self.levels,
+            max_iterations: self.iterations,
+            fsp_prior: self.fsp_prior,
+            pose_prediction: self.pose_prediction,
+            downscale: self
+                .downscale
+                .unwrap_or_else(|| auto_downscale(width, height)),
+            textures: textures.clone(),
+            shading: !self.no_shading,
+            ..TrackerOptions::default()
+        }
+    }
+}
+
 /// `fsp track`.
 #[derive(Debug, Args)]
 pub struct TrackArgs {
@@ -92,9 +188,6 @@ pub struct TrackArgs {
     /// Per-frame results and metadata as JSON.
     #[arg(long, value_name = "FILE")]
     pub json: Option<PathBuf>,
-    /// Jacobian of the photometric residuals.
-    #[arg(long, value_enum, default_value_t = JacobianArg::Analytic)]
-    pub jacobian: JacobianArg,
     /// Renderer.
     #[arg(long, value_enum, default_value_t = BackendArg::Auto)]
     pub backend: BackendArg,
@@ -107,33 +200,14 @@ pub struct TrackArgs {
     /// Frame to stop before (exclusive; default: the end).
     #[arg(long, value_name = "N")]
     pub end: Option<usize>,
-    /// Pyramid levels (1 = full resolution only).
-    #[arg(long, value_name = "L", default_value_t = 2)]
-    pub levels: usize,
-    /// Levenberg–Marquardt iterations per pyramid level.
-    #[arg(long, value_name = "N", default_value_t = 10)]
-    pub iterations: usize,
-    /// Track at 1/K of the video's resolution (default: max(width, height) / 640, at least 1).
-    #[arg(long, value_name = "K")]
-    pub downscale: Option<u32>,
-    /// Weight of the Gaussian FSP prior β Σ (a − a_rest)² added to the photometric cost (0 = bounds only).
-    #[arg(long, value_name = "BETA", default_value_t = TrackerOptions::default().fsp_prior)]
-    pub fsp_prior: f64,
-    /// Start each frame's search with the head pose at the previous solution plus this fraction
-    /// of its last frame-to-frame change (constant-velocity prediction; the FSP at the previous
-    /// solution; 0 = the whole previous solution, as the paper; 0..=1).
-    #[arg(long, value_name = "F", default_value_t = TrackerOptions::default().pose_prediction)]
-    pub pose_prediction: f64,
+    #[command(flatten)]
+    pub tuning: TuningArgs,
     /// Appearance: `single` (the adaptation frame's texture), `auto` (paper §5: a first pass,
     /// then the frames closest to the rest position, [a], [i], [u], [p] and [f] are blended),
     /// or chosen frames as FRAME:VISEME pairs, e.g. `0:rest,31:a,52:u` (visemes rest, a, i,
     /// u, p, f). Blending tracks the clip twice.
     #[arg(long, value_name = "SPEC", default_value = "single")]
     pub textures: Textures,
-    /// Leave the normal (shading) terms out of the gain fit: only g₀ + g₁u + g₂v absorbs
-    /// lighting changes (how fsp tracked before they were added).
-    #[arg(long)]
-    pub no_shading: bool,
     /// No progress bar or summary.
     #[arg(long, short)]
     pub quiet: bool,
@@ -151,18 +225,12 @@ impl TrackArgs {
             face: 0,
             out,
             json: Some(json),
-            jacobian: JacobianArg::Analytic,
             backend: BackendArg::Auto,
             focal: None,
             start: 0,
             end: None,
-            levels: 2,
-            iterations: 10,
-            downscale: None,
-            fsp_prior: TrackerOptions::default().fsp_prior,
-            pose_prediction: TrackerOptions::default().pose_prediction,
+            tuning: TuningArgs::default(),
             textures: Textures::Single,
-            no_shading: false,
             quiet: true,
         }
     }
@@ -302,29 +370,7 @@ pub(crate) fn track(a: &TrackArgs) -> Result<TrackOutcome> {
             );
         }
     }
-    if !(1..=6).contains(&a.levels) {
-        bail!("--levels must be 1..=6, got {}", a.levels);
-    }
-    if !(a.fsp_prior >= 0.0 && a.fsp_prior.is_finite()) {
-        bail!(
-            "--fsp-prior must be a finite number ≥ 0, got {}",
-            a.fsp_prior
-        );
-    }
-    if !(0.0..=1.0).contains(&a.pose_prediction) {
-        bail!(
-            "--pose-prediction must be a number from 0 to 1, got {}",
-            a.pose_prediction
-        );
-    }
-    if let Some(k) = a.downscale {
-        if !(1..=16).contains(&k) {
-            bail!("--downscale must be 1..=16, got {k}");
-        }
-    }
-    if a.iterations == 0 {
-        bail!("--iterations must be at least 1");
-    }
+    a.tuning.check()?;
     // Fail on unwritable outputs before the long work.
     check_writable(&a.out)?;
     if let Some(j) = &a.json {
@@ -389,22 +435,9 @@ pub(crate) fn track(a: &TrackArgs) -> Result<TrackOutcome> {
         }
         (None, None) => unreachable!("checked above"),
     };
-    let options = TrackerOptions {
-        jacobian: match a.jacobian {
-            JacobianArg::Analytic => JacobianMode::Analytic,
-            JacobianArg::Fd => JacobianMode::FiniteDifference,
-        },
-        levels: a.levels,
-        max_iterations: a.iterations,
-        fsp_prior: a.fsp_prior,
-        pose_prediction: a.pose_prediction,
-        downscale: a
-            .downscale
-            .unwrap_or_else(|| auto_downscale(info.width, info.height)),
-        textures: a.textures.clone(),
-        shading: !a.no_shading,
-        ..TrackerOptions::default()
-    };
+    let options = a
+        .tuning
+        .tracker_options(info.width, info.height, &a.textures);
     let (backend, backend_desc) = make_backend(a.backend.into())?;
     let bar = progress_bar(
         a.quiet,
@@ -472,7 +505,7 @@ pub(crate) fn track(a: &TrackArgs) -> Result<TrackOutcome> {
             },
             subject: subject_meta,
             options: json!({
-                "jacobian": format!("{:?}", a.jacobian).to_lowercase(),
+                "jacobian": format!("{:?}", a.tuning.jacobian).to_lowercase(),
                 "backend": backend_desc,
                 "levels": options.levels,
                 "downscale": options.downscale,

@@ -12,7 +12,7 @@ pub mod batch {
         earlier_row, finished, name_items, read_manifest, track_item, write_summary, Item, Row,
         SUMMARY_COLUMNS,
     };
-    pub use crate::cmd_track::BackendArg;
+    pub use crate::cmd_track::{BackendArg, TuningArgs};
 }
 mod cmd_export;
 mod cmd_landmarks;

@@ -237,3 +237,65 @@ fn batch_blends_textures_per_video_and_refuses_chosen_frames() {
     assert_eq!(v["meta"]["options"]["textures"], "auto");
     assert!(v["meta"]["options"]["references"].as_array().unwrap().len() >= 2);
 }
+
+/// The fitting options of `fsp track` reach every video of a batch (each video's JSON records
+/// them); a value out of range is refused once, before anything is tracked or written.
+#[test]
+fn batch_passes_the_fitting_options_to_each_video_and_checks_them_first() {
+    let d = tempfile::tempdir().unwrap();
+    let lines = clips(d.path(), 1);
+    let manifest = d.path().join("m.csv");
+    std::fs::write(&manifest, format!("video,landmarks\n{}\n", lines[0])).unwrap();
+    let out = d.path().join("out");
+    for (bad, want) in [
+        (
+            ["--fsp-prior", "-1"],
+            "--fsp-prior must be a finite number ≥ 0, got -1",
+        ),
+        (["--levels", "9"], "--levels must be 1..=6, got 9"),
+        (["--iterations", "0"], "--iterations must be at least 1"),
+    ] {
+        let o = fsp()
+            .arg("batch")
+            .arg(&manifest)
+            .args(bad)
+            .args(["--quiet", "--out"])
+            .arg(&out)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{err}");
+        assert!(err.contains(want), "{err}");
+        assert!(!out.exists(), "{err}");
+    }
+    ok(fsp()
+        .arg("batch")
+        .arg(&manifest)
+        .args([
+            "--fsp-prior",
+            "0.0005",
+            "--levels",
+            "1",
+            "--iterations",
+            "3",
+            "--jacobian",
+            "fd",
+            "--no-shading",
+            "--pose-prediction",
+            "0",
+            "--quiet",
+            "--backend",
+            "cpu",
+            "--out",
+        ])
+        .arg(&out));
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("video.json")).unwrap()).unwrap();
+    let o = &v["meta"]["options"];
+    assert_eq!(o["fsp_prior"], 0.0005, "{o}");
+    assert_eq!(o["levels"], 1, "{o}");
+    assert_eq!(o["iterations_per_level"], 3, "{o}");
+    assert_eq!(o["jacobian"], "fd", "{o}");
+    assert_eq!(o["shading"], false, "{o}");
+    assert_eq!(o["pose_prediction"], 0.0, "{o}");
+}

@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 use fsp_cli::batch::{
     earlier_row, finished, name_items, read_manifest, track_item, write_summary, BackendArg, Item,
-    Row,
+    Row, TuningArgs,
 };
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -116,7 +116,17 @@ pub fn batch_track<'py>(
         }
     };
     let it = item(video, name, landmarks, None);
-    let row = py.detach(|| track_item(&it, &out, subject.as_deref(), repose, backend, &textures));
+    let row = py.detach(|| {
+        track_item(
+            &it,
+            &out,
+            subject.as_deref(),
+            repose,
+            backend,
+            &textures,
+            &TuningArgs::default(),
+        )
+    });
     row_dict(py, &row)
 }
 
