@@ -78,6 +78,11 @@ pub struct TuningArgs {
     #[arg(long, value_name = "BETA", allow_negative_numbers = true,
         default_value_t = TrackerOptions::default().fsp_prior)]
     pub fsp_prior: f64,
+    /// The FSP prior's centre starts at a_rest and moves to the mean FSP of the frames tracked
+    /// so far, a_rest counting as this many frames; `inf` keeps it at a_rest.
+    #[arg(long, value_name = "W", allow_negative_numbers = true,
+        default_value_t = TrackerOptions::default().prior_rest_frames)]
+    pub prior_rest_frames: f64,
     /// Start each frame's search with the head pose at the previous solution plus this fraction
     /// of its last frame-to-frame change (constant-velocity prediction; the FSP at the previous
     /// solution; 0 = the whole previous solution, as the paper; 0..=1).
@@ -99,6 +104,7 @@ impl Default for TuningArgs {
             iterations: t.max_iterations,
             downscale: None,
             fsp_prior: t.fsp_prior,
+            prior_rest_frames: t.prior_rest_frames,
             pose_prediction: t.pose_prediction,
             no_shading: !t.shading,
         }
@@ -115,6 +121,12 @@ impl TuningArgs {
             bail!(
                 "--fsp-prior must be a finite number ≥ 0, got {}",
                 self.fsp_prior
+            );
+        }
+        if self.prior_rest_frames.is_nan() || self.prior_rest_frames <= 0.0 {
+            bail!(
+                "--prior-rest-frames must be a number > 0 (or inf), got {}",
+                self.prior_rest_frames
             );
         }
         if !(0.0..=1.0).contains(&self.pose_prediction) {
@@ -144,6 +156,7 @@ impl TuningArgs {
             levels: self.levels,
             max_iterations: self.iterations,
             fsp_prior: self.fsp_prior,
+            prior_rest_frames: self.prior_rest_frames,
             pose_prediction: self.pose_prediction,
             downscale: self
                 .downscale
@@ -512,6 +525,12 @@ pub(crate) fn track(a: &TrackArgs) -> Result<TrackOutcome> {
                 "iterations_per_level": options.max_iterations,
                 "robust_sigma": options.robust_sigma,
                 "fsp_prior": options.fsp_prior,
+                // JSON has no infinity.
+                "prior_rest_frames": if options.prior_rest_frames.is_finite() {
+                    json!(options.prior_rest_frames)
+                } else {
+                    json!("inf")
+                },
                 "pose_prediction": options.pose_prediction,
                 "illumination": options.illumination,
                 "shading": options.shading,

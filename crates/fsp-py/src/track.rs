@@ -31,7 +31,9 @@ use crate::subject::{PyFit, PySubject};
 /// differences); ``backend`` ``"auto"`` (a hardware GPU when there is one, else the CPU
 /// renderer), ``"gpu"`` or ``"cpu"``; ``levels`` pyramid levels, ``iterations`` LM iterations
 /// per level, ``downscale`` the working-resolution factor (default max(W, H) // 640, at least 1),
-/// ``fsp_prior`` the weight of the FSP prior, ``pose_prediction`` the fraction (0 to 1) of the
+/// ``fsp_prior`` the weight of the FSP prior, ``prior_rest_frames`` a_rest's weight in frames
+/// in the prior's moving centre (``math.inf``: the centre stays at a_rest; as
+/// ``fsp track --prior-rest-frames``), ``pose_prediction`` the fraction (0 to 1) of the
 /// head pose's last frame-to-frame change added to where each frame's search starts (as
 /// ``fsp track --pose-prediction``); ``initial`` a :class:`Fit` to start from (default:
 /// the subject's adaptation pose and a_rest). The defaults are those of ``fsp track``.
@@ -120,7 +122,7 @@ fn make_tracker(
 #[pymethods]
 impl PyTracker {
     #[new]
-    #[pyo3(signature = (subject, jacobian="analytic", backend="auto", *, levels=2, iterations=10, downscale=None, fsp_prior=TrackerOptions::default().fsp_prior, pose_prediction=TrackerOptions::default().pose_prediction, initial=None, textures="single"))]
+    #[pyo3(signature = (subject, jacobian="analytic", backend="auto", *, levels=2, iterations=10, downscale=None, fsp_prior=TrackerOptions::default().fsp_prior, prior_rest_frames=TrackerOptions::default().prior_rest_frames, pose_prediction=TrackerOptions::default().pose_prediction, initial=None, textures="single"))]
     fn py_new(
         py: Python<'_>,
         subject: PyRef<'_, PySubject>,
@@ -130,6 +132,7 @@ impl PyTracker {
         iterations: usize,
         downscale: Option<u32>,
         fsp_prior: f64,
+        prior_rest_frames: f64,
         pose_prediction: f64,
         initial: Option<PyRef<'_, PyFit>>,
         textures: &str,
@@ -150,6 +153,11 @@ impl PyTracker {
                 "fsp_prior must be a finite number >= 0, got {fsp_prior}"
             )));
         }
+        if prior_rest_frames.is_nan() || prior_rest_frames <= 0.0 {
+            return Err(value(format!(
+                "prior_rest_frames must be a number > 0 (or math.inf), got {prior_rest_frames}"
+            )));
+        }
         if !(0.0..=1.0).contains(&pose_prediction) {
             return Err(value(format!(
                 "pose_prediction must be a number from 0 to 1, got {pose_prediction}"
@@ -167,6 +175,7 @@ impl PyTracker {
             levels,
             max_iterations: iterations,
             fsp_prior,
+            prior_rest_frames,
             pose_prediction,
             downscale: downscale.unwrap_or_else(|| auto_downscale(cam.width, cam.height)),
             textures,
@@ -349,7 +358,8 @@ impl PyTracker {
     }
 
     /// The options in force: ``{"jacobian", "levels", "iterations", "downscale", "fsp_prior",
-    /// "pose_prediction", "robust_sigma", "illumination", "shading", "textures"}``.
+    /// "prior_rest_frames", "pose_prediction", "robust_sigma", "illumination", "shading",
+    /// "textures"}``.
     #[getter]
     fn options<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let o = &self.options;
@@ -365,6 +375,7 @@ impl PyTracker {
         d.set_item("iterations", o.max_iterations)?;
         d.set_item("downscale", o.downscale)?;
         d.set_item("fsp_prior", o.fsp_prior)?;
+        d.set_item("prior_rest_frames", o.prior_rest_frames)?;
         d.set_item("pose_prediction", o.pose_prediction)?;
         d.set_item("robust_sigma", o.robust_sigma)?;
         d.set_item("illumination", o.illumination)?;

@@ -1,3 +1,4 @@
+import math
 import threading
 import time
 
@@ -88,6 +89,9 @@ def test_iterables_and_options(seq, subject, track):
     assert (o["levels"], o["iterations"], o["downscale"], o["fsp_prior"]) == (1, 3, 2, 0.0)
     assert o["pose_prediction"] == 0.5
     assert fsp.Tracker(subject).options["pose_prediction"] == 1.0
+    assert fsp.Tracker(subject).options["prior_rest_frames"] == 25.0
+    fixed = fsp.Tracker(subject, prior_rest_frames=math.inf)
+    assert fixed.options["prior_rest_frames"] == math.inf
     assert one.track(seq.frames[:2]).fsp.shape == (2, 4)
     assert "cpu" in one.backend and "Tracker(" in repr(one)
     fd = fsp.Tracker(subject, jacobian="fd", levels=1, iterations=2)
@@ -108,6 +112,9 @@ def test_tracker_argument_errors(seq, subject):
         fsp.Tracker(subject, iterations=0)
     with pytest.raises(ValueError, match="fsp_prior"):
         fsp.Tracker(subject, fsp_prior=float("nan"))
+    for bad in (0.0, -1.0, float("nan")):
+        with pytest.raises(ValueError, match="prior_rest_frames must be a number > 0"):
+            fsp.Tracker(subject, prior_rest_frames=bad)
     for bad in (-0.1, 1.5, float("nan")):
         with pytest.raises(ValueError, match="pose_prediction must be a number from 0 to 1"):
             fsp.Tracker(subject, pose_prediction=bad)

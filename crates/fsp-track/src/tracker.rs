@@ -65,6 +65,16 @@ pub const COST_TOLERANCE: f64 = 1e-3;
 /// the README's tracking section has the figures).
 pub const DEFAULT_POSE_PREDICTION: f64 = 1.0;
 
+/// [`TrackerOptions::prior_rest_frames`]'s default: a_rest counts as one second of video at
+/// 25 frames/s. The fixed centre (a_rest alone) shrinks every FSP toward a_rest: on the
+/// synthetic sequences (`synth_eval`, ICT identities 0, 5, 11, analytic Jacobian) a line fitted
+/// to tracked against true FSP had slopes of 0.48–0.85. With the centre moving to the clip's
+/// mean, the mean FSP RMSE over the three went 0.397 / 0.155 / 0.247 / 0.463 → 0.326 / 0.137 /
+/// 0.247 / 0.337 σ and the worst rotation RMSE 0.53 → 0.44° (finite differences 0.53 → 0.46°),
+/// while the GRID word AUCs moved by at most 0.016 and LatentSync still tracked all 250 frames
+/// (`eval/run.sh`). The README's tracking section has the figures.
+pub const DEFAULT_PRIOR_REST_FRAMES: f64 = 25.0;
+
 /// Tracker settings.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TrackerOptions {
@@ -81,8 +91,15 @@ pub struct TrackerOptions {
     pub min_pixel_fraction: f64,
     /// Loss: more than this fraction of the vertices projected outside the image.
     pub max_outside_fraction: f64,
-    /// Weight of the FSP prior β Σ (a − a_rest)² added to the cost (mean Geman–McClure ρ per pixel).
+    /// Weight β of the FSP prior β Σ (a − c)² added to the cost (mean Geman–McClure ρ per pixel).
     pub fsp_prior: f64,
+    /// The prior's centre c: `(w a_rest + Σ a_t) / (w + n)` over the n frames tracked so far
+    /// (lost ones left out; [`Tracker::restart`] starts again), with `w` this value (> 0, in
+    /// frames). The centre thus starts at a_rest and moves to the clip's mean FSP as frames
+    /// come in: a hierarchical prior whose centre is itself estimated, with a_rest as its prior
+    /// worth `w` frames. `f64::INFINITY` keeps the centre at a_rest. See
+    /// [`DEFAULT_PRIOR_REST_FRAMES`].
+    pub prior_rest_frames: f64,
     /// Working resolution: the finest pyramid level is the frame box-filtered by this factor
     /// (1 = full resolution). Large videos track as fast as small ones at a small cost in
     /// precision; see [`auto_downscale`].
@@ -119,6 +136,7 @@ impl Default for TrackerOptions {
             shading: true,
             downscale: 1,
             fsp_prior: 0.002,
+            prior_rest_frames: DEFAULT_PRIOR_REST_FRAMES,
             pose_prediction: DEFAULT_POSE_PREDICTION,
             textures: Textures::Single,
         }
@@ -354,6 +372,9 @@ pub struct Tracker {
     first_pixels: Option<u64>,
     /// The model's rest FSP (centre of the prior).
     rest: [f64; N_FSP],
+    /// Sum and number of the FSP of the frames tracked since the start (the prior's centre).
+    fsp_sum: [f64; N_FSP],
+    fsp_n: f64,
     /// Where tracking starts (the subject's pose, `a_rest`).
     start: [f64; N_PARAMS],
     /// Camera-frame vertex normals at `start`, where the texture was taken.
@@ -384,6 +405,9 @@ impl Tracker {
         }
         if !(0.0..=1.0).contains(&options.pose_prediction) {
             return Err(TrackError::Option("pose_prediction (0..=1)"));
+        }
+        if options.prior_rest_frames.is_nan() || options.prior_rest_frames <= 0.0 {
+            return Err(TrackError::Option("prior_rest_frames (> 0, or infinite)"));
         }
         let tex = image::DynamicImage::ImageRgb8(texture.clone()).to_rgba8();
         let face = TexturedFace::new(model, subject, &tex);
@@ -424,6 +448,8 @@ impl Tracker {
             tracked_last: false,
             first_pixels: None,
             rest: fsp,
+            fsp_sum: [0.0; N_FSP],
+            fsp_n: 0.0,
             start,
         })
     }
@@ -474,8 +500,8 @@ impl Tracker {
     }
 
     /// The blended pass of multi-texture tracking: blends `references` and goes back to the
-    /// start of the clip (`initial`, else the state of [`Tracker::new`]). Returns what a track
-    /// records of the references.
+    /// start of the clip (`initial`, else the state of [`Tracker::new`]), keeping the first
+    /// pass's frames in the FSP prior's centre. Returns what a track records of the references.
     pub fn start_blended_pass(
         &mut self,
         references: Vec<Reference>,
@@ -483,7 +509,9 @@ impl Tracker {
     ) -> Result<Vec<ReferenceInfo>, TrackError> {
         let infos = references.iter().map(Reference::info).collect();
         self.set_references(references)?;
+        let centre = (self.fsp_sum, self.fsp_n);
         self.restart();
+        (self.fsp_sum, self.fsp_n) = centre;
         if let Some((pose, fsp)) = initial {
             self.reinit(pose, fsp);
         }
@@ -497,6 +525,17 @@ impl Tracker {
         self.velocity = None;
         self.tracked_last = false;
         self.first_pixels = None;
+        self.fsp_sum = [0.0; N_FSP];
+        self.fsp_n = 0.0;
+    }
+
+    /// The FSP prior's centre ([`TrackerOptions::prior_rest_frames`]).
+    pub fn prior_centre(&self) -> [f64; N_FSP] {
+        let w = self.options.prior_rest_frames;
+        if w.is_infinite() || self.fsp_n == 0.0 {
+            return self.rest;
+        }
+        std::array::from_fn(|k| (w * self.rest[k] + self.fsp_sum[k]) / (w + self.fsp_n))
     }
 
     /// Restart from `pose` and `fsp` (e.g. a landmark fit), which become the last good solution.
@@ -540,6 +579,7 @@ impl Tracker {
         let mut pixels = 0;
         let mut infeasible = false;
         let levels = self.options.levels;
+        let centre = self.prior_centre();
         for level in 0..levels {
             let k = self.options.downscale.max(1) << (levels - 1 - level);
             let mut img = downsample(frame, k);
@@ -581,7 +621,7 @@ impl Tracker {
                 self.options.jacobian,
                 robust,
             )
-            .with_prior(self.options.fsp_prior, self.rest);
+            .with_prior(self.options.fsp_prior, centre);
             let report = minimize(&mut problem, &p, &self.config[level])?;
             iterations += report.iterations;
             p = report.params.clone();
@@ -607,6 +647,10 @@ impl Tracker {
             self.tracked_last = true;
             self.current = ps;
             self.good = ps;
+            for k in 0..N_FSP {
+                self.fsp_sum[k] += ps[6 + k];
+            }
+            self.fsp_n += 1.0;
         }
         Ok(FrameResult {
             fsp: std::array::from_fn(|i| ps[6 + i]),

@@ -125,3 +125,59 @@ fn constant_velocity_prediction_reduces_lag_and_iterations() {
         "worst rotation RMSE {rot1:.3}° with the prediction, {rot0:.3}° without"
     );
 }
+
+/// The FSP prior's moving centre ([`TrackerOptions::prior_rest_frames`]) on the full synthetic
+/// sequences (shading, a drifting light, head motion, motion outside the subspace; ICT
+/// identities 0, 5 and 11, 60 frames): against the centre held at a_rest, the mean FSP RMSE
+/// over the identities is lower by more than 10 %, and the worst rotation RMSE is within the
+/// tracker issue's 0.5° in both Jacobian modes (0.53° with the fixed centre). Fails if the
+/// centre stops moving, or stops helping.
+#[test]
+fn the_moving_prior_centre_lowers_the_fsp_error_and_rotation_stays_within_half_a_degree() {
+    let ict = IctData::load(&ict_dir()).unwrap();
+    let run = |identity: usize, jacobian: JacobianMode, prior_rest_frames: f64| {
+        let opts = SynthOptions {
+            frames: 60,
+            seed: identity as u64 + 1,
+            head: Some(head(&ict, identity)),
+            ..SynthOptions::default()
+        };
+        let options = TrackerOptions {
+            jacobian,
+            prior_rest_frames,
+            ..TrackerOptions::default()
+        };
+        let e = track_synthetic(&opts, options, BackendChoice::Cpu)
+            .unwrap()
+            .errors;
+        eprintln!(
+            "identity {identity} {jacobian:?} prior_rest_frames {prior_rest_frames}: FSP RMSE \
+             {:.3?} σ, rotation RMSE {:.3?}°",
+            e.fsp_rmse, e.rotation_rmse_deg
+        );
+        assert_eq!(e.lost, 0, "identity {identity} {jacobian:?}");
+        e
+    };
+    let default = TrackerOptions::default().prior_rest_frames;
+    assert!(default.is_finite());
+    let (mut moving, mut fixed) = (0.0, 0.0);
+    for identity in [0, 5, 11] {
+        let m = run(identity, JacobianMode::Analytic, default);
+        let f = run(identity, JacobianMode::Analytic, f64::INFINITY);
+        moving += m.fsp_rmse.iter().sum::<f64>() / 12.0;
+        fixed += f.fsp_rmse.iter().sum::<f64>() / 12.0;
+        let fd = run(identity, JacobianMode::FiniteDifference, default);
+        for (e, mode) in [(&m, "analytic"), (&fd, "finite differences")] {
+            assert!(
+                e.worst_rotation_rmse_deg() <= 0.5,
+                "identity {identity} {mode}: rotation RMSE {:.3?}°",
+                e.rotation_rmse_deg
+            );
+        }
+    }
+    eprintln!("mean FSP RMSE: moving centre {moving:.3} σ, fixed {fixed:.3} σ");
+    assert!(
+        moving < 0.9 * fixed,
+        "mean FSP RMSE {moving:.3} σ with the moving centre, {fixed:.3} σ with it at a_rest"
+    );
+}

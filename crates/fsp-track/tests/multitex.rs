@@ -53,14 +53,15 @@ fn multi_texture_tracks_synthetic_speech_closure_better() {
     // gain fit's shading terms the single texture already absorbs most of the shading change,
     // and blending costs jaw and raising accuracy: each reference is aligned at its frame's
     // first-pass FSP, so that pass's error comes back wherever the reference is blended in.
-    // Measured (3 identities, mean): closure 0.247 → 0.226 σ, rounding 0.154 → 0.158 σ, mean
-    // FSP RMSE 24 % above the single texture's. Before the gain fit's ridge was lowered
-    // (illumination::NORMAL_RIDGE) the single texture did worse (closure 0.333, raising
-    // 0.653 σ), blending cost 10.6 % and also helped rounding. The bound below fails if
-    // blending costs half as much again as now, or stops helping closure.
+    // Measured (3 identities, mean): closure 0.247 → 0.241 σ, rounding 0.137 → 0.144 σ, mean
+    // FSP RMSE 10 % above the single texture's. With the FSP prior's centre held at a_rest
+    // (TrackerOptions::prior_rest_frames = ∞) it was closure 0.247 → 0.226 σ and 24 %; before
+    // the gain fit's ridge was lowered (illumination::NORMAL_RIDGE) the single texture did
+    // worse (closure 0.333, raising 0.653 σ), blending cost 10.6 % and also helped rounding.
+    // The bound below fails if blending costs twice as much as now, or stops helping closure.
     let mean = |v: &[f64; 4]| v.iter().sum::<f64>() / 4.0;
     assert!(
-        mean(&multi_sum) <= 1.36 * mean(&single_sum),
+        mean(&multi_sum) <= 1.2 * mean(&single_sum),
         "multi-texture {multi_sum:.3?} σ is worse than single {single_sum:.3?} σ"
     );
     assert!(

@@ -203,6 +203,7 @@ class Tracker:
         iterations: int = 10,
         downscale: Optional[int] = None,
         fsp_prior: float = 0.002,
+        prior_rest_frames: float = 25.0,
         pose_prediction: float = 1.0,
         initial: Optional[Fit] = None,
         textures: str = "single",
