@@ -74,7 +74,8 @@ pub struct TuningArgs {
     /// Track at 1/K of the video's resolution (default: max(width, height) / 640, at least 1).
     #[arg(long, value_name = "K")]
     pub downscale: Option<u32>,
-    /// Weight of the Gaussian FSP prior β Σ (a − a_rest)² added to the photometric cost (0 = bounds only).
+    /// Weight of the Gaussian FSP prior β Σ (a − c)² added to the photometric cost (0 = bounds
+    /// only; c: see --prior-rest-frames).
     #[arg(long, value_name = "BETA", allow_negative_numbers = true,
         default_value_t = TrackerOptions::default().fsp_prior)]
     pub fsp_prior: f64,

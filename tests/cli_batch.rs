@@ -254,6 +254,10 @@ fn batch_passes_the_fitting_options_to_each_video_and_checks_them_first() {
         ),
         (["--levels", "9"], "--levels must be 1..=6, got 9"),
         (["--iterations", "0"], "--iterations must be at least 1"),
+        (
+            ["--prior-rest-frames", "0"],
+            "--prior-rest-frames must be a number > 0 (or inf), got 0",
+        ),
     ] {
         let o = fsp()
             .arg("batch")
@@ -283,6 +287,8 @@ fn batch_passes_the_fitting_options_to_each_video_and_checks_them_first() {
             "--no-shading",
             "--pose-prediction",
             "0",
+            "--prior-rest-frames",
+            "inf",
             "--quiet",
             "--backend",
             "cpu",
@@ -298,4 +304,5 @@ fn batch_passes_the_fitting_options_to_each_video_and_checks_them_first() {
     assert_eq!(o["jacobian"], "fd", "{o}");
     assert_eq!(o["shading"], false, "{o}");
     assert_eq!(o["pose_prediction"], 0.0, "{o}");
+    assert_eq!(o["prior_rest_frames"], "inf", "{o}");
 }

@@ -66,12 +66,13 @@ pub const COST_TOLERANCE: f64 = 1e-3;
 pub const DEFAULT_POSE_PREDICTION: f64 = 1.0;
 
 /// [`TrackerOptions::prior_rest_frames`]'s default: a_rest counts as one second of video at
-/// 25 frames/s. The fixed centre (a_rest alone) shrinks every FSP toward a_rest: on the
-/// synthetic sequences (`synth_eval`, ICT identities 0, 5, 11, analytic Jacobian) a line fitted
-/// to tracked against true FSP had slopes of 0.48–0.85. With the centre moving to the clip's
-/// mean, the mean FSP RMSE over the three went 0.397 / 0.155 / 0.247 / 0.463 → 0.326 / 0.137 /
-/// 0.247 / 0.337 σ and the worst rotation RMSE 0.53 → 0.44° (finite differences 0.53 → 0.46°),
-/// while the GRID word AUCs moved by at most 0.016 and LatentSync still tracked all 250 frames
+/// 25 frames/s. The prior shrinks the FSP toward its centre: on the synthetic sequences
+/// (`synth_eval`, ICT identities 0, 5, 11, analytic Jacobian) a line fitted to tracked against
+/// true FSP has slopes of 0.48–0.85. A centre held at a_rest turns that into an offset toward
+/// a_rest wherever a clip's FSP sit away from it; the moving centre lies nearer them. The mean
+/// FSP RMSE over the three went 0.397 / 0.155 / 0.247 / 0.463 → 0.326 / 0.137 / 0.247 /
+/// 0.337 σ and the worst rotation RMSE 0.53 → 0.44° (finite differences 0.53 → 0.46°), while
+/// the GRID word AUCs moved by at most 0.016 and LatentSync still tracked all 250 frames
 /// (`eval/run.sh`). The README's tracking section has the figures.
 pub const DEFAULT_PRIOR_REST_FRAMES: f64 = 25.0;
 
