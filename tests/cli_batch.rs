@@ -31,6 +31,23 @@ fn clips(dir: &Path, n: usize) -> Vec<String> {
         .collect()
 }
 
+/// Runs `c`, which must fail with exit code 1 and `want` in its stderr.
+fn refused(c: &mut Command, want: &str) {
+    let o = c.output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains(want), "{err}");
+}
+
+/// One synthetic clip in `dir` (`clip0/`), its manifest `dir/m.csv` and the output folder
+/// `dir/out` (not made).
+fn one_clip(dir: &Path) -> (PathBuf, PathBuf) {
+    let lines = clips(dir, 1);
+    let manifest = dir.join("m.csv");
+    std::fs::write(&manifest, format!("video,landmarks\n{}\n", lines[0])).unwrap();
+    (manifest, dir.join("out"))
+}
+
 /// summary.csv as (output, status, frames, error) rows.
 fn summary(out: &Path) -> Vec<(String, String, String, String)> {
     let s = std::fs::read_to_string(out.join("summary.csv")).unwrap();
@@ -193,16 +210,10 @@ fn bad_manifests_are_clear_errors() {
         (m.clone(), "no `video` column"),
         (d.path().to_path_buf(), "holds no videos"),
     ] {
-        let o = fsp()
-            .arg("batch")
-            .arg(&manifest)
-            .arg("--out")
-            .arg(&out)
-            .output()
-            .unwrap();
-        let err = String::from_utf8_lossy(&o.stderr);
-        assert_eq!(o.status.code(), Some(1), "{err}");
-        assert!(err.contains(want), "{err}");
+        refused(
+            fsp().arg("batch").arg(&manifest).arg("--out").arg(&out),
+            want,
+        );
     }
     assert!(!out.join("summary.csv").exists());
 }
@@ -212,10 +223,7 @@ fn bad_manifests_are_clear_errors() {
 #[test]
 fn batch_blends_textures_per_video_and_refuses_chosen_frames() {
     let d = tempfile::tempdir().unwrap();
-    let lines = clips(d.path(), 1);
-    let manifest = d.path().join("m.csv");
-    std::fs::write(&manifest, format!("video,landmarks\n{}\n", lines[0])).unwrap();
-    let out = d.path().join("out");
+    let (manifest, out) = one_clip(d.path());
     let o = fsp()
         .arg("batch")
         .arg(&manifest)
@@ -243,10 +251,7 @@ fn batch_blends_textures_per_video_and_refuses_chosen_frames() {
 #[test]
 fn batch_passes_the_fitting_options_to_each_video_and_checks_them_first() {
     let d = tempfile::tempdir().unwrap();
-    let lines = clips(d.path(), 1);
-    let manifest = d.path().join("m.csv");
-    std::fs::write(&manifest, format!("video,landmarks\n{}\n", lines[0])).unwrap();
-    let out = d.path().join("out");
+    let (manifest, out) = one_clip(d.path());
     for (bad, want) in [
         (
             ["--fsp-prior", "-1"],
@@ -259,18 +264,16 @@ fn batch_passes_the_fitting_options_to_each_video_and_checks_them_first() {
             "--prior-rest-frames must be a number > 0 (or inf), got 0",
         ),
     ] {
-        let o = fsp()
-            .arg("batch")
-            .arg(&manifest)
-            .args(bad)
-            .args(["--quiet", "--out"])
-            .arg(&out)
-            .output()
-            .unwrap();
-        let err = String::from_utf8_lossy(&o.stderr);
-        assert_eq!(o.status.code(), Some(1), "{err}");
-        assert!(err.contains(want), "{err}");
-        assert!(!out.exists(), "{err}");
+        refused(
+            fsp()
+                .arg("batch")
+                .arg(&manifest)
+                .args(bad)
+                .args(["--quiet", "--out"])
+                .arg(&out),
+            want,
+        );
+        assert!(!out.exists(), "{bad:?}");
     }
     ok(fsp()
         .arg("batch")

@@ -11,7 +11,7 @@
 //! `synth_eval` example.
 mod common;
 
-use common::{head, ict_dir};
+use common::{full_sequence, head, ict_dir};
 use fsp_core::ict::IctData;
 use fsp_track::photometric::JacobianMode;
 use fsp_track::synth::{track_synthetic, SynthOptions};
@@ -136,12 +136,7 @@ fn constant_velocity_prediction_reduces_lag_and_iterations() {
 fn the_moving_prior_centre_lowers_the_fsp_error_and_rotation_stays_within_half_a_degree() {
     let ict = IctData::load(&ict_dir()).unwrap();
     let run = |identity: usize, jacobian: JacobianMode, prior_rest_frames: f64| {
-        let opts = SynthOptions {
-            frames: 60,
-            seed: identity as u64 + 1,
-            head: Some(head(&ict, identity)),
-            ..SynthOptions::default()
-        };
+        let opts = full_sequence(&ict, identity);
         let options = TrackerOptions {
             jacobian,
             prior_rest_frames,

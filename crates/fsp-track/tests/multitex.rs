@@ -5,7 +5,7 @@
 //! and mouth socket, none of which frame 0's texture shows.
 mod common;
 
-use common::{head, ict_dir};
+use common::{full_sequence, ict_dir};
 use fsp_core::ict::IctData;
 use fsp_track::multitex::Textures;
 use fsp_track::synth::{track_synthetic, SynthOptions};
@@ -17,12 +17,7 @@ fn multi_texture_tracks_synthetic_speech_closure_better() {
     let mut single_sum = [0.0; 4];
     let mut multi_sum = [0.0; 4];
     for identity in [0, 5, 11] {
-        let opts = SynthOptions {
-            frames: 60,
-            seed: identity as u64 + 1,
-            head: Some(head(&ict, identity)),
-            ..SynthOptions::default()
-        };
+        let opts = full_sequence(&ict, identity);
         let options = TrackerOptions {
             textures: Textures::Auto,
             ..TrackerOptions::default()
