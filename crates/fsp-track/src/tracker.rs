@@ -95,8 +95,8 @@ pub struct TrackerOptions {
     /// Weight β of the FSP prior β Σ (a − c)² added to the cost (mean Geman–McClure ρ per pixel).
     pub fsp_prior: f64,
     /// The prior's centre c: `(w a_rest + Σ a_t) / (w + n)` over the n frames tracked so far
-    /// (lost ones left out; [`Tracker::restart`] starts again), with `w` this value (> 0, in
-    /// frames). The centre thus starts at a_rest and moves to the clip's mean FSP as frames
+    /// (lost ones left out; [`Tracker::restart`] starts again, the blended pass of multi-texture
+    /// tracking does not), with `w` this value (> 0, in frames). The centre thus starts at a_rest and moves to the clip's mean FSP as frames
     /// come in: a hierarchical prior whose centre is itself estimated, with a_rest as its prior
     /// worth `w` frames. `f64::INFINITY` keeps the centre at a_rest. See
     /// [`DEFAULT_PRIOR_REST_FRAMES`].
