@@ -66,10 +66,10 @@ pub struct TuningArgs {
     #[arg(long, value_enum, default_value_t = JacobianArg::Analytic)]
     pub jacobian: JacobianArg,
     /// Pyramid levels (1 = full resolution only).
-    #[arg(long, value_name = "L", default_value_t = 2)]
+    #[arg(long, value_name = "L", default_value_t = TrackerOptions::default().levels)]
     pub levels: usize,
     /// Levenberg–Marquardt iterations per pyramid level.
-    #[arg(long, value_name = "N", default_value_t = 10)]
+    #[arg(long, value_name = "N", default_value_t = TrackerOptions::default().max_iterations)]
     pub iterations: usize,
     /// Track at 1/K of the video's resolution (default: max(width, height) / 640, at least 1).
     #[arg(long, value_name = "K")]

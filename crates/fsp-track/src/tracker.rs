@@ -94,11 +94,12 @@ pub struct TrackerOptions {
     pub max_outside_fraction: f64,
     /// Weight β of the FSP prior β Σ (a − c)² added to the cost (mean Geman–McClure ρ per pixel).
     pub fsp_prior: f64,
-    /// The prior's centre c: `(w a_rest + Σ a_t) / (w + n)` over the n frames tracked so far
-    /// (lost ones left out; [`Tracker::restart`] starts again, the blended pass of multi-texture
-    /// tracking does not), with `w` this value (> 0, in frames). The centre thus starts at a_rest and moves to the clip's mean FSP as frames
-    /// come in: a hierarchical prior whose centre is itself estimated, with a_rest as its prior
-    /// worth `w` frames. `f64::INFINITY` keeps the centre at a_rest. See
+    /// The prior's centre c: `(w a_rest + Σ a_t) / (w + n)` over the n frames this tracker has
+    /// tracked (lost ones left out; [`Tracker::restart`] keeps them, so the blended pass of
+    /// multi-texture tracking starts with the first pass's frames), with `w` this value (> 0, in
+    /// frames). The centre thus starts at a_rest and moves to the clip's mean FSP as frames come
+    /// in: a hierarchical prior whose centre is itself estimated, with a_rest as its prior worth
+    /// `w` frames. `f64::INFINITY` keeps the centre at a_rest. See
     /// [`DEFAULT_PRIOR_REST_FRAMES`].
     pub prior_rest_frames: f64,
     /// Working resolution: the finest pyramid level is the frame box-filtered by this factor
@@ -373,7 +374,7 @@ pub struct Tracker {
     first_pixels: Option<u64>,
     /// The model's rest FSP (centre of the prior).
     rest: [f64; N_FSP],
-    /// Sum and number of the FSP of the frames tracked since the start (the prior's centre).
+    /// Sum and number of the FSP of the frames tracked so far (the prior's centre).
     fsp_sum: [f64; N_FSP],
     fsp_n: f64,
     /// Where tracking starts (the subject's pose, `a_rest`).
@@ -510,28 +511,25 @@ impl Tracker {
     ) -> Result<Vec<ReferenceInfo>, TrackError> {
         let infos = references.iter().map(Reference::info).collect();
         self.set_references(references)?;
-        let centre = (self.fsp_sum, self.fsp_n);
         self.restart();
-        (self.fsp_sum, self.fsp_n) = centre;
         if let Some((pose, fsp)) = initial {
             self.reinit(pose, fsp);
         }
         Ok(infos)
     }
 
-    /// Back to the state of [`Tracker::new`]: the start pose and FSP, no frame seen yet.
+    /// Back to the state of [`Tracker::new`]: the start pose and FSP, no frame seen yet. The
+    /// FSP prior's centre keeps the frames tracked before ([`TrackerOptions::prior_rest_frames`]).
     pub fn restart(&mut self) {
         self.current = self.start;
         self.good = self.start;
         self.velocity = None;
         self.tracked_last = false;
         self.first_pixels = None;
-        self.fsp_sum = [0.0; N_FSP];
-        self.fsp_n = 0.0;
     }
 
     /// The FSP prior's centre ([`TrackerOptions::prior_rest_frames`]).
-    pub fn prior_centre(&self) -> [f64; N_FSP] {
+    fn prior_centre(&self) -> [f64; N_FSP] {
         let w = self.options.prior_rest_frames;
         if w.is_infinite() || self.fsp_n == 0.0 {
             return self.rest;
