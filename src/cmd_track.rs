@@ -84,6 +84,12 @@ pub struct TuningArgs {
     #[arg(long, value_name = "W", allow_negative_numbers = true,
         default_value_t = TrackerOptions::default().prior_rest_frames)]
     pub prior_rest_frames: f64,
+    /// Weight of the lips' non-penetration penalty κ min(0, gap)² (gap: the inner-lip midline
+    /// gap in mm, the CSV's lip_aperture_mm; 0 = off, the lips may then pass through each
+    /// other).
+    #[arg(long, value_name = "KAPPA", allow_negative_numbers = true,
+        default_value_t = TrackerOptions::default().lip_contact)]
+    pub lip_contact: f64,
     /// Start each frame's search with the head pose at the previous solution plus this fraction
     /// of its last frame-to-frame change (constant-velocity prediction; the FSP at the previous
     /// solution; 0 = the whole previous solution, as the paper; 0..=1).
@@ -106,6 +112,7 @@ impl Default for TuningArgs {
             downscale: None,
             fsp_prior: t.fsp_prior,
             prior_rest_frames: t.prior_rest_frames,
+            lip_contact: t.lip_contact,
             pose_prediction: t.pose_prediction,
             no_shading: !t.shading,
         }
@@ -128,6 +135,12 @@ impl TuningArgs {
             bail!(
                 "--prior-rest-frames must be a number > 0 (or inf), got {}",
                 self.prior_rest_frames
+            );
+        }
+        if !(self.lip_contact >= 0.0 && self.lip_contact.is_finite()) {
+            bail!(
+                "--lip-contact must be a finite number ≥ 0, got {}",
+                self.lip_contact
             );
         }
         if !(0.0..=1.0).contains(&self.pose_prediction) {
@@ -158,6 +171,7 @@ impl TuningArgs {
             max_iterations: self.iterations,
             fsp_prior: self.fsp_prior,
             prior_rest_frames: self.prior_rest_frames,
+            lip_contact: self.lip_contact,
             pose_prediction: self.pose_prediction,
             downscale: self
                 .downscale
@@ -532,6 +546,7 @@ pub(crate) fn track(a: &TrackArgs) -> Result<TrackOutcome> {
                 } else {
                     json!("inf")
                 },
+                "lip_contact": options.lip_contact,
                 "pose_prediction": options.pose_prediction,
                 "illumination": options.illumination,
                 "shading": options.shading,

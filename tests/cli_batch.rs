@@ -263,6 +263,10 @@ fn batch_passes_the_fitting_options_to_each_video_and_checks_them_first() {
             ["--prior-rest-frames", "0"],
             "--prior-rest-frames must be a number > 0 (or inf), got 0",
         ),
+        (
+            ["--lip-contact", "-0.5"],
+            "--lip-contact must be a finite number ≥ 0, got -0.5",
+        ),
     ] {
         refused(
             fsp()
@@ -292,6 +296,8 @@ fn batch_passes_the_fitting_options_to_each_video_and_checks_them_first() {
             "0",
             "--prior-rest-frames",
             "inf",
+            "--lip-contact",
+            "0.25",
             "--quiet",
             "--backend",
             "cpu",
@@ -308,4 +314,5 @@ fn batch_passes_the_fitting_options_to_each_video_and_checks_them_first() {
     assert_eq!(o["shading"], false, "{o}");
     assert_eq!(o["pose_prediction"], 0.0, "{o}");
     assert_eq!(o["prior_rest_frames"], "inf", "{o}");
+    assert_eq!(o["lip_contact"], 0.25, "{o}");
 }

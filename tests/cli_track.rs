@@ -324,6 +324,45 @@ fn grid_clips_track_to_the_end_with_one_subject() {
     }
 }
 
+/// The lip-contact penalty keeps the tracked lips from passing through each other: on bbaf2n the
+/// default measured a smallest `lip_aperture_mm` of +0.04 mm, and `--lip-contact 0` (the linear
+/// modes unchecked) −0.43 mm.
+#[test]
+fn lips_do_not_pass_through_each_other_unless_lip_contact_is_off() {
+    let out = tempfile::tempdir().unwrap();
+    let smallest_gap = |extra: &[&str]| {
+        let csv = out.path().join("t.csv");
+        run_ok(
+            fsp()
+                .arg("track")
+                .arg(grid("bbaf2n"))
+                .arg("--landmarks")
+                .arg(fixture("bbaf2n.frame0.mediapipe468.json"))
+                .args(["--quiet", "--backend", "cpu", "--out"])
+                .arg(&csv)
+                .args(extra),
+        );
+        let rows = read_csv(&csv).unwrap();
+        assert_eq!(rows.len(), 75);
+        assert!(rows.iter().all(|r| !r.is_lost()), "a frame was lost");
+        rows.iter()
+            .map(|r| r.lip_aperture_mm)
+            .fold(f64::INFINITY, f64::min)
+    };
+    let on = smallest_gap(&[]);
+    let off = smallest_gap(&["--lip-contact", "0"]);
+    eprintln!("smallest lip aperture: {on:.3} mm with the penalty, {off:.3} mm without");
+    assert!(
+        on >= -0.05,
+        "the lips pass {:.2} mm through each other",
+        -on
+    );
+    assert!(
+        off < -0.2,
+        "without the penalty the case must need it ({off:.2} mm)"
+    );
+}
+
 #[test]
 fn fit_prints_a_table_and_writes_json() {
     let out = tempfile::tempdir().unwrap();

@@ -33,7 +33,8 @@ use crate::subject::{PyFit, PySubject};
 /// per level, ``downscale`` the working-resolution factor (default max(W, H) // 640, at least 1),
 /// ``fsp_prior`` the weight of the FSP prior, ``prior_rest_frames`` a_rest's weight in frames
 /// in the prior's moving centre (``math.inf``: the centre stays at a_rest; as
-/// ``fsp track --prior-rest-frames``), ``pose_prediction`` the fraction (0 to 1) of the
+/// ``fsp track --prior-rest-frames``), ``lip_contact`` the weight of the lips'
+/// non-penetration penalty (0: off; as ``fsp track --lip-contact``), ``pose_prediction`` the fraction (0 to 1) of the
 /// head pose's last frame-to-frame change added to where each frame's search starts (as
 /// ``fsp track --pose-prediction``); ``initial`` a :class:`Fit` to start from (default:
 /// the subject's adaptation pose and a_rest). The defaults are those of ``fsp track``.
@@ -122,7 +123,7 @@ fn make_tracker(
 #[pymethods]
 impl PyTracker {
     #[new]
-    #[pyo3(signature = (subject, jacobian="analytic", backend="auto", *, levels=2, iterations=10, downscale=None, fsp_prior=TrackerOptions::default().fsp_prior, prior_rest_frames=TrackerOptions::default().prior_rest_frames, pose_prediction=TrackerOptions::default().pose_prediction, initial=None, textures="single"))]
+    #[pyo3(signature = (subject, jacobian="analytic", backend="auto", *, levels=2, iterations=10, downscale=None, fsp_prior=TrackerOptions::default().fsp_prior, prior_rest_frames=TrackerOptions::default().prior_rest_frames, lip_contact=TrackerOptions::default().lip_contact, pose_prediction=TrackerOptions::default().pose_prediction, initial=None, textures="single"))]
     fn py_new(
         py: Python<'_>,
         subject: PyRef<'_, PySubject>,
@@ -133,6 +134,7 @@ impl PyTracker {
         downscale: Option<u32>,
         fsp_prior: f64,
         prior_rest_frames: f64,
+        lip_contact: f64,
         pose_prediction: f64,
         initial: Option<PyRef<'_, PyFit>>,
         textures: &str,
@@ -158,6 +160,11 @@ impl PyTracker {
                 "prior_rest_frames must be a number > 0 (or math.inf), got {prior_rest_frames}"
             )));
         }
+        if !(lip_contact >= 0.0 && lip_contact.is_finite()) {
+            return Err(value(format!(
+                "lip_contact must be a finite number >= 0, got {lip_contact}"
+            )));
+        }
         if !(0.0..=1.0).contains(&pose_prediction) {
             return Err(value(format!(
                 "pose_prediction must be a number from 0 to 1, got {pose_prediction}"
@@ -176,6 +183,7 @@ impl PyTracker {
             max_iterations: iterations,
             fsp_prior,
             prior_rest_frames,
+            lip_contact,
             pose_prediction,
             downscale: downscale.unwrap_or_else(|| auto_downscale(cam.width, cam.height)),
             textures,
@@ -358,7 +366,7 @@ impl PyTracker {
     }
 
     /// The options in force: ``{"jacobian", "levels", "iterations", "downscale", "fsp_prior",
-    /// "prior_rest_frames", "pose_prediction", "robust_sigma", "illumination", "shading",
+    /// "prior_rest_frames", "lip_contact", "pose_prediction", "robust_sigma", "illumination", "shading",
     /// "textures"}``.
     #[getter]
     fn options<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
@@ -376,6 +384,7 @@ impl PyTracker {
         d.set_item("downscale", o.downscale)?;
         d.set_item("fsp_prior", o.fsp_prior)?;
         d.set_item("prior_rest_frames", o.prior_rest_frames)?;
+        d.set_item("lip_contact", o.lip_contact)?;
         d.set_item("pose_prediction", o.pose_prediction)?;
         d.set_item("robust_sigma", o.robust_sigma)?;
         d.set_item("illumination", o.illumination)?;

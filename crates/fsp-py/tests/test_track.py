@@ -92,6 +92,8 @@ def test_iterables_and_options(seq, subject, track):
     assert fsp.Tracker(subject).options["prior_rest_frames"] == 25.0
     fixed = fsp.Tracker(subject, prior_rest_frames=math.inf)
     assert fixed.options["prior_rest_frames"] == math.inf
+    assert fsp.Tracker(subject).options["lip_contact"] == 0.1
+    assert fsp.Tracker(subject, lip_contact=0.0).options["lip_contact"] == 0.0
     assert one.track(seq.frames[:2]).fsp.shape == (2, 4)
     assert "cpu" in one.backend and "Tracker(" in repr(one)
     fd = fsp.Tracker(subject, jacobian="fd", levels=1, iterations=2)
@@ -115,6 +117,9 @@ def test_tracker_argument_errors(seq, subject):
     for bad in (0.0, -1.0, float("nan")):
         with pytest.raises(ValueError, match="prior_rest_frames must be a number > 0"):
             fsp.Tracker(subject, prior_rest_frames=bad)
+    for bad in (-1.0, float("inf"), float("nan")):
+        with pytest.raises(ValueError, match="lip_contact must be a finite number >= 0"):
+            fsp.Tracker(subject, lip_contact=bad)
     for bad in (-0.1, 1.5, float("nan")):
         with pytest.raises(ValueError, match="pose_prediction must be a number from 0 to 1"):
             fsp.Tracker(subject, pose_prediction=bad)

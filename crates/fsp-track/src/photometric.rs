@@ -643,6 +643,44 @@ pub struct EvaluationStats {
     pub last_error: Option<String>,
 }
 
+/// The lips' non-penetration penalty `κ min(0, g(a))²` (g in mm) added to E, with the signed
+/// inner-lip gap at the midline ([`fsp_core::lipgap::LipGeometry::midline_gap`], the CSV's
+/// `lip_aperture_mm`) less a margin, linearised as `g(a) ≈ g₀ + dg · a` around the point each
+/// pyramid level starts from (the tracker's [`crate::tracker::TrackerOptions::lip_contact`]).
+/// The model's modes are linear, so nothing stops them from moving the lips through each other;
+/// the penalty is zero while they are apart.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LipContact {
+    /// κ (cost per mm²).
+    pub kappa: f64,
+    pub g0: f64,
+    /// ∂g/∂a (mm per σ).
+    pub dg: [f64; N_FSP],
+}
+
+impl LipContact {
+    /// The linearised gap (mm) at FSP `a`.
+    pub fn gap(&self, a: &[f64]) -> f64 {
+        self.g0 + self.dg.iter().zip(a).map(|(d, x)| d * x).sum::<f64>()
+    }
+
+    /// Adds the penalty, its gradient and its Gauss–Newton Hessian at FSP `a` (the parameters'
+    /// last four) to `out`.
+    fn add_to(&self, a: &[f64], out: &mut Normal) {
+        let g = self.gap(a);
+        if g >= 0.0 {
+            return;
+        }
+        out.cost += self.kappa * g * g;
+        for i in 0..N_FSP {
+            out.g[6 + i] += 2.0 * self.kappa * g * self.dg[i];
+            for j in 0..N_FSP {
+                out.h[(6 + i, 6 + j)] += 2.0 * self.kappa * self.dg[i] * self.dg[j];
+            }
+        }
+    }
+}
+
 /// `E(p)` of eq. 9 and its normal equations for [`crate::lm::minimize`], at one pyramid level.
 #[derive(Debug)]
 pub struct PhotometricProblem<'a> {
@@ -654,6 +692,8 @@ pub struct PhotometricProblem<'a> {
     /// Weight β of the FSP prior β Σ (a_k − c_k)² added to E (0 = none), and its centre c.
     prior: f64,
     prior_centre: [f64; N_FSP],
+    /// The lips' non-penetration penalty, if any ([`LipContact`]).
+    contact: Option<LipContact>,
     /// Statistics since construction (or [`PhotometricProblem::reset_stats`]).
     pub stats: EvaluationStats,
 }
@@ -676,6 +716,7 @@ impl<'a> PhotometricProblem<'a> {
             robust,
             prior: 0.0,
             prior_centre: [0.0; N_FSP],
+            contact: None,
             stats: EvaluationStats::default(),
         }
     }
@@ -686,6 +727,12 @@ impl<'a> PhotometricProblem<'a> {
     pub fn with_prior(mut self, beta: f64, centre: [f64; N_FSP]) -> Self {
         self.prior = beta;
         self.prior_centre = centre;
+        self
+    }
+
+    /// Adds the lips' non-penetration penalty ([`LipContact`]) to E.
+    pub fn with_lip_contact(mut self, contact: Option<LipContact>) -> Self {
+        self.contact = contact;
         self
     }
 
@@ -770,11 +817,73 @@ impl Problem for PhotometricProblem<'_> {
                 out.h[(i, i)] += 2.0 * self.prior;
             }
         }
+        if let Some(c) = &self.contact {
+            c.add_to(&p.as_slice()[6..], &mut out);
+        }
         let cost = out.cost;
         if cost.is_finite() && self.stats.best_cost.is_none_or(|b| cost < b) {
             self.stats.best_cost = Some(cost);
             self.stats.best_pixels = n.count;
         }
         out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{DMatrix, DVector};
+
+    fn added(c: &LipContact, a: [f64; N_FSP]) -> Normal {
+        let mut out = Normal {
+            cost: 0.0,
+            g: DVector::zeros(N_PARAMS),
+            h: DMatrix::zeros(N_PARAMS, N_PARAMS),
+        };
+        c.add_to(&a, &mut out);
+        out
+    }
+
+    /// The penalty is zero while the linearised gap is ≥ 0; below, its gradient is the cost's
+    /// derivative (central differences) and its Hessian `2κ dg dgᵀ` (exact: the cost is
+    /// quadratic there), on the FSP only.
+    #[test]
+    fn lip_contact_penalty_is_one_sided_with_the_costs_gradient() {
+        let c = LipContact {
+            kappa: 0.1,
+            g0: -0.4,
+            dg: [1.3, -0.2, -0.9, 0.5],
+        };
+        let apart = [1.0, 0.0, 0.0, 0.0];
+        assert!(c.gap(&apart) > 0.0);
+        let n = added(&c, apart);
+        assert_eq!(n.cost, 0.0);
+        assert!(n.g.iter().chain(n.h.iter()).all(|&v| v == 0.0));
+
+        let a = [-0.5, 0.3, 0.4, -0.2];
+        let g = c.gap(&a);
+        assert!(g < 0.0);
+        let n = added(&c, a);
+        assert!((n.cost - 0.1 * g * g).abs() < 1e-12);
+        for k in 0..N_FSP {
+            let h = 1e-5;
+            let (mut lo, mut hi) = (a, a);
+            lo[k] -= h;
+            hi[k] += h;
+            let fd = (added(&c, hi).cost - added(&c, lo).cost) / (2.0 * h);
+            assert!(
+                (n.g[6 + k] - fd).abs() < 1e-7,
+                "dE/da_{k}: {} vs {fd}",
+                n.g[6 + k]
+            );
+            for j in 0..N_FSP {
+                let want = 2.0 * 0.1 * c.dg[k] * c.dg[j];
+                assert!((n.h[(6 + k, 6 + j)] - want).abs() < 1e-12);
+            }
+        }
+        assert!(
+            (0..6).all(|i| n.g[i] == 0.0 && n.h[(i, i)] == 0.0),
+            "the pose is untouched"
+        );
     }
 }

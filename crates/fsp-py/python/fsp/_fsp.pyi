@@ -204,6 +204,7 @@ class Tracker:
         downscale: Optional[int] = None,
         fsp_prior: float = 0.002,
         prior_rest_frames: float = 25.0,
+        lip_contact: float = 0.1,
         pose_prediction: float = 1.0,
         initial: Optional[Fit] = None,
         textures: str = "single",
