@@ -3,9 +3,11 @@
 # and 11, 60 frames, crates/fsp-track/src/synth) first as they are, then with its departures
 # from the tracker's assumptions removed one after the other, and prints per row the worst
 # FSP RMSE per parameter (σ) and rotation RMSE (degrees, worst axis) over the three
-# identities, in both Jacobian modes: the error that each departure adds.
-#   bash tools/error_budget.sh            # the table (about 10 minutes on 2 cores)
-#   bash tools/error_budget.sh --quick    # analytic Jacobian only (about 3 minutes)
+# identities, in both Jacobian modes: the error that each departure adds. A second table asks
+# whether the truth is the optimum of the paper's photometric error at all when the face moves
+# outside the four modes (analytic Jacobian).
+#   bash tools/error_budget.sh            # both tables (14 minutes on 2 cores, beside a CI run)
+#   bash tools/error_budget.sh --quick    # the first table with the analytic Jacobian only
 # Needs the ICT-FaceKit data in ../shared/data/ict-facekit (the identities' meshes).
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
@@ -58,5 +60,25 @@ for row in "${rows[@]}"; do
     done
     printf '| %d | %s | %s | %s | %s | %s | %s | %s | %d |\n' "$n" "$label" "$jac" \
       "${worst[0]}" "${worst[1]}" "${worst[2]}" "${worst[3]}" "${worst[4]}" "$lost"
+  done
+done
+
+# Is the truth the optimum of the paper's error? With everything but the motion outside the four
+# modes idealised, the photometric cost E (eq. 9, full resolution, the analytic problem) at the
+# truth's parameters against E at the tracked ones, frame by frame; and the same with the motion
+# projected into the modes. ("NNN cost at truth C at tracked C" lines of synth_eval cmp=1.)
+ideal="oracle=1 prior=0 lambert=0 head=0 light=0 noise=0"
+echo
+echo "| motion | identity | frames with E(tracked) < E(truth) | mean E at the truth | mean E tracked | lip raising RMSE (σ) |"
+echo "|---|---|---|---|---|---|"
+for row in "the full motion|$ideal" "inside the four modes|$ideal insub=1"; do
+  label="${row%%|*}"
+  cfg="${row#*|}"
+  for id in 0 5 11; do
+    # shellcheck disable=SC2086 # cfg is a list of key=value words
+    "$bin" identity=$id seed=$((id + 1)) $cfg cmp=1 2>/dev/null | awk -v label="$label" -v id=$id '
+      /cost at truth/ { n++; t += $5; r += $8; if ($8 < $5) b++ }
+      /fsp rmse/ { sub(/.*fsp rmse /, ""); raise = $4 }
+      END { printf "| %s | %d | %d of %d | %.4f | %.4f | %s |\n", label, id, b, n, t / n, r / n, raise }'
   done
 done
