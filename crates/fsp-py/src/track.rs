@@ -544,7 +544,8 @@ impl PyFrameResult {
         vector(py, &self.result.pose.translation)
     }
 
-    /// The photometric cost E at full resolution (mean Geman–McClure ρ).
+    /// The photometric cost E at full resolution (mean Geman–McClure ρ, with the FSP prior and the
+    /// lip-contact penalty).
     #[getter]
     fn cost(&self) -> f64 {
         self.result.cost

@@ -186,7 +186,7 @@ pub enum TrackError {
 pub struct FrameResult {
     pub fsp: [f64; N_FSP],
     pub pose: Pose,
-    /// E at full resolution (eq. 9).
+    /// E at full resolution (eq. 9), with the FSP prior and the lip-contact penalty.
     pub cost: f64,
     /// LM iterations over all levels.
     pub iterations: usize,
