@@ -325,7 +325,7 @@ fn grid_clips_track_to_the_end_with_one_subject() {
 }
 
 /// The lip-contact penalty keeps the tracked lips from passing through each other: on bbaf2n the
-/// default measured a smallest `lip_aperture_mm` of +0.04 mm, and `--lip-contact 0` (the linear
+/// default measured a smallest `lip_aperture_mm` of −0.01 mm, and `--lip-contact 0` (the linear
 /// modes unchecked) −0.43 mm.
 #[test]
 fn lips_do_not_pass_through_each_other_unless_lip_contact_is_off() {

@@ -21,7 +21,6 @@
 
 use fsp_core::adapt::{adapt, AdaptError, Subject};
 use fsp_core::camera::{Camera, Pose, N_PARAMS};
-use fsp_core::lipgap::LipGeometry;
 use fsp_core::SpeechModel;
 use fsp_render::{GpuContext, RenderError, RobustParams};
 use image::{RgbImage, RgbaImage};
@@ -84,13 +83,6 @@ pub const DEFAULT_PRIOR_REST_FRAMES: f64 = 25.0;
 /// landmarks' distance to MediaPipe's went 1.35 → 1.31 % of the eye distance (`eval/run.sh`;
 /// the README's tracking section).
 pub const DEFAULT_LIP_CONTACT: f64 = 0.1;
-/// The lip-contact penalty keeps the midline gap at least this (mm) in its linearised form, so
-/// that the gap measured on the mesh stays ≥ 0 where the penalty is active.
-pub const LIP_CONTACT_MARGIN_MM: f64 = 0.05;
-/// The penalty is left out of a level whose start has the lips further apart than this (mm):
-/// one level's LM steps do not close them from there.
-pub const LIP_CONTACT_RANGE_MM: f64 = 3.0;
-
 /// Tracker settings.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TrackerOptions {
@@ -118,8 +110,7 @@ pub struct TrackerOptions {
     /// [`DEFAULT_PRIOR_REST_FRAMES`].
     pub prior_rest_frames: f64,
     /// Weight κ of the lips' non-penetration penalty κ min(0, gap − margin)² (gap in mm, the
-    /// inner-lip midline gap; [`crate::photometric::LipContact`]); 0 leaves it out. See
-    /// [`DEFAULT_LIP_CONTACT`].
+    /// inner-lip midline gap; [`LipContact`]); 0 leaves it out. See [`DEFAULT_LIP_CONTACT`].
     pub lip_contact: f64,
     /// Working resolution: the finest pyramid level is the frame box-filtered by this factor
     /// (1 = full resolution). Large videos track as fast as small ones at a small cost in
@@ -403,9 +394,8 @@ pub struct Tracker {
     normals0: Vec<[f32; 3]>,
     /// The same for each reference texture, at its own alignment (multi-texture tracking).
     reference_normals: Vec<Vec<[f32; 3]>>,
-    /// The model's lip geometry (the lip-contact penalty's gap) and its triangles' vertices.
-    lips: LipGeometry,
-    lip_vertices: Vec<u32>,
+    /// The lips' non-penetration penalty ([`TrackerOptions::lip_contact`]), when on.
+    lip_contact: Option<LipContact>,
 }
 
 impl Tracker {
@@ -462,18 +452,12 @@ impl Tracker {
         }
         let start = params_of(&subject.pose, &fsp);
         let normals0 = camera_normals(&face, &start);
-        let mut lip_vertices: Vec<u32> = (model.lips.upper_triangles.iter())
-            .chain(&model.lips.lower_triangles)
-            .flatten()
-            .copied()
-            .collect();
-        lip_vertices.sort_unstable();
-        lip_vertices.dedup();
+        let lip_contact =
+            (options.lip_contact > 0.0).then(|| LipContact::new(options.lip_contact, &model.lips));
         Ok(Tracker {
             normals0,
             reference_normals: Vec::new(),
-            lips: model.lips.clone(),
-            lip_vertices,
+            lip_contact,
             face,
             camera,
             backend,
@@ -648,7 +632,6 @@ impl Tracker {
                 }
             }
             self.backend.set_frame(&img)?;
-            let contact = self.lip_contact_at(p.as_slice());
             let mut problem = PhotometricProblem::new(
                 &self.face,
                 cam,
@@ -657,7 +640,7 @@ impl Tracker {
                 robust,
             )
             .with_prior(self.options.fsp_prior, centre)
-            .with_lip_contact(contact);
+            .with_lip_contact(self.lip_contact.as_ref());
             let report = minimize(&mut problem, &p, &self.config[level])?;
             iterations += report.iterations;
             p = report.params.clone();
@@ -697,49 +680,6 @@ impl Tracker {
             converged,
             lost,
         })
-    }
-
-    /// The lip-contact penalty linearised at parameters `p` (central differences of the mesh's
-    /// midline gap, 0.05 σ each side); `None` when it is off, the lips are further apart than
-    /// [`LIP_CONTACT_RANGE_MM`] or the gap is undefined.
-    fn lip_contact_at(&self, p: &[f64]) -> Option<LipContact> {
-        let kappa = self.options.lip_contact;
-        if kappa <= 0.0 {
-            return None;
-        }
-        // The gap reads the lips' triangles only: the shape is computed at their vertices.
-        let mut x = vec![[0.0f64; 3]; self.face.mean.len()];
-        let mut gap = |a: &[f64]| {
-            for &v in &self.lip_vertices {
-                let v = v as usize;
-                let mut q = self.face.mean[v].map(f64::from);
-                for (ak, m) in a.iter().zip(&self.face.modes) {
-                    for c in 0..3 {
-                        q[c] += ak * f64::from(m[v][c]);
-                    }
-                }
-                x[v] = q;
-            }
-            self.lips.midline_gap(&x)
-        };
-        let a = &p[6..];
-        let g = gap(a);
-        if g.is_nan() || g > LIP_CONTACT_RANGE_MM {
-            return None;
-        }
-        const H: f64 = 0.05;
-        let mut dg = [0.0; N_FSP];
-        for (k, d) in dg.iter_mut().enumerate() {
-            let (mut lo, mut hi) = (a.to_vec(), a.to_vec());
-            lo[k] -= H;
-            hi[k] += H;
-            *d = (gap(&hi) - gap(&lo)) / (2.0 * H);
-        }
-        if !dg.iter().all(|d| d.is_finite()) {
-            return None;
-        }
-        let g0 = g - LIP_CONTACT_MARGIN_MM - dg.iter().zip(a).map(|(d, x)| d * x).sum::<f64>();
-        Some(LipContact { kappa, g0, dg })
     }
 
     /// Where the next frame's search starts ([`TrackerOptions::pose_prediction`]).
