@@ -714,7 +714,7 @@ impl LipContact {
     /// last four) to `out`.
     fn add_to(&self, face: &TexturedFace, a: &[f64], out: &mut Normal) {
         let h = self.gap(face, a) - LIP_CONTACT_MARGIN_MM;
-        if !(h < 0.0) {
+        if h.is_nan() || h >= 0.0 {
             return;
         }
         let mut dg = [0.0; N_FSP];
