@@ -78,9 +78,9 @@ pub const DEFAULT_PRIOR_REST_FRAMES: f64 = 25.0;
 
 /// [`TrackerOptions::lip_contact`]'s default (cost per mm² of lip penetration). Without it the
 /// linear modes moved the lips through each other on 30 % of the frames of GRID s1 and
-/// LatentSync, by up to 5.1 mm (the CSV's `lip_aperture_mm` < 0); at 0.1 that is 0.6 % of
-/// frames, by at most 0.15 mm, while the word AUCs moved by at most 0.014 and the lip
-/// landmarks' distance to MediaPipe's went 1.35 → 1.31 % of the eye distance (`eval/run.sh`;
+/// LatentSync, by up to 5.1 mm (the CSV's `lip_aperture_mm` < 0); at 0.1 that is 0.4 % of
+/// frames, by at most 0.39 mm, while the word AUCs moved by at most 0.013 and the lip
+/// landmarks' distance to MediaPipe's went 1.35 → 1.34 % of the eye distance (`eval/run.sh`;
 /// the README's tracking section).
 pub const DEFAULT_LIP_CONTACT: f64 = 0.1;
 /// Tracker settings.
