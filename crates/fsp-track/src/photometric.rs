@@ -953,11 +953,17 @@ mod tests {
             gram: [[0.0; N_FSP]; N_FSP],
         };
         let c = LipContact::new(0.1, &model.lips);
-        for a in [
+        // At a_rest (1.1 mm apart), open (13.7 mm), and the lips 6.9 mm through each other.
+        let shapes = [
             [-1.5, 0.0, 0.0, -1.7],
             [1.0, 0.5, -0.5, 0.0],
             [-2.5, 0.0, 1.5, 0.5],
-        ] {
+        ];
+        assert!(
+            c.gap(&face, &shapes[2]) < 0.0,
+            "the case must have the lips through"
+        );
+        for a in shapes {
             let want = model.measures(&model.mean, &a).lip_aperture_mm;
             let got = c.gap(&face, &a);
             assert!((got - want).abs() < 1e-9, "{a:?}: {got} vs {want}");
@@ -967,6 +973,7 @@ mod tests {
                 h: DMatrix::zeros(N_PARAMS, N_PARAMS),
             };
             c.add_to(&face, &a, &mut out);
+            eprintln!("{a:?}: gap {got:.3} mm, penalty {:.5}", out.cost);
             assert_eq!(
                 out.cost > 0.0,
                 got < LIP_CONTACT_MARGIN_MM,
