@@ -84,8 +84,8 @@ pub struct TuningArgs {
     #[arg(long, value_name = "W", allow_negative_numbers = true,
         default_value_t = TrackerOptions::default().prior_rest_frames)]
     pub prior_rest_frames: f64,
-    /// Weight of the lips' non-penetration penalty κ min(0, gap)² (gap: the inner-lip midline
-    /// gap in mm, the CSV's lip_aperture_mm; 0 = off, the lips may then pass through each
+    /// Weight of the lips' non-penetration penalty κ min(0, gap − 0.05 mm)² (gap: the inner-lip
+    /// midline gap, the CSV's lip_aperture_mm; 0 = off, the lips may then pass through each
     /// other).
     #[arg(long, value_name = "KAPPA", allow_negative_numbers = true,
         default_value_t = TrackerOptions::default().lip_contact)]

@@ -34,8 +34,8 @@ use crate::subject::{PyFit, PySubject};
 /// ``fsp_prior`` the weight of the FSP prior, ``prior_rest_frames`` a_rest's weight in frames
 /// in the prior's moving centre (``math.inf``: the centre stays at a_rest; as
 /// ``fsp track --prior-rest-frames``), ``lip_contact`` the weight of the lips'
-/// non-penetration penalty (0: off; as ``fsp track --lip-contact``), ``pose_prediction`` the fraction (0 to 1) of the
-/// head pose's last frame-to-frame change added to where each frame's search starts (as
+/// non-penetration penalty (0: off; as ``fsp track --lip-contact``), ``pose_prediction`` the
+/// fraction (0 to 1) of the head pose's last frame-to-frame change added to where each frame's search starts (as
 /// ``fsp track --pose-prediction``); ``initial`` a :class:`Fit` to start from (default:
 /// the subject's adaptation pose and a_rest). The defaults are those of ``fsp track``.
 ///
@@ -366,8 +366,8 @@ impl PyTracker {
     }
 
     /// The options in force: ``{"jacobian", "levels", "iterations", "downscale", "fsp_prior",
-    /// "prior_rest_frames", "lip_contact", "pose_prediction", "robust_sigma", "illumination", "shading",
-    /// "textures"}``.
+    /// "prior_rest_frames", "lip_contact", "pose_prediction", "robust_sigma", "illumination",
+    /// "shading", "textures"}``.
     #[getter]
     fn options<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let o = &self.options;

@@ -656,7 +656,8 @@ pub struct EvaluationStats {
 pub struct LipContact {
     /// κ (cost per mm²).
     pub kappa: f64,
-    /// The lips' triangles, indexed into `vertices` (only the gap is read from it).
+    /// The lips' triangles, indexed into `vertices`, and the midline: what
+    /// [`LipGeometry::midline_gap`] reads (the other fields are left empty).
     lips: LipGeometry,
     /// The mesh vertices the lips' triangles use.
     vertices: Vec<u32>,
@@ -682,7 +683,8 @@ impl LipContact {
         let lips = LipGeometry {
             upper_triangles: lips.upper_triangles.iter().map(local).collect(),
             lower_triangles: lips.lower_triangles.iter().map(local).collect(),
-            ..lips.clone()
+            midline_x: lips.midline_x,
+            ..LipGeometry::default()
         };
         LipContact {
             kappa,
@@ -938,8 +940,9 @@ mod tests {
         );
     }
 
-    /// On the built-in model's rest shape, the compact lip mesh gives the gap that the model's
-    /// measures give on the whole mesh, and the penalty is zero while the lips are apart.
+    /// On three shapes of the built-in model, the compact lip mesh gives the gap that the model's
+    /// measures give on the whole mesh, and the penalty is on exactly where that gap is below
+    /// the margin.
     #[test]
     fn lip_contact_gap_is_the_csv_aperture() {
         let model = SpeechModel::builtin();
@@ -953,7 +956,7 @@ mod tests {
             gram: [[0.0; N_FSP]; N_FSP],
         };
         let c = LipContact::new(0.1, &model.lips);
-        // At a_rest (1.1 mm apart), open (13.7 mm), and the lips 6.9 mm through each other.
+        // Near a_rest (1.1 mm apart), open (13.7 mm), and the lips 6.9 mm through each other.
         let shapes = [
             [-1.5, 0.0, 0.0, -1.7],
             [1.0, 0.5, -0.5, 0.0],

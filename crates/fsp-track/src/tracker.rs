@@ -83,6 +83,7 @@ pub const DEFAULT_PRIOR_REST_FRAMES: f64 = 25.0;
 /// landmarks' distance to MediaPipe's went 1.35 → 1.34 % of the eye distance (`eval/run.sh`;
 /// the README's tracking section).
 pub const DEFAULT_LIP_CONTACT: f64 = 0.1;
+
 /// Tracker settings.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TrackerOptions {
