@@ -13,7 +13,8 @@ cd "$root"
 bash tools/setup.sh
 export WGPU_BACKEND="${WGPU_BACKEND:-vulkan}" NODEVICE_SELECT=1
 cargo build -q --locked --bin fsp
-.venv/bin/pip install -q --disable-pip-version-check --no-build-isolation --force-reinstall --no-deps ./crates/fsp-py
+# The dev profile, as the CLI above (a plain pip install builds release).
+MATURIN_PEP517_ARGS="--profile dev" .venv/bin/pip install -q --disable-pip-version-check --no-build-isolation --force-reinstall --no-deps ./crates/fsp-py
 [ -x .venv-eval/bin/python ] || python3 -m venv .venv-eval
 .venv-eval/bin/python -c "import mediapipe" 2>/dev/null || \
   .venv-eval/bin/pip install -q --disable-pip-version-check "mediapipe==0.10.21"

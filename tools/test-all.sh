@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# Sets up a fresh Debian 12 machine and runs every check and test of fsp.
+# Sets up a fresh Debian 12 machine with everything the tests need (tools/setup.sh) and runs
+# every check and test of fsp.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash tools/setup.sh
@@ -12,7 +13,8 @@ echo "== cargo clippy -D warnings"; cargo clippy --all-targets --locked -- -D wa
 echo "== cargo test"; cargo test --locked
 echo "== the README demo (tools/demo.sh)"; bash tools/demo.sh --quiet
 echo "== the Python package: wheel into .venv (crates/fsp-py), pytest"
-.venv/bin/pip install -q --disable-pip-version-check --no-build-isolation --force-reinstall --no-deps ./crates/fsp-py
+# The dev profile, which shares its build with cargo test (a plain pip install builds release).
+MATURIN_PEP517_ARGS="--profile dev" .venv/bin/pip install -q --disable-pip-version-check --no-build-isolation --force-reinstall --no-deps ./crates/fsp-py
 rc=0; .venv/bin/python -m pytest -q crates/fsp-py/tests || rc=$?
 # pytest exits 5 when it collected no tests: a failure too.
 [ "$rc" -eq 0 ] || { echo "error: pytest failed (exit code $rc)" >&2; exit 1; }
