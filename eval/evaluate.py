@@ -14,6 +14,10 @@ tracked with one subject, adapted on frame 0 of its first clip (sorted by name) 
 each clip's first frame (``fsp batch --subject S --repose``). --video FILE: a video without
 alignments (fidelity, agreement and speed only), tracked on its own.
 
+With --out docs/benchmarks.md (the full run of eval/run.sh; not with --ci) the README's accuracy
+and speed tables, between its `<!-- eval:accuracy -->` and `<!-- eval:speed -->` markers and
+their `<!-- /eval:... -->` ends, are rewritten from the same run.
+
 Runs in a Python with numpy and fsp (the fsp-speech wheel); MediaPipe runs in --mp-python
 (mediapipe==0.10.21) through eval/mp_worker.py. Tracking results and MediaPipe outputs are
 cached under --work, so a second run only recomputes the tables.
@@ -337,6 +341,70 @@ def fmt(x, d=3):
     return "—" if x is None or (isinstance(x, float) and np.isnan(x)) else f"{x:.{d}f}"
 
 
+# --- the README's two tables ------------------------------------------------------------------
+README = os.path.join(ROOT, "README.md")
+# The README's tables follow the report written here (the full run's, not --ci's).
+BENCHMARKS = os.path.join(ROOT, "docs", "benchmarks.md")
+README_TABLES = ("accuracy", "speed")
+TEST_LABELS = {"closure": "bilabial closure", "labiodental": "labiodental [f v]",
+               "rounding": "lip rounding", "jaw": "jaw opening"}
+
+
+def readme_markers(name):
+    return f"<!-- eval:{name} -->", f"<!-- /eval:{name} -->"
+
+
+def check_readme_markers(text, path=README):
+    """Exits with a message unless `text` holds each table's markers once, in order."""
+    for name in README_TABLES:
+        start, end = readme_markers(name)
+        i, j = text.find(start), text.find(end)
+        if text.count(start) != 1 or text.count(end) != 1 or j < i:
+            sys.exit(f"error: {path} must hold `{start}` and then `{end}` once each: the "
+                     f"evaluation rewrites its {name} table between them")
+
+
+def readme_tables(disc, speed, n_words, n_clips, n_speakers, machine_text):
+    """{name: Markdown} of the README's accuracy table (word-level AUCs) and speed table."""
+    acc = [f"Word-level ROC AUC over the {n_words} aligned words of {n_clips} GRID clips of "
+           f"{n_speakers} speaker{'s' if n_speakers != 1 else ''}. MediaPipe's column is its best "
+           "signal for each test over both signs, chosen on these words (which favours it).",
+           "",
+           "| test | words (+/−) | fsp (signal) | MediaPipe's best signal |",
+           "|---|---|---|---|"]
+    for test, d in disc.items():
+        sname, val, sign = d["best"]
+        peer = "—" if sname is None else f"{fmt(val)} ({'' if sign == '+' else sign}{sname})"
+        acc.append(f"| {TEST_LABELS.get(test, test)} | {d['n_pos']}/{d['n_neg']} | "
+                   f"{fmt(d['fsp'])} (`{TESTS[test][3]}`) | {peer} |")
+    kinds = list(speed[0][2]) if speed else []
+    spd = ["Milliseconds per frame and peak memory, whole process against whole process (decoding, "
+           "model loading, face detection and, for fsp, adaptation included), the systems "
+           f"alternating clip by clip; {machine_text}.",
+           "",
+           "| clip (frames) | " + " | ".join(kinds) + " |",
+           "|---|" + "---|" * len(kinds)]
+    for name, nf, res in speed:
+        cells = [f"{1000 * res[k][0] / nf:.1f} ms, {res[k][1]:.0f} MiB" for k in kinds]
+        spd.append(f"| {name} ({nf}) | " + " | ".join(cells) + " |")
+    return {"accuracy": "\n".join(acc), "speed": "\n".join(spd)}
+
+
+def write_readme_tables(tables, path=README):
+    """Replaces the text between each table's markers in `path` (nothing else), atomically."""
+    with open(path, encoding="utf-8") as f:
+        text = f.read()
+    check_readme_markers(text, path)
+    for name, body in tables.items():
+        start, end = readme_markers(name)
+        i, j = text.index(start) + len(start), text.index(end)
+        text = text[:i] + "\n" + body + "\n" + text[j:]
+    with open(path + ".tmp", "w", encoding="utf-8") as f:
+        f.write(text)
+    os.replace(path + ".tmp", path)
+    log(f"wrote the accuracy and speed tables of {path}")
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--grid", action="append", default=[], metavar="DIR",
@@ -361,6 +429,11 @@ def main():
                     help="GRID clips (plus each --video) timed whole-process")
     a = ap.parse_args()
     import fsp
+
+    with_readme = bool(a.out) and not a.ci and os.path.abspath(a.out) == BENCHMARKS
+    if with_readme:  # before the long work
+        with open(README, encoding="utf-8") as f:
+            check_readme_markers(f.read())
 
     for p in (a.fsp, a.mp_python, a.task):
         if not os.path.exists(p):
@@ -565,6 +638,8 @@ def main():
             f.write(report)
         os.replace(a.out + ".tmp", a.out)
         log(f"wrote {a.out}")
+    if with_readme:
+        write_readme_tables(readme_tables(disc, speed, n_words, n_clips, len(speakers), machine()))
     with open(os.path.join(a.work, "results.json"), "w") as f:
         json.dump({"auc": {t: d["fsp"] for t, d in disc.items()},
                    "mediapipe_best": {t: d["best"] for t, d in disc.items()},
