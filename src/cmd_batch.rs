@@ -11,8 +11,8 @@ use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
 use clap::Args;
+use fsp_io::manifest::{parse_manifest, ManifestError};
 use fsp_track::multitex::Textures;
-use fsp_track::output::{parse_manifest, ManifestError};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 use crate::cmd_track::{track, BackendArg, TrackArgs, TuningArgs};
@@ -263,7 +263,7 @@ pub fn finished(out: &Path, name: &str) -> bool {
 
 /// A row for a video finished by an earlier run, read back from its CSV.
 pub fn earlier_row(item: &Item, csv: &Path) -> Row {
-    let (status, frames, converged, lost, error) = match fsp_track::output::read_csv(csv) {
+    let (status, frames, converged, lost, error) = match fsp_io::track_file::read_csv(csv) {
         Ok(r) => {
             let n = r.len();
             (
@@ -315,7 +315,7 @@ pub fn write_summary(path: &Path, rows: &[Option<Row>]) -> Result<()> {
         );
         s.push('\n');
     }
-    fsp_track::output::write_atomic(path, s.as_bytes())?;
+    fsp_io::track_file::write_atomic(path, s.as_bytes())?;
     Ok(())
 }
 
@@ -335,7 +335,7 @@ pub fn run(a: BatchArgs) -> Result<()> {
     std::fs::create_dir_all(&a.out)
         .with_context(|| format!("creating the output folder {}", a.out.display()))?;
     let summary = a.out.join("summary.csv");
-    fsp_track::pipeline::check_writable(&summary)?;
+    fsp_io::check_writable(&summary)?;
     let rows: Mutex<Vec<Option<Row>>> = Mutex::new(vec![None; items.len()]);
     let mut queue = VecDeque::new();
     for (i, it) in items.iter().enumerate() {
@@ -419,7 +419,7 @@ pub fn run(a: BatchArgs) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use fsp_track::output::csv_fields;
+    use fsp_io::manifest::csv_fields;
 
     #[test]
     fn csv_fields_handle_quotes() {

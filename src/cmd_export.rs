@@ -1,12 +1,12 @@
-//! `fsp export gltf|arkit`: a track for animation tools (fsp_track::export does the work).
+//! `fsp export gltf|arkit`: a track for animation tools (fsp_app::export does the work).
 use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
 use clap::{Subcommand, ValueEnum};
+use fsp_app::export::{self, ArkitMap, GlbCamera, GlbScene};
 use fsp_core::SpeechModel;
-use fsp_track::export::{self, ArkitMap, GlbCamera, GlbScene};
-use fsp_track::output::{self, FrameRecord, TrackMeta};
-use fsp_track::pipeline::{check_writable, SubjectFile};
+use fsp_io::track_file::{self, FrameRecord, TrackMeta};
+use fsp_io::{check_writable, SubjectFile};
 
 #[derive(Debug, Subcommand)]
 pub enum ExportCommand {
@@ -87,9 +87,9 @@ pub(crate) fn read_track(path: &Path) -> Result<(Option<TrackMeta>, Vec<FrameRec
         bail!("the track {} does not exist: {fix}", path.display());
     }
     let read = if is_json(path) {
-        output::read_json(path).map(|(m, r)| (Some(m), r))
+        track_file::read_json(path).map(|(m, r)| (Some(m), r))
     } else {
-        output::read_csv(path).map(|r| (None, r))
+        track_file::read_csv(path).map(|r| (None, r))
     };
     read.with_context(|| format!("reading the track {}: {fix}", path.display()))
 }
@@ -172,7 +172,7 @@ fn run_gltf(track: &Path, out: &Path, mesh: Option<MeshArg>, subject: Option<&Pa
         }),
     };
     let bytes = export::glb(&scene, &samples);
-    output::write_atomic(out, &bytes)?;
+    track_file::write_atomic(out, &bytes)?;
     let (t0, t1) = (samples[0].time_s, samples[samples.len() - 1].time_s);
     eprintln!(
         "wrote {} ({} bytes): {} frames, {t0:.3}–{t1:.3} s, {} vertices, 8 morph targets",
@@ -192,7 +192,7 @@ fn run_arkit(track: &Path, out: &Path) -> Result<()> {
     let map = ArkitMap::builtin(model)?;
     let fps = export::frame_rate(&samples, meta.as_ref().map(|m| m.fps));
     let text = export::arkit_csv(&map, &samples, fps);
-    output::write_atomic(out, text.as_bytes())?;
+    track_file::write_atomic(out, text.as_bytes())?;
     eprintln!(
         "wrote {}: {} frames at {fps:.3} fps, 52 ARKit blendshapes",
         out.display(),

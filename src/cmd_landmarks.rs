@@ -1,12 +1,11 @@
-//! `fsp landmarks`: MediaPipe's 468 face landmarks found by fsp itself (fsp-detect), and the
-//! automatic start and recovery of `fsp track`.
+//! `fsp landmarks`: MediaPipe's 468 face landmarks found by fsp itself (fsp-detect).
 use std::path::PathBuf;
 
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use fsp_core::landmarks::{Landmarks, Scheme};
-use fsp_detect::FaceFinder;
-use fsp_track::video::{Frame, FrameRange, VideoSource};
+
+use fsp_io::video::{FrameRange, VideoSource};
 
 /// `fsp landmarks`.
 #[derive(Debug, Args)]
@@ -25,11 +24,6 @@ pub struct LandmarksArgs {
     /// No progress bar.
     #[arg(long, short)]
     pub quiet: bool,
-}
-
-/// The face finder, loaded once.
-pub(crate) fn finder() -> Result<FaceFinder> {
-    FaceFinder::new().context("loading the embedded face detector and landmark networks")
 }
 
 fn parse_frames(s: &str) -> Result<(FrameRange, bool)> {
@@ -53,35 +47,13 @@ fn parse_frames(s: &str) -> Result<(FrameRange, bool)> {
     Ok((FrameRange::new(n, Some(n + 1)), true))
 }
 
-/// Whether every point lies within the landmarks format's margin around the frame.
-fn inside(frame: &Frame, p: &[[f64; 2]]) -> bool {
-    let (w, h) = frame.image.dimensions();
-    let (w, h) = (f64::from(w), f64::from(h));
-    let (mx, my) = (
-        fsp_core::landmarks::OUTSIDE_MARGIN * w,
-        fsp_core::landmarks::OUTSIDE_MARGIN * h,
-    );
-    p.iter()
-        .all(|q| q[0] >= -mx && q[0] <= w + mx && q[1] >= -my && q[1] <= h + my)
-}
-
-/// The face's points, None when there is no face or it lies partly outside the frame (beyond
-/// the landmarks format's margin).
-fn points_of(finder: &FaceFinder, frame: &Frame, face: usize) -> Result<Option<Vec<[f64; 2]>>> {
-    Ok(finder
-        .find(&frame.image, face)
-        .with_context(|| format!("frame {}", frame.index))?
-        .map(|l| l.xy())
-        .filter(|p| inside(frame, p)))
-}
-
 pub fn run(a: LandmarksArgs) -> Result<()> {
     let (range, single) = parse_frames(&a.frames)?;
-    fsp_track::pipeline::check_writable(&a.out)?;
+    fsp_io::check_writable(&a.out)?;
     let source = VideoSource::open(&a.input)?;
     let info = source.info().clone();
-    let finder = finder()?;
-    let bar = crate::cmd_track::progress_bar(a.quiet || single, "finding landmarks");
+    let finder = fsp_app::faces::load_finder()?;
+    let bar = crate::progress_bar(a.quiet || single, "finding landmarks");
     if let Some(n) = info.estimated_frames() {
         let end = range.end.map_or(n as usize, |e| e.min(n as usize));
         bar.set_length(end.saturating_sub(range.start) as u64);
@@ -96,7 +68,10 @@ pub fn run(a: LandmarksArgs) -> Result<()> {
         let lm = follower
             .next(&finder, &frame.image)
             .with_context(|| format!("frame {}", frame.index))?;
-        let p = lm.as_ref().map(|l| l.xy()).filter(|p| inside(&frame, p));
+        let p = lm
+            .as_ref()
+            .map(|l| l.xy())
+            .filter(|p| fsp_app::faces::inside(&frame, p));
         if p.is_none() {
             follower.reset();
         }
@@ -141,56 +116,6 @@ pub fn run(a: LandmarksArgs) -> Result<()> {
         );
     }
     Ok(())
-}
-
-/// The first frame in `start..end` of `source` with a face, and its landmarks.
-pub(crate) fn first_face(
-    finder: &FaceFinder,
-    source: &VideoSource,
-    start: usize,
-    end: usize,
-    face: usize,
-    quiet: bool,
-) -> Result<(usize, Landmarks)> {
-    let info = source.info();
-    let mut last = start;
-    for frame in source.frames(FrameRange::new(start, Some(end.max(start + 1))))? {
-        let frame = frame?;
-        last = frame.index;
-        if let Some(p) = points_of(finder, &frame, face)? {
-            if !quiet && frame.index != start {
-                eprintln!("first face found on frame {}", frame.index);
-            }
-            // The adaptation reads this frame next.
-            source.remember(&frame);
-            return Ok((
-                frame.index,
-                Landmarks::image(Scheme::MediaPipe468, [info.width, info.height], p),
-            ));
-        }
-    }
-    let which = if face > 0 {
-        format!("face {face} (counting from 0, largest first)")
-    } else {
-        "no face".to_string()
-    };
-    bail!(
-        "{which} found in frames {start}..={last} of {}: check that the video shows {}, or give --landmarks L.json",
-        source.path().display(),
-        if face > 0 { "that many faces" } else { "a face" }
-    )
-}
-
-/// A relocator for `fsp track` that finds face `face` again with `finder`.
-pub(crate) fn relocator(
-    finder: &FaceFinder,
-    face: usize,
-) -> impl FnMut(&Frame) -> Option<Landmarks> + '_ {
-    move |frame: &Frame| {
-        let p = finder.find(&frame.image, face).ok().flatten()?;
-        let (w, h) = frame.image.dimensions();
-        Some(Landmarks::image(Scheme::MediaPipe468, [w, h], p.xy()))
-    }
 }
 
 #[cfg(test)]

@@ -137,9 +137,9 @@ pub fn run(c: ModelCommand) -> Result<()> {
             eprintln!("reading ICT-FaceKit Light from {} …", ict.display());
             let data = IctData::load(&ict)?;
             let model = SpeechModel::builtin();
-            let map = fsp_track::export::ArkitMap::fit(model, &data)
+            let map = fsp_app::export::ArkitMap::fit(model, &data)
                 .map_err(|e| anyhow::anyhow!("fitting the ARKit map: {e}"))?;
-            fsp_track::output::write_atomic(&out, map.to_json_string().as_bytes())?;
+            fsp_io::track_file::write_atomic(&out, map.to_json_string().as_bytes())?;
             eprintln!(
                 "wrote {} (model {}); relative fit residuals: mean {:.2e}, {}",
                 out.display(),

@@ -10,8 +10,8 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{anyhow, bail, Context, Result};
 use clap::Args;
-use fsp_track::align::{self, Interval};
-use fsp_track::output::FrameRecord;
+use fsp_io::align::{self, Interval};
+use fsp_io::track_file::FrameRecord;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
@@ -139,7 +139,7 @@ pub fn run(a: PlotArgs) -> Result<()> {
         Format::Png => render_png(&fig)?,
         Format::Svg => render_svg(&fig)?.into_bytes(),
     };
-    fsp_track::output::write_atomic(&a.out, &bytes)?;
+    fsp_io::track_file::write_atomic(&a.out, &bytes)?;
     eprintln!("wrote {}", a.out.display());
     Ok(())
 }
@@ -166,7 +166,7 @@ fn read_track(path: &Path) -> Result<Vec<FrameRecord>> {
             path.display()
         );
     }
-    let records = fsp_track::output::read_csv(path)?;
+    let records = fsp_io::track_file::read_csv(path)?;
     if records.is_empty() {
         bail!(
             "{}: the track has no frames; give a result CSV of a tracked video",

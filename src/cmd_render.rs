@@ -10,15 +10,16 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
 use clap::{Args, ValueEnum};
+use fsp_app::pipeline::adapt_on_frame;
 use fsp_core::camera::{Camera, Mat3, Pose};
 use fsp_core::landmarks::Landmarks;
 use fsp_core::SpeechModel;
+use fsp_io::track_file::{FrameRecord, TrackMeta};
+use fsp_io::video::{FrameRange, VideoSource, VideoWriter, VideoWriterOptions};
+use fsp_io::{check_writable, SubjectFile};
 use fsp_render::cpu::Light;
 use fsp_render::images::{self, WireStyle};
-use fsp_track::output::{FrameRecord, TrackMeta};
 use fsp_track::photometric::TexturedFace;
-use fsp_track::pipeline::{adapt_on_frame, check_writable, SubjectFile};
-use fsp_track::video::{FrameRange, VideoSource, VideoWriter, VideoWriterOptions};
 use image::{Rgba, RgbaImage};
 
 /// One panel of `fsp render`'s side-by-side video.
@@ -291,7 +292,7 @@ pub fn run_render(a: RenderArgs) -> Result<()> {
             &subject.texture,
             &infos,
             |i| {
-                fsp_track::pipeline::read_frame(&source, i)
+                fsp_app::pipeline::read_frame(&source, i)
                     .map(|f| f.image)
                     .map_err(|e| e.to_string())
             },
@@ -354,7 +355,7 @@ pub fn run_render(a: RenderArgs) -> Result<()> {
         ..VideoWriterOptions::default()
     };
     let mut writer = VideoWriter::create(&a.out, w * n, h, info.fps, &options)?;
-    let bar = crate::cmd_track::progress_bar(a.quiet, "rendering");
+    let bar = crate::progress_bar(a.quiet, "rendering");
     bar.set_length((last + 1 - first) as u64);
     let black = RgbaImage::from_pixel(w, h, Rgba([16, 16, 16, 255]));
     let grey = RgbaImage::from_pixel(w, h, Rgba([200, 200, 200, 255]));
@@ -363,7 +364,7 @@ pub fn run_render(a: RenderArgs) -> Result<()> {
         ..WireStyle::default()
     };
     let mut drawn = 0usize;
-    let draw = |frame: &fsp_track::video::Frame| -> Result<image::RgbImage> {
+    let draw = |frame: &fsp_io::video::Frame| -> Result<image::RgbImage> {
         let crop = image::imageops::crop_imm(&frame.image, x0, y0, w / scale, h / scale);
         let img = rgba(&crop.to_image());
         let img = if scale > 1 {
@@ -580,8 +581,8 @@ pub fn run_animate(a: AnimateArgs) -> Result<()> {
             p.clone(),
         ),
         None => {
-            let finder = crate::cmd_landmarks::finder()?;
-            let (_, l) = crate::cmd_landmarks::first_face(&finder, &source, 0, 1, 0, true)?;
+            let finder = fsp_app::faces::load_finder()?;
+            let (_, l) = fsp_app::faces::first_face(&finder, &source, 0, Some(1), 0)?;
             (l, PathBuf::from("(found by fsp's face landmarker)"))
         }
     };
@@ -625,7 +626,7 @@ pub fn run_animate(a: AnimateArgs) -> Result<()> {
             ..VideoWriterOptions::default()
         },
     )?;
-    let bar = crate::cmd_track::progress_bar(a.quiet, "animating");
+    let bar = crate::progress_bar(a.quiet, "animating");
     bar.set_length(records.len() as u64);
     // A lost frame holds the last good one (the first good one before any).
     let mut last_good = good[0];

@@ -7,7 +7,7 @@ use clap::Args;
 use fsp_core::ict::IctData;
 use fsp_core::landmarks::Landmarks;
 use fsp_core::SpeechModel;
-use fsp_track::synth::{
+use fsp_synth::{
     atlas, compare_with_truth, parse_truth_csv, write_synth_dir, SynthHead, SynthOptions,
     TruthErrors,
 };
@@ -112,7 +112,7 @@ impl SynthArgs {
                 (Some(_), None) => bail!(
                     "--texture needs --texture-landmarks L.json (tools/mediapipe_landmarks.py PHOTO L.json makes it)"
                 ),
-                (None, _) => fsp_track::synth::astronaut(),
+                (None, _) => fsp_synth::astronaut(),
             };
             let head = SynthHead::from_ict(
                 &ict,
@@ -225,7 +225,7 @@ pub fn run_demo(a: DemoArgs) -> Result<()> {
     Ok(())
 }
 
-pub(crate) fn read_truth(path: &Path) -> Result<Vec<fsp_track::synth::SynthTruth>> {
+pub(crate) fn read_truth(path: &Path) -> Result<Vec<fsp_synth::SynthTruth>> {
     let text =
         std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
     parse_truth_csv(&text).with_context(|| format!("parsing {}", path.display()))

@@ -1,22 +1,20 @@
 //! `fsp track`, `fsp adapt`, `fsp fit`.
 use std::path::{Path, PathBuf};
-use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
 use clap::{Args, ValueEnum};
+use fsp_app::job::{adapt_on_first_face, write_track, TrackJob, TrackOutcome};
+use fsp_app::pipeline::{
+    adapt_on_frame, camera_for, check_landmark_size, fit_points, landmarks_at, read_frame,
+    BackendKind, Progress,
+};
 use fsp_core::landmarks::Landmarks;
 use fsp_core::SpeechModel;
+use fsp_io::check_writable;
+use fsp_io::video::VideoSource;
 use fsp_track::multitex::Textures;
-use fsp_track::output::{write_csv, write_json, CameraMeta, FrameRecord, TrackMeta};
 use fsp_track::photometric::JacobianMode;
-use fsp_track::pipeline::{
-    adapt_on_frame, camera_for, check_landmark_size, check_writable, fit_points, landmarks_at,
-    make_backend, read_frame, repose_on_frame, track_source, BackendKind, Progress, SubjectFile,
-    TrackSummary,
-};
-use fsp_track::tracker::{auto_downscale, TrackerOptions};
-use fsp_track::video::{FrameRange, VideoSource};
-use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use fsp_track::tracker::TrackerOptions;
 use serde_json::json;
 
 /// How the Jacobian of the photometric residuals is computed.
@@ -120,48 +118,17 @@ impl Default for TuningArgs {
 }
 
 impl TuningArgs {
-    /// Checks every value's range, naming the option and the range it must be in.
+    /// Checks every value's range, naming the option and the range it must be in
+    /// ([`TrackerOptions::validate`], the check Python makes too).
     pub fn check(&self) -> Result<()> {
-        if !(1..=6).contains(&self.levels) {
-            bail!("--levels must be 1..=6, got {}", self.levels);
-        }
-        if !(self.fsp_prior >= 0.0 && self.fsp_prior.is_finite()) {
-            bail!(
-                "--fsp-prior must be a finite number ≥ 0, got {}",
-                self.fsp_prior
-            );
-        }
-        if self.prior_rest_frames.is_nan() || self.prior_rest_frames <= 0.0 {
-            bail!(
-                "--prior-rest-frames must be a number > 0 (or inf), got {}",
-                self.prior_rest_frames
-            );
-        }
-        if !(self.lip_contact >= 0.0 && self.lip_contact.is_finite()) {
-            bail!(
-                "--lip-contact must be a finite number ≥ 0, got {}",
-                self.lip_contact
-            );
-        }
-        if !(0.0..=1.0).contains(&self.pose_prediction) {
-            bail!(
-                "--pose-prediction must be a number from 0 to 1, got {}",
-                self.pose_prediction
-            );
-        }
-        if let Some(k) = self.downscale {
-            if !(1..=16).contains(&k) {
-                bail!("--downscale must be 1..=16, got {k}");
-            }
-        }
-        if self.iterations == 0 {
-            bail!("--iterations must be at least 1");
-        }
-        Ok(())
+        let mut o = self.options(&Textures::Single);
+        o.downscale = self.downscale.unwrap_or(1);
+        o.validate().map_err(|e| anyhow::anyhow!(e.for_cli()))
     }
 
-    /// The tracker's options for a video of `width` × `height` with appearance `textures`.
-    pub fn tracker_options(&self, width: u32, height: u32, textures: &Textures) -> TrackerOptions {
+    /// The tracker's options with appearance `textures` (the downscale is the job's choice:
+    /// `--downscale`, else `auto_downscale` of the video's size).
+    pub fn options(&self, textures: &Textures) -> TrackerOptions {
         TrackerOptions {
             jacobian: match self.jacobian {
                 JacobianArg::Analytic => JacobianMode::Analytic,
@@ -173,9 +140,6 @@ impl TuningArgs {
             prior_rest_frames: self.prior_rest_frames,
             lip_contact: self.lip_contact,
             pose_prediction: self.pose_prediction,
-            downscale: self
-                .downscale
-                .unwrap_or_else(|| auto_downscale(width, height)),
             textures: textures.clone(),
             shading: !self.no_shading,
             ..TrackerOptions::default()
@@ -305,9 +269,6 @@ pub struct FitArgs {
     pub json: Option<PathBuf>,
 }
 
-/// Frames searched for a face when none is given.
-const SEARCH_FRAMES: usize = 250;
-
 fn load_landmarks(path: &Path) -> Result<Landmarks> {
     Landmarks::load(path).with_context(|| format!("landmarks {}", path.display()))
 }
@@ -323,33 +284,6 @@ fn check_focal(focal: Option<f64>) -> Result<()> {
         }
     }
     Ok(())
-}
-
-/// A progress bar on stderr (frames, fps, ETA); hidden when `quiet` or stderr is no terminal.
-pub(crate) fn progress_bar(quiet: bool, what: &str) -> ProgressBar {
-    let bar = if quiet {
-        ProgressBar::hidden()
-    } else {
-        ProgressBar::with_draw_target(None, ProgressDrawTarget::stderr())
-    };
-    bar.set_style(
-        ProgressStyle::with_template(
-            "{msg} [{elapsed_precise}] {wide_bar} {pos}/{len} frames  {per_sec}  ETA {eta}",
-        )
-        .expect("valid template"),
-    );
-    bar.set_message(what.to_string());
-    bar.enable_steady_tick(Duration::from_millis(250));
-    bar
-}
-
-/// What `fsp track` did, for the caller (the demo prints it).
-#[derive(Debug)]
-pub(crate) struct TrackOutcome {
-    pub records: Vec<FrameRecord>,
-    pub summary: TrackSummary,
-    pub seconds: f64,
-    pub backend: String,
 }
 
 pub fn run_track(a: TrackArgs) -> Result<()> {
@@ -388,6 +322,24 @@ pub fn run_track(a: TrackArgs) -> Result<()> {
     Ok(())
 }
 
+/// The job `fsp track`'s options describe.
+fn job(a: &TrackArgs) -> TrackJob {
+    TrackJob {
+        video: a.video.clone(),
+        landmarks: a.landmarks.clone(),
+        subject: a.subject.clone(),
+        repose: a.repose,
+        adapt_frame: a.adapt_frame,
+        face: a.face,
+        backend: a.backend.into(),
+        focal: a.focal,
+        start: a.start,
+        end: a.end,
+        options: a.tuning.options(&a.textures),
+        downscale: a.tuning.downscale,
+    }
+}
+
 pub(crate) fn track(a: &TrackArgs) -> Result<TrackOutcome> {
     check_focal(a.focal)?;
     if let Some(end) = a.end {
@@ -405,171 +357,31 @@ pub(crate) fn track(a: &TrackArgs) -> Result<TrackOutcome> {
         check_writable(j)?;
     }
     let model = SpeechModel::builtin();
-    let source = open_video(&a.video)?;
-    let info = source.info().clone();
-    let mut landmarks = match &a.landmarks {
-        Some(p) => Some(load_landmarks(p)?),
-        None => None,
-    };
-    if let Some(l) = &landmarks {
-        check_landmark_size(l, (info.width, info.height), &a.video.display().to_string())?;
+    let job = job(a);
+    let prepared = job.prepare(model)?;
+    let searched = a.landmarks.is_none() && (a.subject.is_none() || a.repose);
+    let asked = a.adapt_frame.unwrap_or(a.start);
+    if searched && !a.quiet && prepared.adapt_frame != asked {
+        eprintln!("first face found on frame {}", prepared.adapt_frame);
     }
-    let mut adapt_frame = a.adapt_frame.unwrap_or(a.start);
-    let mut lpath = a.landmarks.clone().unwrap_or_default();
-    let finder = crate::cmd_landmarks::finder()?;
-    if landmarks.is_none() && (a.subject.is_none() || a.repose) {
-        // Find the face automatically on the first frame that shows one.
-        let (frame, l) = crate::cmd_landmarks::first_face(
-            &finder,
-            &source,
-            adapt_frame,
-            a.end.unwrap_or(usize::MAX).min(adapt_frame + SEARCH_FRAMES),
-            a.face,
-            a.quiet,
-        )?;
-        adapt_frame = frame;
-        landmarks = Some(l);
-        lpath = PathBuf::from("(found by fsp's face landmarker)");
-    }
-    let (subject, initial, subject_meta) = match (&a.subject, &landmarks) {
-        (Some(sp), Some(l)) => {
-            let saved = SubjectFile::load(sp, model)?;
-            let (s, fit) =
-                repose_on_frame(model, &saved, &source, l, &lpath, adapt_frame, a.focal)?;
-            let meta = json!({"file": sp.display().to_string(), "adapted_on": saved.origin,
-                "reposed_on": {"frame": adapt_frame, "landmarks": lpath.display().to_string(),
-                "rms_px": fit.rms_px}});
-            (s, Some((fit.pose, fit.fsp)), meta)
-        }
-        (Some(sp), None) => {
-            let saved = SubjectFile::load(sp, model)?;
-            if let Some(f) = a.focal {
-                let c = camera_for(info.width, info.height, Some(f));
-                if c != saved.subject.camera {
-                    bail!(
-                        "--focal {f} differs from the subject's camera (focal {}): drop --focal, or re-pose the subject with --landmarks",
-                        saved.subject.camera.fx
-                    );
-                }
-            }
-            let meta = json!({"file": sp.display().to_string(), "adapted_on": saved.origin});
-            (saved, None, meta)
-        }
-        (None, Some(l)) => {
-            let s = adapt_on_frame(model, &source, l, &lpath, adapt_frame, a.focal)?;
-            let meta = json!({"adapted_on": s.origin, "rms_px": s.subject.rms_px,
-                "scale": s.subject.scale});
-            (s, None, meta)
-        }
-        (None, None) => unreachable!("checked above"),
-    };
-    let options = a
-        .tuning
-        .tracker_options(info.width, info.height, &a.textures);
-    let (backend, backend_desc) = make_backend(a.backend.into())?;
-    let bar = progress_bar(
+    let bar = crate::progress_bar(
         a.quiet,
-        if options.textures.is_multi() {
+        if prepared.options.textures.is_multi() {
             "tracking twice (one texture, then blended)"
         } else {
             "tracking"
         },
     );
-    let t0 = Instant::now();
-    let range = FrameRange::new(a.start, a.end);
-    let per_frame = landmarks
-        .as_ref()
-        .filter(|l| !l.single_image && a.landmarks.is_some());
-    let mut from_file = per_frame.map(fsp_track::pipeline::landmarks_file_relocator);
-    let mut from_detector = crate::cmd_landmarks::relocator(&finder, a.face);
-    let relocate: &mut fsp_track::pipeline::Relocator<'_> = match from_file.as_mut() {
-        Some(f) => f,
-        None => &mut from_detector,
-    };
-    let result = track_source(
-        model,
-        &source,
-        &subject,
-        initial,
-        range,
-        options.clone(),
-        backend,
-        Some(relocate),
-        |p: Progress| {
-            if let Some(t) = p.total {
-                bar.set_length(t as u64);
-            }
-            bar.set_position(p.done as u64);
-        },
-    );
-    bar.finish_and_clear();
-    let (records, summary) = result?;
-    let seconds = t0.elapsed().as_secs_f64();
-    if summary.lost == summary.frames {
-        bail!(
-            "the face was never tracked: all {} frames were lost. Check that the landmarks belong to this video and show the face at rest on frame {adapt_frame}",
-            summary.frames
-        );
-    }
-    let cam = subject.subject.camera;
-    let mut subject_meta = subject_meta;
-    // The subject the clip was tracked with (shape, pose, texture): `fsp render`, `fsp export
-    // gltf --mesh subject` and Python read it back with `SubjectFile::from_track_meta`.
-    subject_meta["embedded"] = subject.to_embedded();
-    write_csv(&a.out, &records)?;
-    if let Some(j) = &a.json {
-        let meta = TrackMeta {
-            fsp_version: env!("CARGO_PKG_VERSION").into(),
-            model_id: model.id.clone(),
-            video: a.video.display().to_string(),
-            width: info.width,
-            height: info.height,
-            fps: info.fps,
-            camera: CameraMeta {
-                fx: cam.fx,
-                fy: cam.fy,
-                cx: cam.cx,
-                cy: cam.cy,
-            },
-            subject: subject_meta,
-            options: json!({
-                "jacobian": format!("{:?}", a.tuning.jacobian).to_lowercase(),
-                "backend": backend_desc,
-                "levels": options.levels,
-                "downscale": options.downscale,
-                "iterations_per_level": options.max_iterations,
-                "robust_sigma": options.robust_sigma,
-                "fsp_prior": options.fsp_prior,
-                // JSON has no infinity.
-                "prior_rest_frames": if options.prior_rest_frames.is_finite() {
-                    json!(options.prior_rest_frames)
-                } else {
-                    json!("inf")
-                },
-                "lip_contact": options.lip_contact,
-                "pose_prediction": options.pose_prediction,
-                "illumination": options.illumination,
-                "shading": options.shading,
-                "textures": options.textures.to_string(),
-                "references": summary.references,
-                "first_pass_lost": summary.first_pass_lost,
-                "start": a.start,
-                "end": a.end,
-                "adapt_frame": adapt_frame,
-            }),
-        };
-        if let Err(e) = write_json(j, &meta, &records) {
-            // Keep the pair consistent: no CSV without its JSON.
-            let _ = std::fs::remove_file(&a.out);
-            return Err(e.into());
+    let result = prepared.track(model, |p: Progress| {
+        if let Some(t) = p.total {
+            bar.set_length(t as u64);
         }
-    }
-    Ok(TrackOutcome {
-        records,
-        summary,
-        seconds,
-        backend: backend_desc,
-    })
+        bar.set_position(p.done as u64);
+    });
+    bar.finish_and_clear();
+    let out = result?;
+    write_track(&a.out, a.json.as_deref(), &out.meta, &out.records)?;
+    Ok(out)
 }
 
 pub fn run_adapt(a: AdaptArgs) -> Result<()> {
@@ -577,28 +389,24 @@ pub fn run_adapt(a: AdaptArgs) -> Result<()> {
     check_writable(&a.out)?;
     let model = SpeechModel::builtin();
     let source = open_video(&a.input)?;
-    let (landmarks, lpath) = match &a.landmarks {
-        Some(p) => (load_landmarks(p)?, p.clone()),
+    let (s, frame, lpath) = match &a.landmarks {
+        Some(p) => {
+            let l = load_landmarks(p)?;
+            let s = adapt_on_frame(model, &source, &l, p, a.frame, a.focal)?;
+            (s, a.frame, p.clone())
+        }
         None => {
-            let finder = crate::cmd_landmarks::finder()?;
-            let (f, l) = crate::cmd_landmarks::first_face(
-                &finder,
-                &source,
-                a.frame,
-                a.frame + 1,
-                a.face,
-                true,
-            )?;
-            debug_assert_eq!(f, a.frame);
-            (l, PathBuf::from("(found by fsp's face landmarker)"))
+            let finder = fsp_app::faces::load_finder()?;
+            let (s, frame) =
+                adapt_on_first_face(model, &finder, &source, a.frame, None, a.face, a.focal)?;
+            (s, frame, PathBuf::from(fsp_app::faces::FOUND_BY_FSP))
         }
     };
-    let s = adapt_on_frame(model, &source, &landmarks, &lpath, a.frame, a.focal)?;
     s.save(&a.out)?;
     let [rx, ry, rz] = s.subject.pose.rotation.map(f64::to_degrees);
     println!(
         "adapted on frame {} of {} ({} landmarks, {}): reprojection RMS {:.2} px, scale {:.3}, rotation ({rx:.1}, {ry:.1}, {rz:.1})°; wrote {}",
-        a.frame,
+        frame,
         a.input.display(),
         s.subject.scheme,
         lpath.display(),
@@ -674,7 +482,7 @@ pub fn run_fit(a: FitArgs) -> Result<()> {
         });
         let mut text = serde_json::to_string_pretty(&doc)?;
         text.push('\n');
-        fsp_track::output::write_atomic(j, text.as_bytes())?;
+        fsp_io::track_file::write_atomic(j, text.as_bytes())?;
     }
     Ok(())
 }

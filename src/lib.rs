@@ -1,5 +1,6 @@
 //! The `fsp` command line. `main` only calls [`run`]; everything else lives in the library
-//! crates (`fsp-core`, `fsp-render`, `fsp-track`) so that Python and Rust users get the same.
+//! crates (the application layer `fsp-app` and those below it) so that Python and Rust users
+//! get the same.
 use std::ffi::OsString;
 use std::process::ExitCode;
 
@@ -119,7 +120,7 @@ pub fn error_text(e: &anyhow::Error) -> String {
     text
 }
 
-/// Writes a PNG atomically (through `fsp_track::output::write_atomic`).
+/// Writes a PNG atomically (through `fsp_io::track_file::write_atomic`).
 pub(crate) fn save_png_atomic(
     img: &image::RgbaImage,
     path: &std::path::Path,
@@ -129,8 +130,26 @@ pub(crate) fn save_png_atomic(
         &mut std::io::Cursor::new(&mut bytes),
         image::ImageFormat::Png,
     )?;
-    fsp_track::output::write_atomic(path, &bytes)?;
+    fsp_io::track_file::write_atomic(path, &bytes)?;
     Ok(())
+}
+
+/// A progress bar on stderr (frames, fps, ETA); hidden when `quiet` or stderr is no terminal.
+pub(crate) fn progress_bar(quiet: bool, what: &str) -> indicatif::ProgressBar {
+    let bar = if quiet {
+        indicatif::ProgressBar::hidden()
+    } else {
+        indicatif::ProgressBar::with_draw_target(None, indicatif::ProgressDrawTarget::stderr())
+    };
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{msg} [{elapsed_precise}] {wide_bar} {pos}/{len} frames  {per_sec}  ETA {eta}",
+        )
+        .expect("valid template"),
+    );
+    bar.set_message(what.to_string());
+    bar.enable_steady_tick(std::time::Duration::from_millis(250));
+    bar
 }
 
 #[cfg(test)]

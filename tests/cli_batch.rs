@@ -106,7 +106,7 @@ fn a_broken_video_is_reported_and_the_others_are_tracked_then_resumed() {
     assert!(rows[1].3.contains("broken.mp4"), "{:?}", rows[1]);
     assert!(!out.join("broken.csv").exists());
     for name in ["video", "video-2"] {
-        let r = fsp_track::output::read_csv(out.join(format!("{name}.csv"))).unwrap();
+        let r = fsp_io::track_file::read_csv(out.join(format!("{name}.csv"))).unwrap();
         assert_eq!(r.len(), 8);
         assert!(out.join(format!("{name}.json")).exists());
     }
@@ -173,7 +173,7 @@ fn a_killed_batch_resumes_where_it_stopped() {
         let p = e.unwrap().path();
         if p.extension().is_some_and(|x| x == "csv") && p.file_name().unwrap() != "summary.csv" {
             assert_eq!(
-                fsp_track::output::read_csv(&p).unwrap().len(),
+                fsp_io::track_file::read_csv(&p).unwrap().len(),
                 8,
                 "{}",
                 p.display()

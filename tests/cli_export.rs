@@ -5,10 +5,10 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use common::fsp;
+use fsp_app::export::{to_gltf, ArkitMap, ARKIT_NAMES, LIVE_LINK_POSE_COLUMNS};
 use fsp_core::camera::Pose;
 use fsp_core::SpeechModel;
-use fsp_track::export::{to_gltf, ArkitMap, ARKIT_NAMES, LIVE_LINK_POSE_COLUMNS};
-use fsp_track::output::FrameRecord;
+use fsp_io::track_file::FrameRecord;
 
 /// A frame with FSP `a` and a pose that changes with the frame.
 fn record(frame: usize, a: [f64; 4]) -> FrameRecord {
@@ -38,7 +38,7 @@ fn frames() -> Vec<FrameRecord> {
 
 fn write_track_csv(dir: &Path, name: &str, records: &[FrameRecord]) -> PathBuf {
     let p = dir.join(name);
-    fsp_track::output::write_csv(&p, records).unwrap();
+    fsp_io::track_file::write_csv(&p, records).unwrap();
     p
 }
 
@@ -251,10 +251,10 @@ fn gltf_from_a_csv_track_has_exact_morph_weights_and_head_motion() {
 }
 
 /// A synthetic subject: the model's mean 5% larger, on a 64×48 camera.
-fn subject() -> fsp_track::pipeline::SubjectFile {
+fn subject() -> fsp_io::SubjectFile {
     let model = SpeechModel::builtin();
     let camera = fsp_core::Camera::default_for(64, 48);
-    fsp_track::pipeline::SubjectFile {
+    fsp_io::SubjectFile {
         subject: fsp_core::adapt::Subject {
             model_id: model.id.clone(),
             mean: model.mean.iter().map(|p| p.map(|c| 1.05 * c)).collect(),
@@ -266,7 +266,7 @@ fn subject() -> fsp_track::pipeline::SubjectFile {
             scheme: "mediapipe468".into(),
         },
         texture: image::RgbImage::new(64, 48),
-        origin: fsp_track::pipeline::SubjectOrigin {
+        origin: fsp_io::SubjectOrigin {
             source: "synthetic".into(),
             frame: 0,
             landmarks: "none".into(),
@@ -274,15 +274,15 @@ fn subject() -> fsp_track::pipeline::SubjectFile {
     }
 }
 
-fn meta(subject: serde_json::Value) -> fsp_track::output::TrackMeta {
-    fsp_track::output::TrackMeta {
+fn meta(subject: serde_json::Value) -> fsp_io::track_file::TrackMeta {
+    fsp_io::track_file::TrackMeta {
         fsp_version: "0.1.0".into(),
         model_id: SpeechModel::builtin().id.clone(),
         video: "synthetic.mp4".into(),
         width: 640,
         height: 480,
         fps: 25.0,
-        camera: fsp_track::output::CameraMeta {
+        camera: fsp_io::track_file::CameraMeta {
             fx: 640.0,
             fy: 640.0,
             cx: 320.0,
@@ -300,7 +300,7 @@ fn gltf_subject_mesh_from_the_track_json_or_a_subject_file() {
     let s = subject();
     let with = dir.path().join("with.json");
     let embedded = serde_json::json!({ "embedded": s.to_embedded() });
-    fsp_track::output::write_json(&with, &meta(embedded), &recs).unwrap();
+    fsp_io::track_file::write_json(&with, &meta(embedded), &recs).unwrap();
     let out = dir.path().join("subject.glb");
     export_gltf(&with, &out, &["--mesh", "subject"]);
     check_glb(&out, &recs, &s.subject.mean);
@@ -319,7 +319,7 @@ fn gltf_subject_mesh_from_the_track_json_or_a_subject_file() {
     }
     // A JSON without an embedded subject, the subject given as a file.
     let without = dir.path().join("without.json");
-    fsp_track::output::write_json(&without, &meta(serde_json::json!({})), &recs).unwrap();
+    fsp_io::track_file::write_json(&without, &meta(serde_json::json!({})), &recs).unwrap();
     let sfile = dir.path().join("s.json");
     s.save(&sfile).unwrap();
     let out2 = dir.path().join("subject2.glb");
@@ -486,7 +486,7 @@ fn arkit_csv_has_live_link_face_layout() {
     assert!((pitch - recs[1].rot_x_deg.to_radians()).abs() < 1e-5);
     // A JSON track works the same.
     let json = dir.path().join("t.json");
-    fsp_track::output::write_json(&json, &meta(serde_json::json!({})), &recs).unwrap();
+    fsp_io::track_file::write_json(&json, &meta(serde_json::json!({})), &recs).unwrap();
     let out2 = dir.path().join("arkit2.csv");
     export_arkit(&json, &out2);
     assert_eq!(
@@ -648,7 +648,7 @@ fn bad_input_is_a_clear_error_with_exit_1_and_no_output() {
     let mesh_subject = [os("--mesh"), os("subject")];
     gltf_fails(&csv, &mesh_subject, &["holds no subject", "--subject"]);
     let json = d.join("t.json");
-    fsp_track::output::write_json(&json, &meta(serde_json::json!({})), &frames()).unwrap();
+    fsp_io::track_file::write_json(&json, &meta(serde_json::json!({})), &frames()).unwrap();
     gltf_fails(&json, &mesh_subject, &["holds no subject", "--subject"]);
     let nope = d.join("nope.json");
     gltf_fails(

@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 use common::{fsp, root};
 use fsp_core::landmarks::Landmarks;
-use fsp_track::output::read_csv;
+use fsp_io::track_file::read_csv;
 use std::process::Command;
 
 fn shared(rel: &str) -> PathBuf {
@@ -141,8 +141,8 @@ fn no_face_on_photographs_without_one_nor_on_blank_frames() {
 #[test]
 fn one_image_gives_a_single_image_file() {
     let dir = tempfile::tempdir().unwrap();
-    let src = fsp_track::video::VideoSource::open(shared("grid-s1/video/bbaf2n.mpg")).unwrap();
-    let frame = fsp_track::pipeline::read_frame(&src, 0).unwrap();
+    let src = fsp_io::video::VideoSource::open(shared("grid-s1/video/bbaf2n.mpg")).unwrap();
+    let frame = fsp_app::pipeline::read_frame(&src, 0).unwrap();
     let png = dir.path().join("frame0.png");
     frame.image.save(&png).unwrap();
     let out = dir.path().join("l.json");
@@ -203,8 +203,8 @@ fn track_without_a_face_names_the_frames_searched() {
 
 /// The GRID frame `index` of bbaf2n.
 fn grid_frame(index: usize) -> image::RgbImage {
-    let src = fsp_track::video::VideoSource::open(shared("grid-s1/video/bbaf2n.mpg")).unwrap();
-    fsp_track::pipeline::read_frame(&src, index).unwrap().image
+    let src = fsp_io::video::VideoSource::open(shared("grid-s1/video/bbaf2n.mpg")).unwrap();
+    fsp_app::pipeline::read_frame(&src, index).unwrap().image
 }
 
 fn eye_centre_and_distance(p: &[[f64; 2]]) -> ([f64; 2], f64) {
@@ -288,8 +288,8 @@ fn track_finds_the_face_again_after_a_cut() {
     let dir = tempfile::tempdir().unwrap();
     let frames = dir.path().join("frames");
     std::fs::create_dir(&frames).unwrap();
-    let src = fsp_track::video::VideoSource::open(shared("grid-s1/video/bbaf2n.mpg")).unwrap();
-    let all = fsp_track::video::FrameRange::new(0, Some(60));
+    let src = fsp_io::video::VideoSource::open(shared("grid-s1/video/bbaf2n.mpg")).unwrap();
+    let all = fsp_io::video::FrameRange::new(0, Some(60));
     for (k, f) in src.frames(all).unwrap().enumerate() {
         let f = f.unwrap().image;
         let img = if k < 30 {
@@ -334,7 +334,7 @@ fn track_finds_the_face_again_after_a_cut() {
         "{err}"
     );
     // The head moved right and down in the image: in camera coordinates, +x and +y.
-    let mean = |r: std::ops::Range<usize>, f: fn(&fsp_track::output::FrameRecord) -> f64| {
+    let mean = |r: std::ops::Range<usize>, f: fn(&fsp_io::track_file::FrameRecord) -> f64| {
         r.clone().map(|k| f(&records[k])).sum::<f64>() / r.len() as f64
     };
     let dx = mean(40..60, |r| r.tx) - mean(10..30, |r| r.tx);

@@ -6,7 +6,7 @@ use std::process::Command;
 use std::sync::OnceLock;
 
 use common::{fsp, root};
-use fsp_track::output::{to_csv_string, FrameRecord};
+use fsp_io::track_file::{to_csv_string, FrameRecord};
 use image::RgbImage;
 
 fn grid(clip: &str) -> PathBuf {

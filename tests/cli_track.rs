@@ -5,11 +5,12 @@ use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
 use common::{fsp, root};
+use fsp_app::pipeline::lip_errors;
 use fsp_core::landmarks::Landmarks;
 use fsp_core::SpeechModel;
-use fsp_track::output::{read_csv, read_json, FrameRecord};
-use fsp_track::pipeline::{lip_errors, SubjectFile};
-use fsp_track::synth::{compare_with_truth, parse_truth_csv};
+use fsp_io::track_file::{read_csv, read_json, FrameRecord};
+use fsp_io::SubjectFile;
+use fsp_synth::{compare_with_truth, parse_truth_csv};
 use std::process::Command;
 
 fn grid(clip: &str) -> PathBuf {
@@ -369,8 +370,8 @@ fn fit_prints_a_table_and_writes_json() {
     let json = out.path().join("fit.json");
     let frame0 = out.path().join("frame0.png");
     // The first frame of the clip as an image.
-    let src = fsp_track::video::VideoSource::open(grid("bbaf2n")).unwrap();
-    let f = fsp_track::pipeline::read_frame(&src, 0).unwrap();
+    let src = fsp_io::video::VideoSource::open(grid("bbaf2n")).unwrap();
+    let f = fsp_app::pipeline::read_frame(&src, 0).unwrap();
     f.image.save(&frame0).unwrap();
     let o = run_ok(
         fsp()

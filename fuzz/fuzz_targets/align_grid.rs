@@ -1,7 +1,7 @@
-//! The GRID `.align` reader `fsp_track::align::parse_grid_align` (what `fsp plot --align` reads
+//! The GRID `.align` reader `fsp_io::align::parse_grid_align` (what `fsp plot --align` reads
 //! GRID word alignments with): what it accepts is in time order and writes and reads back.
 #![no_main]
-use fsp_track::align::parse_grid_align;
+use fsp_io::align::parse_grid_align;
 use libfuzzer_sys::fuzz_target;
 
 fuzz_target!(|data: &[u8]| {

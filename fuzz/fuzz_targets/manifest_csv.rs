@@ -1,8 +1,8 @@
-//! The batch manifest reader `fsp_track::output::parse_manifest` (what `fsp batch` and
+//! The batch manifest reader `fsp_io::manifest::parse_manifest` (what `fsp batch` and
 //! `fsp.ray.track_paths` read a CSV manifest with): it must never panic, and every row it
 //! accepts has a non-empty video cell and a line number inside the text.
 #![no_main]
-use fsp_track::output::parse_manifest;
+use fsp_io::manifest::parse_manifest;
 use libfuzzer_sys::fuzz_target;
 
 fuzz_target!(|data: &[u8]| {

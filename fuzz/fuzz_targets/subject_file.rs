@@ -1,11 +1,11 @@
-//! The subject file reader `fsp_track::pipeline::SubjectFile::from_json_str` (what
+//! The subject file reader `fsp_io::SubjectFile::from_json_str` (what
 //! `SubjectFile::load` parses with), against a 3-vertex model so that small inputs reach the
 //! texture decoding, and the writer on what it accepts.
 #![no_main]
 use std::sync::OnceLock;
 
 use fsp_core::SpeechModel;
-use fsp_track::pipeline::SubjectFile;
+use fsp_io::SubjectFile;
 use libfuzzer_sys::fuzz_target;
 
 /// The model the seeds (fuzz/README.md) are made for: id `fuzz000000000000`, 3 vertices.

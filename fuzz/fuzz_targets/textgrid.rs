@@ -1,8 +1,8 @@
-//! The Praat TextGrid reader `fsp_track::align::parse_textgrid_bytes` (what `fsp plot --align`
+//! The Praat TextGrid reader `fsp_io::align::parse_textgrid_bytes` (what `fsp plot --align`
 //! reads TextGrids with: UTF-8, UTF-16, Latin-1; long and short formats): what it accepts is in
 //! time order, and its tiers written back as a short TextGrid read back unchanged.
 #![no_main]
-use fsp_track::align::{parse_textgrid, parse_textgrid_bytes};
+use fsp_io::align::{parse_textgrid, parse_textgrid_bytes};
 use libfuzzer_sys::fuzz_target;
 
 fuzz_target!(|data: &[u8]| {

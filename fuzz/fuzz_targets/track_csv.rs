@@ -1,7 +1,7 @@
-//! The result CSV reader `fsp_track::output::parse_csv` (what `read_csv` and `fsp batch`'s resume
+//! The result CSV reader `fsp_io::track_file::parse_csv` (what `read_csv` and `fsp batch`'s resume
 //! read earlier results with), and the writer on what it accepts.
 #![no_main]
-use fsp_track::output::{parse_csv, to_csv_string};
+use fsp_io::track_file::{parse_csv, to_csv_string};
 use libfuzzer_sys::fuzz_target;
 
 fuzz_target!(|data: &[u8]| {

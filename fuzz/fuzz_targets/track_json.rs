@@ -1,7 +1,7 @@
-//! The result JSON reader `fsp_track::output::parse_json` (what `read_json` reads with), and a
+//! The result JSON reader `fsp_io::track_file::parse_json` (what `read_json` reads with), and a
 //! write and read back of what it accepts.
 #![no_main]
-use fsp_track::output::parse_json;
+use fsp_io::track_file::parse_json;
 use libfuzzer_sys::fuzz_target;
 
 fuzz_target!(|data: &[u8]| {

@@ -5,11 +5,11 @@
 //! cargo run -p fsp-py --example step_bench -- VIDEO LANDMARKS.json [STEPS]
 use std::time::Instant;
 
+use fsp_app::pipeline::{adapt_on_frame, make_backend, BackendKind};
 use fsp_core::landmarks::Landmarks;
 use fsp_core::SpeechModel;
-use fsp_track::pipeline::{adapt_on_frame, make_backend, BackendKind};
+use fsp_io::video::{FrameRange, VideoSource};
 use fsp_track::tracker::{Tracker, TrackerOptions};
-use fsp_track::video::{FrameRange, VideoSource};
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();

@@ -3,9 +3,8 @@
 
 use std::sync::OnceLock;
 
-use fsp_core::landmarks::{Landmarks, Scheme};
 use fsp_detect::{FaceFinder, FaceFollower, FaceLandmarks};
-use fsp_track::video::Frame;
+
 use numpy::{PyArray2, PyArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -188,12 +187,4 @@ impl PyLandmarker {
             self.follower.following()
         )
     }
-}
-
-/// Landmarks of the largest face on `frame` for the tracker's re-initialisation after a loss.
-pub(crate) fn relocate(frame: &Frame) -> Option<Landmarks> {
-    let finder = shared().ok()?;
-    let l = finder.find(&frame.image, 0).ok().flatten()?;
-    let (w, h) = frame.image.dimensions();
-    Some(Landmarks::image(Scheme::MediaPipe468, [w, h], l.xy()))
 }

@@ -1,6 +1,7 @@
 //! The exception classes and the mapping of the Rust errors onto them.
 
-use fsp_track::pipeline::PipelineError;
+use fsp_app::faces::FaceError;
+use fsp_app::PipelineError;
 use pyo3::exceptions::PyException;
 use pyo3::prelude::*;
 
@@ -84,15 +85,24 @@ pub(crate) fn pipeline(e: PipelineError) -> PyErr {
         PipelineError::Video(_) | PipelineError::FramePastEnd { .. } | PipelineError::NoFrames => {
             VideoError::new_err(msg)
         }
-        PipelineError::NoFace(_) => NoFaceError::new_err(msg),
+        PipelineError::NoFace(_) | PipelineError::Face(FaceError::NotFound { .. }) => {
+            NoFaceError::new_err(msg)
+        }
+        PipelineError::Face(_) => LandmarksError::new_err(msg),
+        PipelineError::Option(_) | PipelineError::Range { .. } | PipelineError::Focal(_) => {
+            pyo3::exceptions::PyValueError::new_err(msg)
+        }
         PipelineError::Landmarks(_)
         | PipelineError::LandmarkSize { .. }
         | PipelineError::NoLandmarkFrame(..) => LandmarksError::new_err(msg),
         PipelineError::Adapt(_) | PipelineError::Fit(_) => AdaptError::new_err(msg),
         PipelineError::Track(_) => TrackingError::new_err(msg),
         PipelineError::Render(_) => RenderError::new_err(msg),
-        PipelineError::Output(_) => OutputError::new_err(msg),
-        PipelineError::Subject { .. } | PipelineError::SubjectSize { .. } => {
+        PipelineError::Output(_)
+        | PipelineError::SubjectFile(fsp_io::SubjectFileError::Output(_)) => {
+            OutputError::new_err(msg)
+        }
+        PipelineError::SubjectFile(_) | PipelineError::SubjectSize { .. } => {
             SubjectFileError::new_err(msg)
         }
         PipelineError::Synth(_) => SynthError::new_err(msg),
@@ -101,7 +111,7 @@ pub(crate) fn pipeline(e: PipelineError) -> PyErr {
     }
 }
 
-pub(crate) fn video(e: fsp_track::video::VideoError) -> PyErr {
+pub(crate) fn video(e: fsp_io::video::VideoError) -> PyErr {
     VideoError::new_err(e.to_string())
 }
 
@@ -113,7 +123,7 @@ pub(crate) fn render(e: fsp_render::RenderError) -> PyErr {
     RenderError::new_err(e.to_string())
 }
 
-pub(crate) fn output(e: fsp_track::output::OutputError) -> PyErr {
+pub(crate) fn output(e: fsp_io::track_file::OutputError) -> PyErr {
     OutputError::new_err(e.to_string())
 }
 
@@ -121,7 +131,7 @@ pub(crate) fn landmarks(e: fsp_core::landmarks::LandmarksError) -> PyErr {
     LandmarksError::new_err(e.to_string())
 }
 
-pub(crate) fn synth(e: fsp_track::synth::SynthError) -> PyErr {
+pub(crate) fn synth(e: fsp_synth::SynthError) -> PyErr {
     SynthError::new_err(e.to_string())
 }
 

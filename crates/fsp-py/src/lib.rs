@@ -46,7 +46,7 @@ fn _fsp(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(media::main, m)?)?;
     m.add(
         "CSV_COLUMNS",
-        pyo3::types::PyTuple::new(py, fsp_track::output::CSV_COLUMNS)?,
+        pyo3::types::PyTuple::new(py, fsp_io::track_file::CSV_COLUMNS)?,
     )?;
     Ok(())
 }

@@ -5,8 +5,8 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use std::sync::Mutex;
 
-use fsp_track::synth::{synthesize, SynthOptions};
-use fsp_track::video::{FrameRange, FrameReader, VideoSource};
+use fsp_io::video::{FrameRange, FrameReader, VideoSource};
+use fsp_synth::{synthesize, SynthOptions};
 use numpy::ndarray::Array4;
 use numpy::prelude::*;
 use numpy::{PyArray1, PyArray2, PyArray3, PyArray4};

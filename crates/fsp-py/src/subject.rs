@@ -3,16 +3,18 @@
 use std::path::PathBuf;
 use std::sync::Arc;
 
+use fsp_app::job::{adapt_on_first_face, Provenance};
+use fsp_app::pipeline::{
+    adapt_on_frame, adapt_points, camera_for, check_landmark_size, fit_points, landmarks_at,
+    read_frame,
+};
 use fsp_core::camera::Pose;
 use fsp_core::landmarks::{Landmarks, Scheme};
 use fsp_core::SpeechModel;
+use fsp_io::video::VideoSource;
+use fsp_io::{SubjectFile, SubjectOrigin};
 use fsp_track::landmark_fit::LandmarkFit;
 use fsp_track::photometric::{params_of, TexturedFace};
-use fsp_track::pipeline::{
-    adapt_on_frame, adapt_points, camera_for, check_landmark_size, fit_points, landmarks_at,
-    read_frame, SubjectFile, SubjectOrigin,
-};
-use fsp_track::video::VideoSource;
 use numpy::{PyArray1, PyArray2, PyArray3};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -38,6 +40,18 @@ const FROM_ARRAY: &str = "<array>";
 pub struct PySubject {
     pub(crate) file: SubjectFile,
     pub(crate) model: Arc<SpeechModel>,
+    /// Where it came from: what a track JSON written from Python records.
+    pub(crate) provenance: Provenance,
+}
+
+impl PySubject {
+    pub(crate) fn adapted(file: SubjectFile, model: Arc<SpeechModel>) -> PySubject {
+        PySubject {
+            file,
+            model,
+            provenance: Provenance::Adapted,
+        }
+    }
 }
 
 #[pymethods]
@@ -45,7 +59,7 @@ impl PySubject {
     /// Writes the subject file (JSON, texture embedded; atomically).
     fn save(&self, py: Python<'_>, path: PathBuf) -> PyResult<()> {
         py.detach(|| self.file.save(&path))
-            .map_err(errors::pipeline)
+            .map_err(|e| errors::pipeline(e.into()))
     }
 
     /// Reads a subject file written by :meth:`save` or ``fsp adapt``; it must belong to
@@ -60,8 +74,13 @@ impl PySubject {
         let model = or_default(model);
         let file = py
             .detach(|| SubjectFile::load(&path, &model))
-            .map_err(errors::pipeline)?;
-        Ok(PySubject { file, model })
+            .map_err(|e| errors::pipeline(e.into()))?;
+        let provenance = Provenance::Saved { file: path };
+        Ok(PySubject {
+            file,
+            model,
+            provenance,
+        })
     }
 
     /// The subject a track JSON of ``fsp track --json`` or ``fsp batch`` carries (the one the
@@ -79,12 +98,17 @@ impl PySubject {
     ) -> PyResult<PySubject> {
         let model = or_default(model);
         let (meta, _) = py
-            .detach(|| fsp_track::output::read_json(&path))
+            .detach(|| fsp_io::track_file::read_json(&path))
             .map_err(errors::output)?;
         let file = SubjectFile::from_track_meta(&meta, &model).map_err(|e| {
             errors::SubjectFileError::new_err(format!("the track {} {e}", path.display()))
         })?;
-        Ok(PySubject { file, model })
+        let provenance = Provenance::Saved { file: path };
+        Ok(PySubject {
+            file,
+            model,
+            provenance,
+        })
     }
 
     /// The model the subject was adapted from.
@@ -334,6 +358,9 @@ pub(crate) fn landmarks_arg(
 /// coordinates (``scheme`` mediapipe478, mediapipe468 or multipie68, guessed from k when left
 /// out; or ``names=[...]`` of features) or the path of a landmarks JSON file (its points for
 /// ``frame``). ``focal`` is the camera's focal length in pixels (default max(W, H)).
+/// Without landmarks fsp finds face ``face`` (0 = the largest) itself: in an array, on it; in
+/// a video, on the first frame from ``frame`` on that shows it (at most 250 frames), exactly as
+/// ``fsp track`` and ``fsp adapt`` do (:attr:`Subject.origin` says which frame).
 ///
 /// >>> subject = fsp.adapt(None, image, points)          # doctest: +SKIP
 /// >>> subject = fsp.adapt(model, "clip.mp4", "clip.landmarks.json", frame=10)  # doctest: +SKIP
@@ -365,7 +392,18 @@ pub fn adapt(
                 let file = py
                     .detach(|| adapt_on_frame(&model, &source, &l, &lpath, frame, focal))
                     .map_err(errors::pipeline)?;
-                return Ok(PySubject { file, model });
+                return Ok(PySubject::adapted(file, model));
+            }
+            if landmarks.is_none() && scheme.is_none() && names.is_none() {
+                // Exactly `fsp track` and `fsp adapt` without landmarks: the first frame from
+                // `frame` on that shows face `face`.
+                let finder = crate::detect::finder()?;
+                let (file, _) = py
+                    .detach(|| {
+                        adapt_on_first_face(&model, finder, &source, frame, None, face, focal)
+                    })
+                    .map_err(errors::pipeline)?;
+                return Ok(PySubject::adapted(file, model));
             }
             let f = py
                 .detach(|| read_frame(&source, frame))
@@ -401,7 +439,7 @@ pub fn adapt(
             landmarks: lsource,
         },
     };
-    Ok(PySubject { file, model })
+    Ok(PySubject::adapted(file, model))
 }
 
 /// Fits the four FSP and the head pose to landmarks of one image (paper §3.2), like

@@ -3,18 +3,23 @@
 use std::path::PathBuf;
 use std::sync::Arc;
 
+use fsp_app::job::{track_meta, JobSubject, MetaInputs, Provenance};
+use fsp_app::pipeline::{
+    check_landmark_size, landmarks_file_relocator, make_backend, project_landmarks, run_passes,
+    track_source, BackendKind, Relocator, TrackSummary,
+};
+use fsp_app::PipelineError;
 use fsp_core::camera::Pose;
 use fsp_core::landmarks::Landmarks;
 use fsp_core::SpeechModel;
-use fsp_track::multitex::{Textures, TexturesParseError};
-use fsp_track::output::{read_csv, read_json, write_csv, FrameRecord, CSV_COLUMNS};
-use fsp_track::photometric::JacobianMode;
-use fsp_track::pipeline::{
-    check_landmark_size, landmarks_file_relocator, make_backend, project_landmarks, track_source,
-    BackendKind, Relocator, SubjectFile, TrackSummary,
+use fsp_io::track_file::{
+    read_csv, read_json, write_csv, write_json, FrameRecord, TrackMeta, CSV_COLUMNS,
 };
+use fsp_io::video::{FrameRange, VideoSource};
+use fsp_io::SubjectFile;
+use fsp_track::multitex::{Textures, TexturesParseError};
+use fsp_track::photometric::JacobianMode;
 use fsp_track::tracker::{auto_downscale, FrameResult, Tracker, TrackerOptions};
-use fsp_track::video::{FrameRange, VideoSource};
 use numpy::ndarray::Array3;
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3};
 use pyo3::prelude::*;
@@ -54,6 +59,8 @@ pub struct PyTracker {
     options: TrackerOptions,
     backend: BackendKind,
     initial: Option<(Pose, [f64; 4])>,
+    /// Where the subject came from (the track JSON's `meta.subject`).
+    provenance: Provenance,
     /// The tracker `step` uses (made at construction, which checks the options).
     live: Tracker,
     live_backend: String,
@@ -144,40 +151,9 @@ impl PyTracker {
             value(e.to_string().replacen("--textures", "textures", 1))
         })?;
         let backend = parse_backend(backend)?;
-        if !(1..=6).contains(&levels) {
-            return Err(value(format!("levels must be 1..=6, got {levels}")));
-        }
-        if iterations == 0 {
-            return Err(value("iterations must be at least 1"));
-        }
-        if !(fsp_prior >= 0.0 && fsp_prior.is_finite()) {
-            return Err(value(format!(
-                "fsp_prior must be a finite number >= 0, got {fsp_prior}"
-            )));
-        }
-        if prior_rest_frames.is_nan() || prior_rest_frames <= 0.0 {
-            return Err(value(format!(
-                "prior_rest_frames must be a number > 0 (or math.inf), got {prior_rest_frames}"
-            )));
-        }
-        if !(lip_contact >= 0.0 && lip_contact.is_finite()) {
-            return Err(value(format!(
-                "lip_contact must be a finite number >= 0, got {lip_contact}"
-            )));
-        }
-        if !(0.0..=1.0).contains(&pose_prediction) {
-            return Err(value(format!(
-                "pose_prediction must be a number from 0 to 1, got {pose_prediction}"
-            )));
-        }
-        if let Some(k) = downscale {
-            if !(1..=16).contains(&k) {
-                return Err(value(format!("downscale must be 1..=16, got {k}")));
-            }
-        }
         let file = subject.file.clone();
         let cam = file.subject.camera;
-        let options = TrackerOptions {
+        let mut options = TrackerOptions {
             jacobian,
             levels,
             max_iterations: iterations,
@@ -185,10 +161,15 @@ impl PyTracker {
             prior_rest_frames,
             lip_contact,
             pose_prediction,
-            downscale: downscale.unwrap_or_else(|| auto_downscale(cam.width, cam.height)),
+            downscale: downscale.unwrap_or(1),
             textures,
             ..TrackerOptions::default()
         };
+        // The check `fsp track` makes: the same messages, the option named as Python spells it.
+        options.validate().map_err(|e| value(e.to_string()))?;
+        if downscale.is_none() {
+            options.downscale = auto_downscale(cam.width, cam.height);
+        }
         let initial = initial.map(|f| (f.fit.pose, f.fit.fsp));
         let model = subject.model.clone();
         let (live, live_backend) = make_tracker(py, &file, &model, &options, backend, initial)?;
@@ -198,6 +179,7 @@ impl PyTracker {
             options,
             backend,
             initial,
+            provenance: subject.provenance.clone(),
             live,
             live_backend,
             frames_stepped: 0,
@@ -211,12 +193,13 @@ impl PyTracker {
     /// For a video, ``start``/``end`` choose the frames (end exclusive) and ``landmarks`` (the
     /// path of per-frame landmarks JSON) re-initialises the tracker after a lost frame, as
     /// ``fsp track --landmarks`` does; without it (and with ``redetect=True``, the default) fsp
-    /// finds the face again after a lost frame, as ``fsp track`` does; times come from the
-    /// container. For arrays, frame ``i`` is numbered ``start + i`` at time ``(start + i) / fps``.
+    /// finds face ``face`` (0 = the largest) again after a lost frame, as ``fsp track --face``
+    /// does; times come from the container. The track then writes the JSON of
+    /// ``fsp track --json`` (:meth:`Track.save_json`). For arrays, frame ``i`` is numbered ``start + i`` at time ``(start + i) / fps``.
     ///
     /// >>> track = fsp.Tracker(subject).track("clip.mp4")      # doctest: +SKIP
     /// >>> track.to_csv("clip.csv")                            # doctest: +SKIP
-    #[pyo3(signature = (frames, *, start=0, end=None, landmarks=None, fps=25.0, redetect=true))]
+    #[pyo3(signature = (frames, *, start=0, end=None, landmarks=None, fps=25.0, redetect=true, face=0))]
     fn track(
         &self,
         py: Python<'_>,
@@ -226,6 +209,7 @@ impl PyTracker {
         landmarks: Option<PathBuf>,
         fps: f64,
         redetect: bool,
+        face: usize,
     ) -> PyResult<PyTrack> {
         if let Some(e) = end {
             if e <= start {
@@ -239,7 +223,12 @@ impl PyTracker {
             Err(_) => as_path(frames),
         };
         if let Some(path) = video_path {
-            return self.track_video(py, path, start, end, landmarks, redetect);
+            let relocation = match landmarks {
+                Some(l) => Relocation::Landmarks(l),
+                None if redetect => Relocation::Face(face),
+                None => Relocation::None,
+            };
+            return self.track_video(py, path, start, end, relocation);
         }
         if landmarks.is_some() {
             return Err(value(
@@ -254,13 +243,7 @@ impl PyTracker {
         })?;
         let (mut tracker, desc) = self.new_tracker(py)?;
         let cam = self.file.subject.camera;
-        let model: &SpeechModel = &self.model;
-        // One texture: each frame is tracked as it comes. Blended textures need two passes,
-        // so the frames are kept.
-        let multi = self.options.textures.is_multi();
         let mut images = Vec::new();
-        let mut records = Vec::new();
-        let mut summary = TrackSummary::default();
         for (i, item) in iter.enumerate() {
             let name = format!("frames[{i}]");
             let img = image_arg(&item?, &name)?;
@@ -273,43 +256,20 @@ impl PyTracker {
                     cam.height
                 )));
             }
-            if !multi {
-                let index = start + i;
-                let r = py.detach(|| tracker.step(&img)).map_err(errors::track)?;
-                summary.frames += 1;
-                summary.lost += usize::from(r.lost);
-                records.push(r.to_record(
-                    model,
-                    &self.file.subject.mean,
-                    index,
-                    index as f64 / fps,
-                ));
-                continue;
-            }
             images.push(img);
         }
-        if records.is_empty() && images.is_empty() {
+        if images.is_empty() {
             return Err(value("frames is empty"));
         }
-        if multi {
-            (records, summary) = py
-                .detach(|| {
-                    track_images(
-                        model,
-                        &self.file,
-                        &mut tracker,
-                        &images,
-                        start,
-                        fps,
-                        self.initial,
-                    )
-                })
-                .map_err(value)?;
-        }
+        let (records, summary) = py
+            .detach(|| self.track_images(&mut tracker, &images, start, fps))
+            .map_err(errors::pipeline)?;
+        let meta = self.meta(FROM_ARRAYS, fps, &desc, &summary, start, end);
         Ok(PyTrack {
             records,
             summary,
             backend: desc,
+            meta: Some(meta),
         })
     }
 
@@ -405,57 +365,89 @@ impl PyTracker {
     }
 }
 
-/// Tracks in-memory frames numbered from `start` (two passes for multi-texture tracking, as
-/// [`track_source`] does for a video).
-fn track_images(
-    model: &SpeechModel,
-    file: &SubjectFile,
-    tracker: &mut Tracker,
-    images: &[image::RgbImage],
-    start: usize,
-    fps: f64,
-    initial: Option<(Pose, [f64; 4])>,
-) -> Result<(Vec<FrameRecord>, TrackSummary), String> {
-    let pass = |tracker: &mut Tracker| -> Result<(Vec<FrameRecord>, TrackSummary), String> {
-        let mut records = Vec::with_capacity(images.len());
-        let mut summary = TrackSummary::default();
-        for (i, img) in images.iter().enumerate() {
-            let index = start + i;
-            let r = tracker.step(img).map_err(|e| e.to_string())?;
-            summary.frames += 1;
-            summary.lost += usize::from(r.lost);
-            records.push(r.to_record(model, &file.subject.mean, index, index as f64 / fps));
-        }
-        Ok((records, summary))
-    };
-    if !tracker.options().textures.is_multi() {
-        return pass(tracker);
-    }
-    let (first, s) = pass(tracker)?;
-    let textures = tracker.options().textures.clone();
-    let subject = &file.subject;
-    let refs = fsp_track::multitex::build_references(
-        model,
-        subject,
-        &file.texture,
-        file.origin.frame,
-        &first,
-        &textures,
-        |f| {
+/// What the track JSON of frames given as arrays names as its video.
+const FROM_ARRAYS: &str = "(frames given as arrays)";
+
+/// How [`PyTracker::track`] re-initialises after a lost frame.
+enum Relocation {
+    /// From the per-frame landmarks of this file.
+    Landmarks(PathBuf),
+    /// Finding face K again, as `fsp track` does.
+    Face(usize),
+    None,
+}
+
+impl PyTracker {
+    /// Tracks in-memory frames numbered from `start`, at `fps` (two passes for multi-texture
+    /// tracking: the schedule `fsp track` runs on a video).
+    fn track_images(
+        &self,
+        tracker: &mut Tracker,
+        images: &[image::RgbImage],
+        start: usize,
+        fps: f64,
+    ) -> Result<(Vec<FrameRecord>, TrackSummary), PipelineError> {
+        let model: &SpeechModel = &self.model;
+        let mean = &self.file.subject.mean;
+        let pass = |tracker: &mut Tracker| {
+            let mut records = Vec::with_capacity(images.len());
+            let mut summary = TrackSummary::default();
+            for (i, img) in images.iter().enumerate() {
+                let index = start + i;
+                let r = tracker.step(img)?;
+                summary.frames += 1;
+                summary.lost += usize::from(r.lost);
+                records.push(r.to_record(model, mean, index, index as f64 / fps));
+            }
+            Ok((records, summary))
+        };
+        let passes = run_passes(model, &self.file, tracker, self.initial, pass, |f| {
             f.checked_sub(start)
                 .and_then(|i| images.get(i))
                 .cloned()
                 .ok_or_else(|| format!("frame {f} is not among the frames given"))
-        },
-    )
-    .map_err(|e| format!("multi-texture tracking: {e}"))?;
-    let used = tracker
-        .start_blended_pass(refs, initial)
-        .map_err(|e| e.to_string())?;
-    let (records, mut summary) = pass(tracker)?;
-    summary.references = used;
-    summary.first_pass_lost = Some(s.lost);
-    Ok((records, summary))
+        })?;
+        let mut summary = passes.info;
+        summary.first_pass_lost = passes.first.map(|(_, s)| s.lost);
+        summary.references = passes.references;
+        Ok((passes.records, summary))
+    }
+
+    /// The track JSON's metadata, as `fsp track` writes it.
+    fn meta(
+        &self,
+        video: &str,
+        fps: f64,
+        backend: &str,
+        summary: &TrackSummary,
+        start: usize,
+        end: Option<usize>,
+    ) -> TrackMeta {
+        let subject = JobSubject {
+            file: self.file.clone(),
+            provenance: self.provenance.clone(),
+            initial: self.initial,
+        };
+        // `fsp track` records the frame it adapted (or re-posed) on, else its --start.
+        let adapt_frame = match subject.provenance {
+            Provenance::Saved { .. } => start,
+            _ => self.file.origin.frame,
+        };
+        track_meta(
+            &self.model,
+            &subject,
+            MetaInputs {
+                video,
+                fps,
+                options: &self.options,
+                backend,
+                summary,
+                start,
+                end,
+                adapt_frame,
+            },
+        )
+    }
 }
 
 impl PyTracker {
@@ -465,15 +457,14 @@ impl PyTracker {
         path: PathBuf,
         start: usize,
         end: Option<usize>,
-        landmarks: Option<PathBuf>,
-        redetect: bool,
+        relocation: Relocation,
     ) -> PyResult<PyTrack> {
         let source = py
             .detach(|| VideoSource::open(&path))
             .map_err(errors::video)?;
-        let info = source.info();
-        let reinit = match &landmarks {
-            Some(p) => {
+        let info = source.info().clone();
+        let reinit = match &relocation {
+            Relocation::Landmarks(p) => {
                 let l = py
                     .detach(|| Landmarks::load(p))
                     .map_err(errors::landmarks)?;
@@ -481,20 +472,29 @@ impl PyTracker {
                     .map_err(errors::pipeline)?;
                 Some(l)
             }
-            None => None,
+            _ => None,
+        };
+        let finder = match relocation {
+            Relocation::Face(_) => Some(crate::detect::finder()?),
+            _ => None,
         };
         let (backend, desc) = make_backend(self.backend).map_err(errors::pipeline)?;
         let (records, summary) = py
             .detach(|| {
-                // After a lost frame, re-initialise from the file's landmarks of the frame.
-                // Without per-frame landmarks, fsp finds the face again, as `fsp track` does.
+                // After a lost frame, re-initialise from the file's landmarks of the frame, or
+                // find the face again, as `fsp track` does.
                 let mut from_file = reinit.as_ref().map(landmarks_file_relocator);
-                let mut from_detector = crate::detect::relocate;
-                let relocate: Option<&mut Relocator<'_>> = match from_file.as_mut() {
-                    Some(f) => Some(f),
-                    None if redetect => Some(&mut from_detector),
-                    None => None,
+                let face = match relocation {
+                    Relocation::Face(k) => k,
+                    _ => 0,
                 };
+                let mut from_detector = finder.map(|f| fsp_app::faces::relocator(f, face));
+                let relocate: Option<&mut Relocator<'_>> =
+                    match (&mut from_file, &mut from_detector) {
+                        (Some(f), _) => Some(f),
+                        (None, Some(d)) => Some(d),
+                        (None, None) => None,
+                    };
                 track_source(
                     &self.model,
                     &source,
@@ -508,10 +508,13 @@ impl PyTracker {
                 )
             })
             .map_err(errors::pipeline)?;
+        let video = path.display().to_string();
+        let meta = self.meta(&video, info.fps, &desc, &summary, start, end);
         Ok(PyTrack {
             records,
             summary,
             backend: desc,
+            meta: Some(meta),
         })
     }
 }
@@ -600,6 +603,8 @@ pub struct PyTrack {
     records: Vec<FrameRecord>,
     summary: TrackSummary,
     backend: String,
+    /// The track JSON's metadata: None for a track read from a CSV.
+    meta: Option<TrackMeta>,
 }
 
 impl PyTrack {
@@ -746,12 +751,12 @@ impl PyTrack {
         let json = path
             .extension()
             .is_some_and(|e| e.eq_ignore_ascii_case("json"));
-        let records = py
+        let (meta, records) = py
             .detach(|| {
                 if json {
-                    read_json(&path).map(|(_, r)| r)
+                    read_json(&path).map(|(m, r)| (Some(m), r))
                 } else {
-                    read_csv(&path)
+                    read_csv(&path).map(|r| (None, r))
                 }
             })
             .map_err(errors::output)?;
@@ -764,6 +769,7 @@ impl PyTrack {
             records,
             summary,
             backend: "file".to_string(),
+            meta,
         })
     }
 
@@ -802,6 +808,21 @@ impl PyTrack {
     /// Writes ``fsp track``'s CSV (atomically).
     fn to_csv(&self, py: Python<'_>, path: PathBuf) -> PyResult<()> {
         py.detach(|| write_csv(&path, &self.records))
+            .map_err(errors::output)
+    }
+
+    /// Writes ``fsp track --json``'s JSON (atomically): the rows and the metadata (video,
+    /// camera, the subject embedded, the options), so that ``fsp render`` and ``fsp export``
+    /// read it. A track read from a CSV has no metadata to write.
+    ///
+    /// >>> track.save_json("clip.json")                          # doctest: +SKIP
+    fn save_json(&self, py: Python<'_>, path: PathBuf) -> PyResult<()> {
+        let Some(meta) = &self.meta else {
+            return Err(value(
+                "this track was read from a CSV, which has no metadata (video, camera, subject): save the JSON of a track tracked here or read from a JSON",
+            ));
+        };
+        py.detach(|| write_json(&path, meta, &self.records))
             .map_err(errors::output)
     }
 

@@ -118,7 +118,7 @@ def test_tracker_argument_errors(seq, subject):
         with pytest.raises(ValueError, match="prior_rest_frames must be a number > 0"):
             fsp.Tracker(subject, prior_rest_frames=bad)
     for bad in (-1.0, float("inf"), float("nan")):
-        with pytest.raises(ValueError, match="lip_contact must be a finite number >= 0"):
+        with pytest.raises(ValueError, match="lip_contact must be a finite number ≥ 0"):
             fsp.Tracker(subject, lip_contact=bad)
     for bad in (-0.1, 1.5, float("nan")):
         with pytest.raises(ValueError, match="pose_prediction must be a number from 0 to 1"):

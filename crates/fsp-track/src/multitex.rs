@@ -36,8 +36,8 @@ use fsp_core::adapt::Subject;
 use fsp_core::SpeechModel;
 use image::RgbImage;
 
-use crate::output::FrameRecord;
 use crate::photometric::{Reference, ReferenceInfo, N_FSP};
+use fsp_io::FrameRecord;
 
 /// The reference visemes: label and the corpus entry whose configuration it stands for
 /// (`rest` is the model's `a_rest`).

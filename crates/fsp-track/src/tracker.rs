@@ -31,11 +31,11 @@ use rayon::prelude::*;
 use crate::illumination::{fit_gain, Normals};
 use crate::lm::{minimize, Bounds, LmConfig, LmError};
 use crate::multitex::Textures;
-use crate::output::FrameRecord;
 use crate::photometric::{
     cpu_render, params_of, pose_of, Backend, JacobianMode, LipContact, PhotometricProblem,
     Reference, ReferenceInfo, TexturedFace, N_FSP, PARAM_SCALES,
 };
+use fsp_io::FrameRecord;
 
 /// FSP bound (σ units).
 pub const FSP_BOUND: f64 = 3.0;
@@ -129,8 +129,8 @@ pub struct TrackerOptions {
     /// [`DEFAULT_POSE_PREDICTION`].
     pub pose_prediction: f64,
     /// One texture, or blended reference textures ([`crate::multitex`]); the two-pass
-    /// schedule of the latter is run by [`crate::pipeline::track_source`] and
-    /// [`crate::synth::track_synthetic`], the tracker itself blends what
+    /// schedule of the latter is run by the application layer (`fsp_app`), the tracker
+    /// itself blends what
     /// [`Tracker::set_references`] gives it.
     pub textures: Textures,
 }
@@ -157,6 +157,81 @@ impl Default for TrackerOptions {
     }
 }
 
+/// An option out of its range: the option's name (as Python spells it, `snake_case`; the
+/// command line writes it `--kebab-case`) and what it must be.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{name} {requirement}")]
+pub struct OptionError {
+    /// `levels`, `iterations`, `downscale`, `fsp_prior`, `prior_rest_frames`, `lip_contact`,
+    /// `pose_prediction` or `robust_sigma`.
+    pub name: &'static str,
+    /// "must be 1..=6, got 9".
+    pub requirement: String,
+}
+
+impl OptionError {
+    fn new(name: &'static str, requirement: String) -> OptionError {
+        OptionError { name, requirement }
+    }
+
+    /// The message with the option as the command line spells it: `--levels must be …`.
+    pub fn for_cli(&self) -> String {
+        format!("--{} {}", self.name.replace('_', "-"), self.requirement)
+    }
+}
+
+impl TrackerOptions {
+    /// Checks every value's range: the one check the command line and Python both call.
+    pub fn validate(&self) -> Result<(), OptionError> {
+        if !(1..=6).contains(&self.levels) {
+            let got = self.levels;
+            return Err(OptionError::new(
+                "levels",
+                format!("must be 1..=6, got {got}"),
+            ));
+        }
+        if self.max_iterations == 0 {
+            return Err(OptionError::new(
+                "iterations",
+                "must be at least 1, got 0".into(),
+            ));
+        }
+        if !(1..=16).contains(&self.downscale) {
+            let got = self.downscale;
+            return Err(OptionError::new(
+                "downscale",
+                format!("must be 1..=16, got {got}"),
+            ));
+        }
+        if !(self.fsp_prior >= 0.0 && self.fsp_prior.is_finite()) {
+            let got = self.fsp_prior;
+            let req = format!("must be a finite number ≥ 0, got {got}");
+            return Err(OptionError::new("fsp_prior", req));
+        }
+        if self.prior_rest_frames.is_nan() || self.prior_rest_frames <= 0.0 {
+            let got = self.prior_rest_frames;
+            let req = format!("must be a number > 0 (or infinity), got {got}");
+            return Err(OptionError::new("prior_rest_frames", req));
+        }
+        if !(self.lip_contact >= 0.0 && self.lip_contact.is_finite()) {
+            let got = self.lip_contact;
+            let req = format!("must be a finite number ≥ 0, got {got}");
+            return Err(OptionError::new("lip_contact", req));
+        }
+        if !(0.0..=1.0).contains(&self.pose_prediction) {
+            let got = self.pose_prediction;
+            let req = format!("must be a number from 0 to 1, got {got}");
+            return Err(OptionError::new("pose_prediction", req));
+        }
+        if !(self.robust_sigma > 0.0 && self.robust_sigma.is_finite()) {
+            let got = self.robust_sigma;
+            let req = format!("must be a finite number > 0, got {got}");
+            return Err(OptionError::new("robust_sigma", req));
+        }
+        Ok(())
+    }
+}
+
 /// Errors of the tracker (losing the face is not one: see [`FrameResult::lost`]).
 #[derive(Debug, thiserror::Error)]
 pub enum TrackError {
@@ -171,6 +246,8 @@ pub enum TrackError {
     },
     #[error("invalid option {0}")]
     Option(&'static str),
+    #[error("invalid option: {0}")]
+    OptionRange(#[from] OptionError),
 }
 
 /// Outcome of one frame.
@@ -410,24 +487,7 @@ impl Tracker {
         backend: BackendChoice,
         options: TrackerOptions,
     ) -> Result<Tracker, TrackError> {
-        if options.levels == 0 || options.levels > 6 {
-            return Err(TrackError::Option("levels (1..=6)"));
-        }
-        if options.downscale == 0 || options.downscale > 16 {
-            return Err(TrackError::Option("downscale (1..=16)"));
-        }
-        if !(options.robust_sigma > 0.0 && options.robust_sigma.is_finite()) {
-            return Err(TrackError::Option("robust_sigma (> 0)"));
-        }
-        if !(0.0..=1.0).contains(&options.pose_prediction) {
-            return Err(TrackError::Option("pose_prediction (0..=1)"));
-        }
-        if options.prior_rest_frames.is_nan() || options.prior_rest_frames <= 0.0 {
-            return Err(TrackError::Option("prior_rest_frames (> 0, or infinite)"));
-        }
-        if !(options.lip_contact >= 0.0 && options.lip_contact.is_finite()) {
-            return Err(TrackError::Option("lip_contact (finite, ≥ 0)"));
-        }
+        options.validate()?;
         let tex = image::DynamicImage::ImageRgb8(texture.clone()).to_rgba8();
         let face = TexturedFace::new(model, subject, &tex);
         let backend = match backend {

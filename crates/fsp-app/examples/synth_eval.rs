@@ -9,11 +9,11 @@
 use std::collections::HashMap;
 use std::time::Instant;
 
+use fsp_app::pipeline::adapt_points;
 use fsp_core::SpeechModel;
-use fsp_track::output::FrameRecord;
+use fsp_io::track_file::FrameRecord;
+use fsp_synth::{compare_with_truth, synthesize, SynthOptions};
 use fsp_track::photometric::JacobianMode;
-use fsp_track::pipeline::adapt_points;
-use fsp_track::synth::{compare_with_truth, synthesize, SynthOptions};
 use fsp_track::tracker::{BackendChoice, Tracker, TrackerOptions};
 
 fn main() {
@@ -43,9 +43,9 @@ fn main() {
                 "/../../../shared/data/ict-facekit"
             )))
             .expect("ICT-FaceKit data in ../shared/data/ict-facekit");
-            let (photo, lm) = fsp_track::synth::astronaut();
+            let (photo, lm) = fsp_synth::astronaut();
             std::sync::Arc::new(
-                fsp_track::synth::SynthHead::from_ict(
+                fsp_synth::SynthHead::from_ict(
                     &ict,
                     Some(v.parse().expect("identity number")),
                     SpeechModel::builtin(),

@@ -50,10 +50,10 @@ use fsp_core::SpeechModel;
 use serde::{Deserialize, Serialize};
 use serde_json::json;
 
-use crate::output::FrameRecord;
+use fsp_io::FrameRecord;
 
 /// The four facial speech parameters, in track order.
-pub const FSP_NAMES: [&str; 4] = ["jaw_opening", "lip_rounding", "lip_closure", "lip_raising"];
+pub use fsp_io::FSP_NAMES;
 /// The morph targets are the model at ±`EXTREME_SIGMA` σ of each mode.
 pub const EXTREME_SIGMA: f64 = 3.0;
 

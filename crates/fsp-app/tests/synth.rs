@@ -6,8 +6,9 @@ use std::time::Instant;
 use fsp_core::SpeechModel;
 use fsp_render::cpu::{self, CpuRenderOptions, Shading};
 use fsp_render::NO_TRIANGLE;
-use fsp_track::synth::{
-    self, part_of, FspProjector, Part, SynthFrame, SynthHead, SynthOptions, SynthPlan, FSP_LIMIT,
+use fsp_synth::{
+    self as synth, part_of, FspProjector, Part, SynthFrame, SynthHead, SynthOptions, SynthPlan,
+    FSP_LIMIT,
 };
 
 fn small(frames: usize, seed: u64) -> SynthOptions {
@@ -319,10 +320,10 @@ fn sixty_frames_at_grid_size_and_output_folder() {
     assert_eq!(lm, seq.landmarks0);
     let pngs = std::fs::read_dir(out.join("frames")).unwrap().count();
     assert_eq!(pngs, 8);
-    let video = fsp_track::video::VideoSource::open(out.join("video.mp4")).unwrap();
+    let video = fsp_io::video::VideoSource::open(out.join("video.mp4")).unwrap();
     assert_eq!(video.info().width, 180);
     let decoded = video
-        .frames(fsp_track::video::FrameRange::all())
+        .frames(fsp_io::video::FrameRange::all())
         .unwrap()
         .count();
     assert_eq!(decoded, 8);

@@ -1,13 +1,13 @@
 //! Lip landmarks of a tracked clip against reference MediaPipe landmarks, per frame.
 //!
 //! `cargo run -p fsp-track --example lip_check -- TRACK.csv SUBJECT.json LANDMARKS.json`
-use fsp_track::pipeline::{project_landmarks, MEDIAPIPE_LIPS, MEDIAPIPE_OUTER_EYE_CORNERS};
+use fsp_app::pipeline::{project_landmarks, MEDIAPIPE_LIPS, MEDIAPIPE_OUTER_EYE_CORNERS};
 
 fn main() {
     let a: Vec<String> = std::env::args().collect();
     let model = fsp_core::SpeechModel::builtin();
-    let records = fsp_track::output::read_csv(&a[1]).expect("csv");
-    let s = fsp_track::pipeline::SubjectFile::load(&a[2], model).expect("subject");
+    let records = fsp_io::track_file::read_csv(&a[1]).expect("csv");
+    let s = fsp_io::SubjectFile::load(&a[2], model).expect("subject");
     let l = fsp_core::landmarks::Landmarks::load(&a[3]).expect("landmarks");
     let mut worst: f64 = 0.0;
     for r in &records {

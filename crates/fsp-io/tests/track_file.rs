@@ -1,6 +1,6 @@
 //! Result writers: CSV/JSON schemas, lost frames, round trips and atomic writes.
 
-use fsp_track::output::{
+use fsp_io::track_file::{
     parse_json, read_csv, read_json, to_csv_string, write_csv, write_json, CameraMeta, FrameRecord,
     OutputError, TrackMeta, CSV_COLUMNS,
 };
@@ -221,7 +221,7 @@ fn parse_json_reads_what_write_json_wrote() {
 
 #[test]
 fn manifests_parse_with_quotes_bom_and_optional_columns() {
-    use fsp_track::output::{parse_manifest, ManifestError};
+    use fsp_io::manifest::{parse_manifest, ManifestError};
     let rows = parse_manifest(
         "\u{feff}Video, subject ,landmarks\n\n\"a, b.mp4\",s.json,\nc.mpg,,l.json\n",
     )

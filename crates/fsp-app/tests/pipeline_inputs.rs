@@ -4,7 +4,7 @@ use base64::Engine as _;
 use fsp_core::adapt::Subject;
 use fsp_core::camera::{Camera, Pose};
 use fsp_core::SpeechModel;
-use fsp_track::pipeline::{check_writable, SubjectFile, SubjectOrigin};
+use fsp_io::{check_writable, SubjectFile, SubjectOrigin};
 
 fn subject() -> SubjectFile {
     let m = SpeechModel::builtin();

@@ -6,9 +6,10 @@
 mod common;
 
 use common::{full_sequence, ict_dir};
+use fsp_app::synthetic::track_synthetic;
 use fsp_core::ict::IctData;
+use fsp_synth::SynthOptions;
 use fsp_track::multitex::Textures;
-use fsp_track::synth::{track_synthetic, SynthOptions};
 use fsp_track::tracker::{BackendChoice, TrackerOptions};
 
 #[test]

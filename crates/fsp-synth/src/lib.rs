@@ -1,4 +1,4 @@
-//! Synthetic ground truth: videos of a talking head with known FSP and pose, the accuracy
+//! fsp-synth: synthetic ground truth: videos of a talking head with known FSP and pose, the accuracy
 //! yardstick of the tracker.
 //!
 //! To avoid the "inverse crime" it shares none of the tracker's simplifications:
@@ -28,10 +28,11 @@ use fsp_core::landmarks::{Landmarks, LandmarksError};
 use fsp_core::{Camera, Pose, SpeechModel};
 use image::RgbImage;
 
-use crate::output::{write_atomic, OutputError, CSV_COLUMNS};
-use crate::video::{VideoError, VideoWriter, VideoWriterOptions};
+use fsp_io::track_file::{OutputError, CSV_COLUMNS};
+use fsp_io::video::{VideoError, VideoWriter, VideoWriterOptions};
+use fsp_io::write_atomic;
 
-pub use eval::{compare_with_truth, track_synthetic, SyntheticRun, TruthErrors};
+pub use eval::{compare_with_truth, TruthErrors};
 pub use head::{
     astronaut, atlas, builtin_atlas, part_of, surface_point_on_head, write_builtin_head,
     Expression, Part, SynthHead, ASTRONAUT_LANDMARKS_JSON, ASTRONAUT_PNG, DEFAULT_HEAD_BYTES,

@@ -2,8 +2,9 @@
 //! called from outside rayon's pool (it then moves onto a worker) or from inside one: the
 //! parallel loops of a step (per-vertex work in chunks, the renderer's pieces, the reduction's
 //! blocks, the gain fit) must combine their parts in a fixed order.
-use fsp_track::output::FrameRecord;
-use fsp_track::synth::{track_synthetic, SynthOptions};
+use fsp_app::synthetic::track_synthetic;
+use fsp_io::track_file::FrameRecord;
+use fsp_synth::SynthOptions;
 use fsp_track::tracker::{BackendChoice, TrackerOptions};
 
 /// Synthesises, adapts on frame 0 and tracks a short sequence (CPU renderer).

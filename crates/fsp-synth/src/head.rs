@@ -54,12 +54,11 @@ pub const EXPRESSIONS: [&str; 18] = [
 pub const REST_PRESS: f32 = 0.15;
 
 /// The face photo of the default head (scikit-image's astronaut, NASA, public domain).
-pub const ASTRONAUT_PNG: &[u8] = include_bytes!("../../../../assets/astronaut.png");
+pub const ASTRONAUT_PNG: &[u8] = include_bytes!("../../../assets/astronaut.png");
 /// MediaPipe FaceMesh landmarks of [`ASTRONAUT_PNG`].
-pub const ASTRONAUT_LANDMARKS_JSON: &str =
-    include_str!("../../../../assets/astronaut.landmarks.json");
+pub const ASTRONAUT_LANDMARKS_JSON: &str = include_str!("../../../assets/astronaut.landmarks.json");
 /// The default head (identity 0), made by [`write_builtin_head`].
-pub const DEFAULT_HEAD_BYTES: &[u8] = include_bytes!("../../../../assets/synth-head.bin");
+pub const DEFAULT_HEAD_BYTES: &[u8] = include_bytes!("../../../assets/synth-head.bin");
 
 const MAGIC: &[u8; 8] = b"FSPHEAD\0";
 const VERSION: u32 = 1;
@@ -177,7 +176,7 @@ pub fn write_builtin_head(
     let ict = IctData::load(ict_dir).map_err(|e| SynthError::Head(e.to_string()))?;
     let (photo, lm) = astronaut();
     let head = SynthHead::from_ict(&ict, Some(0), SpeechModel::builtin(), &photo, &lm)?;
-    crate::output::write_atomic(out, &head.to_bytes())?;
+    fsp_io::write_atomic(out, &head.to_bytes())?;
     Ok(())
 }
 

@@ -3,7 +3,7 @@
 
 use std::path::{Path, PathBuf};
 
-use fsp_track::video::{FrameRange, VideoError, VideoSource, VideoWriter, VideoWriterOptions};
+use fsp_io::video::{FrameRange, VideoError, VideoSource, VideoWriter, VideoWriterOptions};
 use image::{Rgb, RgbImage};
 
 fn shared() -> PathBuf {
@@ -44,7 +44,7 @@ fn decodes_a_grid_clip() {
     assert_eq!(count, 75);
 }
 
-fn collect(source: &VideoSource, range: FrameRange) -> Vec<fsp_track::video::Frame> {
+fn collect(source: &VideoSource, range: FrameRange) -> Vec<fsp_io::video::Frame> {
     source
         .frames(range)
         .unwrap()
@@ -365,23 +365,4 @@ fn damage_concealed_inside_a_complete_clip_is_not_an_error() {
         .expect("all frames of sgib8n decode");
     assert_eq!(frames.len(), 75);
     assert_eq!(frames[74].index, 74);
-}
-
-/// A remembered frame is what `read_frame` returns for its index (no second decode), and only
-/// for its index; clones of the source share it.
-#[test]
-fn a_remembered_frame_is_read_back_without_decoding() {
-    let source = VideoSource::open(grid_clip("bbaf2n.mpg")).unwrap();
-    let decoded = fsp_track::pipeline::read_frame(&source, 3).unwrap();
-    assert_eq!(decoded.index, 3);
-    // A frame that the decoder could not give, so that reading it back proves the shortcut.
-    let mut marked = decoded.clone();
-    marked.image.put_pixel(0, 0, Rgb([1, 2, 3]));
-    source.clone().remember(&marked);
-    let again = fsp_track::pipeline::read_frame(&source, 3).unwrap();
-    assert_eq!(again.image.get_pixel(0, 0), &Rgb([1, 2, 3]));
-    let other = fsp_track::pipeline::read_frame(&source, 4).unwrap();
-    assert_eq!(other.index, 4);
-    assert_ne!(other.image.get_pixel(0, 0), &Rgb([1, 2, 3]));
-    assert_eq!(source.remembered(4).map(|f| f.index), None);
 }

@@ -12,9 +12,10 @@
 mod common;
 
 use common::{full_sequence, head, ict_dir};
+use fsp_app::synthetic::track_synthetic;
 use fsp_core::ict::IctData;
+use fsp_synth::SynthOptions;
 use fsp_track::photometric::JacobianMode;
-use fsp_track::synth::{track_synthetic, SynthOptions};
 use fsp_track::tracker::{BackendChoice, TrackerOptions};
 
 /// Tracks 60 frames of ICT identities 0, 5 and 11 with the head still, motion inside the

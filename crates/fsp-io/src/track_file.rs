@@ -5,10 +5,11 @@
 //! `{"meta": TrackMeta, "columns": [...], "frames": [{column: value, ...}, ...]}` with NaN
 //! written as `null`.
 
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Deserializer, Serialize};
+
+pub use crate::atomic::write_atomic;
 
 /// The CSV columns, in order.
 pub const CSV_COLUMNS: [&str; 20] = [
@@ -111,7 +112,7 @@ impl FrameRecord {
         }
     }
 
-    /// The four FSP (σ units), in [`crate::export::FSP_NAMES`]'s order; NaN in a lost frame.
+    /// The four FSP (σ units), in [`crate::FSP_NAMES`]'s order; NaN in a lost frame.
     pub fn fsp(&self) -> [f64; 4] {
         [
             self.jaw_opening,
@@ -131,7 +132,12 @@ impl FrameRecord {
 
     /// The tracker's parameter vector: rotation (rad), translation (mm), FSP (σ).
     pub fn params(&self) -> [f64; 10] {
-        crate::photometric::params_of(&self.pose(), &self.fsp())
+        let (r, t, a) = (
+            self.pose().rotation,
+            [self.tx, self.ty, self.tz],
+            self.fsp(),
+        );
+        [r[0], r[1], r[2], t[0], t[1], t[2], a[0], a[1], a[2], a[3]]
     }
 
     /// True when the speech parameters were not measured.
@@ -223,30 +229,6 @@ pub enum OutputError {
     },
     #[error("{path} is not an fsp result JSON: {message}")]
     Json { path: PathBuf, message: String },
-}
-
-/// Writes `bytes` to `path` atomically: a temporary file in the same folder, then a rename. On
-/// failure no file is left behind.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), OutputError> {
-    let err = |source| OutputError::Write {
-        path: path.to_path_buf(),
-        source,
-    };
-    let dir = match path.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p,
-        _ => Path::new("."),
-    };
-    let mut tmp = tempfile::NamedTempFile::new_in(dir).map_err(err)?;
-    tmp.write_all(bytes).map_err(err)?;
-    tmp.as_file().sync_all().map_err(err)?;
-    #[cfg(unix)]
-    {
-        use std::os::unix::fs::PermissionsExt;
-        let perms = std::fs::Permissions::from_mode(0o644);
-        tmp.as_file().set_permissions(perms).map_err(err)?;
-    }
-    tmp.persist(path).map_err(|e| err(e.error))?;
-    Ok(())
 }
 
 fn cell(v: f64) -> String {
@@ -403,89 +385,4 @@ pub fn read_json(path: impl AsRef<Path>) -> Result<(TrackMeta, Vec<FrameRecord>)
 pub fn parse_json(text: &str) -> Result<(TrackMeta, Vec<FrameRecord>), String> {
     let doc: JsonIn = serde_json::from_str(text).map_err(|e| e.to_string())?;
     Ok((doc.meta, doc.frames))
-}
-
-/// One video line of a batch manifest (`fsp batch`): its `video` cell and optional `landmarks`
-/// and `subject` cells, as written (paths are resolved by the caller); `line` is 1-based.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct ManifestRow {
-    pub line: usize,
-    pub video: String,
-    pub landmarks: Option<String>,
-    pub subject: Option<String>,
-}
-
-/// What is wrong with a manifest's text.
-#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-pub enum ManifestError {
-    #[error("is empty: give a header line with a `video` column, then one video per line")]
-    Empty,
-    #[error(
-        "has no `video` column in its header ({0}): its first line must name the columns, \
-         e.g. `video,landmarks`"
-    )]
-    NoVideoColumn(String),
-    #[error("line {0}: no video path in the `video` column")]
-    NoVideo(usize),
-    #[error("lists no video")]
-    NoRows,
-}
-
-/// Splits one CSV line into fields (double quotes, with "" inside, as CSV writes them), each
-/// trimmed.
-pub fn csv_fields(line: &str) -> Vec<String> {
-    let mut out = Vec::new();
-    let mut cur = String::new();
-    let mut quoted = false;
-    let mut chars = line.chars().peekable();
-    while let Some(c) = chars.next() {
-        match (c, quoted) {
-            ('"', true) if chars.peek() == Some(&'"') => {
-                cur.push('"');
-                chars.next();
-            }
-            ('"', _) => quoted = !quoted,
-            (',', false) => out.push(std::mem::take(&mut cur)),
-            _ => cur.push(c),
-        }
-    }
-    out.push(cur);
-    out.into_iter().map(|f| f.trim().to_string()).collect()
-}
-
-/// Parses a batch manifest: a CSV with a header naming a `video` column (any case, optional
-/// byte-order mark) and optional `landmarks` and `subject` columns; blank lines are skipped and
-/// empty cells are absent.
-pub fn parse_manifest(text: &str) -> Result<Vec<ManifestRow>, ManifestError> {
-    let mut lines = text
-        .lines()
-        .enumerate()
-        .filter(|(_, l)| !l.trim().is_empty());
-    let Some((_, header)) = lines.next() else {
-        return Err(ManifestError::Empty);
-    };
-    let cols = csv_fields(header.trim_start_matches('\u{feff}'));
-    let col = |n: &str| cols.iter().position(|c| c.eq_ignore_ascii_case(n));
-    let Some(vc) = col("video") else {
-        return Err(ManifestError::NoVideoColumn(header.trim().to_string()));
-    };
-    let (lc, sc) = (col("landmarks"), col("subject"));
-    let mut out = Vec::new();
-    for (i, line) in lines {
-        let f = csv_fields(line);
-        let get = |c: Option<usize>| c.and_then(|c| f.get(c)).filter(|s| !s.is_empty()).cloned();
-        let Some(video) = get(Some(vc)) else {
-            return Err(ManifestError::NoVideo(i + 1));
-        };
-        out.push(ManifestRow {
-            line: i + 1,
-            video,
-            landmarks: get(lc),
-            subject: get(sc),
-        });
-    }
-    if out.is_empty() {
-        return Err(ManifestError::NoRows);
-    }
-    Ok(out)
 }

@@ -1,7 +1,7 @@
 //! Without ffmpeg on PATH, opening or writing a video says how to install it. (Its own test
 //! binary: it changes PATH for the whole process.)
 
-use fsp_track::video::{VideoError, VideoSource, VideoWriter};
+use fsp_io::video::{VideoError, VideoSource, VideoWriter};
 
 #[test]
 fn missing_ffmpeg_says_how_to_install_it() {

@@ -5,7 +5,7 @@ use std::sync::Arc;
 
 use fsp_core::ict::IctData;
 use fsp_core::SpeechModel;
-use fsp_track::synth::{astronaut, SynthHead, SynthOptions};
+use fsp_synth::{astronaut, SynthHead, SynthOptions};
 
 /// `../shared/data/ict-facekit`, or a panic naming what is missing.
 pub fn ict_dir() -> PathBuf {

@@ -7,8 +7,9 @@
 //! wall-clock median per frame, the process CPU time per frame (all threads), which other work
 //! on a busy machine inflates less: compare builds on it, side by side. One more row per size
 //! tracks with the search starting at the previous solution (no pose prediction), CPU renderer.
+use fsp_app::synthetic::{track_synthetic, SyntheticRun};
+use fsp_synth::SynthOptions;
 use fsp_track::photometric::JacobianMode;
-use fsp_track::synth::{track_synthetic, SynthOptions, SyntheticRun};
 use fsp_track::tracker::{BackendChoice, TrackerOptions};
 
 fn main() {

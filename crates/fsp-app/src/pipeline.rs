@@ -11,26 +11,17 @@
 
 use std::path::{Path, PathBuf};
 
-use base64::Engine as _;
 use fsp_core::adapt::{adapt, adapt_named, AdaptError, Subject};
 use fsp_core::camera::{Camera, Pose};
 use fsp_core::landmarks::{Landmarks, LandmarksError, Scheme};
 use fsp_core::SpeechModel;
 use fsp_render::{GpuContext, RenderError};
 use image::RgbImage;
-use serde::{Deserialize, Serialize};
 
-use crate::landmark_fit::{fit_landmarks, FitError, LandmarkFit, LandmarkFitOptions};
-use crate::output::{write_atomic, FrameRecord, OutputError};
-use crate::tracker::{BackendChoice, TrackError, Tracker, TrackerOptions};
-use crate::video::{Frame, FrameRange, VideoError, VideoSource};
-
-/// Format name written in subject files.
-pub const SUBJECT_FORMAT: &str = "fsp-subject";
-/// Version of the subject file format.
-pub const SUBJECT_VERSION: u32 = 1;
-/// `format` of the compact subject a track JSON carries ([`SubjectFile::to_embedded`]).
-pub const EMBEDDED_FORMAT: &str = "fsp-subject-embedded";
+use fsp_io::video::{Frame, FrameRange, VideoError, VideoSource};
+use fsp_io::{FrameRecord, OutputError, SubjectFile, SubjectFileError, SubjectOrigin};
+use fsp_track::landmark_fit::{fit_landmarks, FitError, LandmarkFit, LandmarkFitOptions};
+use fsp_track::tracker::{BackendChoice, TrackError, Tracker, TrackerOptions};
 
 /// What went wrong, naming the input and the fix.
 #[derive(Debug, thiserror::Error)]
@@ -69,8 +60,8 @@ pub enum PipelineError {
         path: PathBuf,
         n: usize,
     },
-    #[error("subject file {path}: {message}")]
-    Subject { path: PathBuf, message: String },
+    #[error(transparent)]
+    SubjectFile(#[from] SubjectFileError),
     #[error("the subject was adapted on a {sw}x{sh} video but {path} is {w}x{h}: adapt a subject on this video (fsp adapt), or give --landmarks too so it is re-posed on this clip")]
     SubjectSize {
         path: PathBuf,
@@ -85,300 +76,26 @@ pub enum PipelineError {
     Synth(String),
     #[error("no frame in the range was decoded: check --start/--end against the video's length")]
     NoFrames,
+    #[error(transparent)]
+    Face(#[from] crate::faces::FaceError),
+    #[error(transparent)]
+    Option(#[from] fsp_track::tracker::OptionError),
+    #[error("landmarks {path}: {source}")]
+    LandmarksFile {
+        path: PathBuf,
+        source: LandmarksError,
+    },
+    #[error("focal must be a positive number of pixels, got {0}")]
+    Focal(f64),
+    #[error("end {end} must be greater than start {start} (start inclusive, end exclusive)")]
+    Range { start: usize, end: usize },
+    #[error("--focal {focal} differs from the subject's camera (focal {subject}): drop --focal, or re-pose the subject with --landmarks")]
+    FocalMismatch { focal: f64, subject: f64 },
+    #[error("the face was never tracked: all {frames} frames were lost. Check that the landmarks belong to this video and show the face at rest on frame {adapt_frame}")]
+    NeverTracked { frames: usize, adapt_frame: usize },
 }
 
 type Result<T> = std::result::Result<T, PipelineError>;
-
-/// Where a subject came from.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct SubjectOrigin {
-    /// The video or image it was adapted on.
-    pub source: String,
-    /// The frame of `source`.
-    pub frame: usize,
-    /// The landmarks file used.
-    pub landmarks: String,
-}
-
-/// A subject with the texture it is rendered with: everything tracking needs besides the model.
-#[derive(Debug, Clone, PartialEq)]
-pub struct SubjectFile {
-    pub subject: Subject,
-    /// The frame the subject's uvs point into.
-    pub texture: RgbImage,
-    pub origin: SubjectOrigin,
-}
-
-#[derive(Serialize, Deserialize)]
-struct RawSubjectFile {
-    format: String,
-    version: u32,
-    fsp_version: String,
-    origin: SubjectOrigin,
-    /// The texture as a base64 PNG.
-    texture_png: String,
-    subject: Subject,
-}
-
-impl SubjectFile {
-    /// The JSON text (the texture embedded as a base64 PNG).
-    pub fn to_json_string(&self) -> String {
-        let mut png = Vec::new();
-        image::DynamicImage::ImageRgb8(self.texture.clone())
-            .write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
-            .expect("PNG encoding to memory");
-        let raw = RawSubjectFile {
-            format: SUBJECT_FORMAT.into(),
-            version: SUBJECT_VERSION,
-            fsp_version: env!("CARGO_PKG_VERSION").into(),
-            origin: self.origin.clone(),
-            texture_png: base64::engine::general_purpose::STANDARD.encode(png),
-            subject: self.subject.clone(),
-        };
-        serde_json::to_string(&raw).expect("subject serialises")
-    }
-
-    /// The subject in the compact form a track JSON carries as `meta.subject.embedded` (see
-    /// [`SubjectFile::from_track_meta`]): the mean shape and uvs as base64 little-endian f32,
-    /// and the texture cut to the face (the uvs' bounds and 8 px) as a JPEG (quality 90), a few
-    /// hundred kB instead of a subject file's few MB. Enough to draw the subject (`fsp render`,
-    /// `fsp export gltf --mesh subject`); for tracking other clips save it with `fsp adapt`.
-    pub fn to_embedded(&self) -> serde_json::Value {
-        let b64 = |v: &[f32]| {
-            let bytes: Vec<u8> = v.iter().flat_map(|x| x.to_le_bytes()).collect();
-            base64::engine::general_purpose::STANDARD.encode(bytes)
-        };
-        let (w, h) = self.texture.dimensions();
-        let mut b = [
-            f32::INFINITY,
-            f32::INFINITY,
-            f32::NEG_INFINITY,
-            f32::NEG_INFINITY,
-        ];
-        for uv in &self.subject.uv {
-            let (x, y) = (uv[0] * w as f32, uv[1] * h as f32);
-            b = [b[0].min(x), b[1].min(y), b[2].max(x), b[3].max(y)];
-        }
-        let x0 = (b[0] - 8.0).floor().clamp(0.0, w as f32 - 1.0) as u32;
-        let y0 = (b[1] - 8.0).floor().clamp(0.0, h as f32 - 1.0) as u32;
-        let x1 = ((b[2] + 8.0).ceil() as i64).clamp(x0 as i64 + 1, w as i64) as u32;
-        let y1 = ((b[3] + 8.0).ceil() as i64).clamp(y0 as i64 + 1, h as i64) as u32;
-        let crop = image::imageops::crop_imm(&self.texture, x0, y0, x1 - x0, y1 - y0).to_image();
-        let mut jpeg = Vec::new();
-        image::codecs::jpeg::JpegEncoder::new_with_quality(&mut jpeg, 90)
-            .encode_image(&crop)
-            .expect("JPEG encoding to memory");
-        let mut subject = serde_json::to_value(&self.subject).expect("subject serialises");
-        let obj = subject.as_object_mut().expect("an object");
-        obj.remove("mean");
-        obj.remove("uv");
-        serde_json::json!({
-            "format": EMBEDDED_FORMAT,
-            "version": SUBJECT_VERSION,
-            "origin": self.origin,
-            "subject": subject,
-            "mean_f32le": b64(self.subject.mean.as_flattened()),
-            "uv_f32le": b64(self.subject.uv.as_flattened()),
-            "texture_jpeg": base64::engine::general_purpose::STANDARD.encode(jpeg),
-            "texture_origin": [x0, y0],
-        })
-    }
-
-    /// The subject a track JSON carries in `meta.subject.embedded` (written by `fsp track
-    /// --json` and `fsp batch`), with its texture the face crop and the uvs pointing into it;
-    /// the error is a message without the path.
-    pub fn from_track_meta(
-        meta: &crate::output::TrackMeta,
-        model: &SpeechModel,
-    ) -> std::result::Result<SubjectFile, String> {
-        let v = meta.subject.get("embedded").ok_or_else(|| {
-            "holds no subject (it was not written by `fsp track --json` or `fsp batch` of this version): pass the subject with --subject S.json (from `fsp adapt`), or track the video again".to_string()
-        })?;
-        Self::from_embedded(v, model).map_err(|e| {
-            format!("has a damaged subject ({e}): track the video again, or pass --subject S.json")
-        })
-    }
-
-    fn from_embedded(
-        v: &serde_json::Value,
-        model: &SpeechModel,
-    ) -> std::result::Result<SubjectFile, String> {
-        if v.get("format").and_then(|f| f.as_str()) != Some(EMBEDDED_FORMAT)
-            || v.get("version").and_then(|f| f.as_u64()) != Some(SUBJECT_VERSION as u64)
-        {
-            return Err(format!("not {EMBEDDED_FORMAT:?} version {SUBJECT_VERSION}"));
-        }
-        let text = |k: &str| {
-            v.get(k)
-                .and_then(|s| s.as_str())
-                .ok_or_else(|| format!("no {k}"))
-        };
-        let floats = |k: &str| -> std::result::Result<Vec<f32>, String> {
-            let bytes = base64::engine::general_purpose::STANDARD
-                .decode(text(k)?)
-                .map_err(|e| format!("{k}: {e}"))?;
-            if bytes.len() % 4 != 0 {
-                return Err(format!(
-                    "{k}: {} bytes is not a whole number of f32",
-                    bytes.len()
-                ));
-            }
-            Ok(bytes
-                .chunks_exact(4)
-                .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
-                .collect())
-        };
-        let (mean, uv) = (floats("mean_f32le")?, floats("uv_f32le")?);
-        let n = model.mean.len();
-        if mean.len() != 3 * n || uv.len() != 2 * n {
-            return Err(format!(
-                "{} mean values and {} uv values for a model of {n} vertices",
-                mean.len(),
-                uv.len()
-            ));
-        }
-        let mut subject = v.get("subject").cloned().ok_or("no subject")?;
-        let obj = subject.as_object_mut().ok_or("subject is not an object")?;
-        obj.insert("mean".into(), serde_json::json!([]));
-        obj.insert("uv".into(), serde_json::json!([]));
-        let mut subject: Subject = serde_json::from_value(subject).map_err(|e| e.to_string())?;
-        if subject.model_id != model.id {
-            return Err(format!(
-                "made with model {}, this fsp uses model {}",
-                subject.model_id, model.id
-            ));
-        }
-        let origin: SubjectOrigin = v
-            .get("origin")
-            .cloned()
-            .ok_or("no origin")
-            .and_then(|o| serde_json::from_value(o).map_err(|_| "a bad origin"))?;
-        let jpeg = base64::engine::general_purpose::STANDARD
-            .decode(text("texture_jpeg")?)
-            .map_err(|e| format!("texture: {e}"))?;
-        let reader = || {
-            image::ImageReader::with_format(std::io::Cursor::new(&jpeg), image::ImageFormat::Jpeg)
-        };
-        let (w, h) = reader().into_dimensions().map_err(|e| e.to_string())?;
-        if w == 0 || h == 0 || w > subject.camera.width || h > subject.camera.height {
-            return Err(format!(
-                "a {w}x{h} texture for a {}x{} camera",
-                subject.camera.width, subject.camera.height
-            ));
-        }
-        let texture = reader().decode().map_err(|e| e.to_string())?.into_rgb8();
-        let o: [u32; 2] = v
-            .get("texture_origin")
-            .cloned()
-            .and_then(|o| serde_json::from_value(o).ok())
-            .ok_or("no texture_origin")?;
-        let (cw, ch) = (subject.camera.width as f32, subject.camera.height as f32);
-        subject.mean = mean.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
-        // The uvs were of the whole frame; now of the crop.
-        subject.uv = uv
-            .chunks_exact(2)
-            .map(|c| {
-                [
-                    (c[0] * cw - o[0] as f32) / w as f32,
-                    (c[1] * ch - o[1] as f32) / h as f32,
-                ]
-            })
-            .collect();
-        let finite = subject.mean.iter().flatten().all(|x| x.is_finite())
-            && subject.uv.iter().flatten().all(|x| x.is_finite());
-        if !finite {
-            return Err("non-finite numbers".into());
-        }
-        Ok(SubjectFile {
-            subject,
-            texture,
-            origin,
-        })
-    }
-
-    /// Writes the file atomically.
-    pub fn save(&self, path: impl AsRef<Path>) -> Result<()> {
-        let mut text = self.to_json_string();
-        text.push('\n');
-        write_atomic(path.as_ref(), text.as_bytes())?;
-        Ok(())
-    }
-
-    /// Reads a subject file and checks it belongs to `model`.
-    pub fn load(path: impl AsRef<Path>, model: &SpeechModel) -> Result<SubjectFile> {
-        let path = path.as_ref();
-        let bad = |message: String| PipelineError::Subject {
-            path: path.to_path_buf(),
-            message,
-        };
-        let text = std::fs::read_to_string(path).map_err(|e| {
-            if e.kind() == std::io::ErrorKind::NotFound {
-                bad("does not exist: check the path, or make one with `fsp adapt`".into())
-            } else {
-                bad(format!("cannot be read: {e}"))
-            }
-        })?;
-        Self::from_json_str(&text, model).map_err(bad)
-    }
-
-    /// Parses [`SubjectFile::to_json_string`]'s text; the error is a message without the path.
-    pub fn from_json_str(
-        text: &str,
-        model: &SpeechModel,
-    ) -> std::result::Result<SubjectFile, String> {
-        let raw: RawSubjectFile = serde_json::from_str(text)
-            .map_err(|e| format!("is not an fsp subject file ({e}); make one with `fsp adapt`"))?;
-        if raw.format != SUBJECT_FORMAT || raw.version != SUBJECT_VERSION {
-            return Err(format!(
-                "is format {:?} version {}, this fsp reads {SUBJECT_FORMAT:?} version {SUBJECT_VERSION}: adapt the subject again with `fsp adapt`",
-                raw.format, raw.version
-            ));
-        }
-        let s = &raw.subject;
-        if s.model_id != model.id {
-            return Err(format!(
-                "was made with model {}, this fsp uses model {}: adapt the subject again with `fsp adapt`",
-                s.model_id, model.id
-            ));
-        }
-        let n = model.mean.len();
-        if s.mean.len() != n || s.uv.len() != n {
-            return Err(format!(
-                "has {} vertices ({} uvs), the model has {n}: the file is damaged; adapt again",
-                s.mean.len(),
-                s.uv.len()
-            ));
-        }
-        let finite = s.mean.iter().flatten().all(|v| v.is_finite())
-            && s.uv.iter().flatten().all(|v| v.is_finite())
-            && s.pose.rotation.iter().all(|v| v.is_finite())
-            && s.pose.translation.iter().all(|v| v.is_finite());
-        if !finite {
-            return Err("holds non-finite numbers: the file is damaged; adapt again".into());
-        }
-        let png = base64::engine::general_purpose::STANDARD
-            .decode(raw.texture_png.trim())
-            .map_err(|e| format!("has a damaged texture ({e}); adapt again"))?;
-        let damaged = |e: image::ImageError| format!("has a damaged texture ({e}); adapt again");
-        let reader =
-            || image::ImageReader::with_format(std::io::Cursor::new(&png), image::ImageFormat::Png);
-        // The size first, from the PNG header: a damaged file must not make fsp decode (and
-        // allocate) a texture of any size it claims.
-        let size = reader().into_dimensions().map_err(damaged)?;
-        if size != (s.camera.width, s.camera.height) {
-            return Err(format!(
-                "has a {size:?} texture for a {}x{} camera: the file is damaged; adapt again",
-                s.camera.width, s.camera.height
-            ));
-        }
-        let texture = reader().decode().map_err(damaged)?.into_rgb8();
-        Ok(SubjectFile {
-            subject: raw.subject,
-            texture,
-            origin: raw.origin,
-        })
-    }
-}
 
 /// The camera of a `width`×`height` video: focal `focal` px, or [`Camera::default_for`].
 pub fn camera_for(width: u32, height: u32, focal: Option<f64>) -> Camera {
@@ -651,7 +368,7 @@ pub struct TrackSummary {
     /// Frames re-initialised from landmarks after a loss.
     pub reinitialised: usize,
     /// Multi-texture tracking: the references blended; empty with one texture.
-    pub references: Vec<crate::photometric::ReferenceInfo>,
+    pub references: Vec<fsp_track::photometric::ReferenceInfo>,
     /// Multi-texture tracking: frames lost in the first, single-texture pass.
     pub first_pass_lost: Option<usize>,
 }
@@ -706,70 +423,106 @@ pub fn track_source(
         backend,
         options,
     )?;
-    let multi = tracker.options().textures.is_multi();
-    let passes = if multi { 2 } else { 1 };
+    let passes = if tracker.options().textures.is_multi() {
+        2
+    } else {
+        1
+    };
     let total = info.estimated_frames().map(|n| {
         let end = range.end.map_or(n as usize, |e| e.min(n as usize));
         passes * end.saturating_sub(range.start)
     });
     progress(Progress { done: 0, total });
-    let mut first_pass_lost = None;
-    let mut references = Vec::new();
-    let mut done = 0;
     if let Some((pose, fsp)) = initial {
         tracker.reinit(pose, fsp);
     }
-    if multi {
-        let (first, s) = track_pass(
-            model,
-            source,
-            subject,
-            range,
-            &mut tracker,
-            relocate.as_deref_mut(),
-            &mut |n| {
-                progress(Progress {
-                    done: done + n,
-                    total,
-                })
-            },
-        )?;
-        done += s.frames;
-        first_pass_lost = Some(s.lost);
-        let textures = tracker.options().textures.clone();
-        let refs = crate::multitex::build_references(
-            model,
-            &subject.subject,
-            &subject.texture,
-            subject.origin.frame,
-            &first,
-            &textures,
-            |i| {
-                read_frame(source, i)
-                    .map(|f| f.image)
-                    .map_err(|e| e.to_string())
-            },
-        )
-        .map_err(PipelineError::Textures)?;
-        references = tracker.start_blended_pass(refs, initial)?;
-    }
-    let (records, mut summary) = track_pass(
+    let mut done = 0;
+    let passes = run_passes(
         model,
-        source,
         subject,
-        range,
         &mut tracker,
-        relocate,
-        &mut |n| {
-            progress(Progress {
-                done: done + n,
-                total,
-            })
+        initial,
+        |tracker| {
+            let (records, s) = track_pass(
+                model,
+                source,
+                subject,
+                range,
+                tracker,
+                relocate.as_deref_mut(),
+                &mut |n| {
+                    progress(Progress {
+                        done: done + n,
+                        total,
+                    })
+                },
+            )?;
+            done += s.frames;
+            Ok((records, s))
+        },
+        |i| {
+            read_frame(source, i)
+                .map(|f| f.image)
+                .map_err(|e| e.to_string())
         },
     )?;
-    summary.references = references;
-    summary.first_pass_lost = first_pass_lost;
-    Ok((records, summary))
+    let mut summary = passes.info;
+    summary.first_pass_lost = passes.first.map(|(_, s)| s.lost);
+    summary.references = passes.references;
+    Ok((passes.records, summary))
+}
+
+/// What [`run_passes`] gives: the last pass's records and what it said about them (`info`),
+/// and, with blended textures, the first pass's and the references blended in the second.
+#[derive(Debug)]
+pub struct Passes<P> {
+    pub records: Vec<FrameRecord>,
+    pub info: P,
+    pub first: Option<(Vec<FrameRecord>, P)>,
+    pub references: Vec<fsp_track::photometric::ReferenceInfo>,
+}
+
+/// The one- or two-pass schedule of paper §5, for every source of frames (a video, frames in
+/// memory, a synthetic sequence): `pass` tracks every frame once with the tracker as it is.
+/// With one texture that is all. With blended textures, the first pass's records choose the
+/// reference frames (read with `frame`), the tracker restarts from `initial` with them
+/// blended, and `pass` runs again.
+pub fn run_passes<P>(
+    model: &SpeechModel,
+    subject: &SubjectFile,
+    tracker: &mut Tracker,
+    initial: Option<(Pose, [f64; 4])>,
+    mut pass: impl FnMut(&mut Tracker) -> Result<(Vec<FrameRecord>, P)>,
+    frame: impl FnMut(usize) -> std::result::Result<RgbImage, String>,
+) -> Result<Passes<P>> {
+    let (records, info) = pass(tracker)?;
+    if !tracker.options().textures.is_multi() {
+        return Ok(Passes {
+            records,
+            info,
+            first: None,
+            references: Vec::new(),
+        });
+    }
+    let textures = tracker.options().textures.clone();
+    let refs = fsp_track::multitex::build_references(
+        model,
+        &subject.subject,
+        &subject.texture,
+        subject.origin.frame,
+        &records,
+        &textures,
+        frame,
+    )
+    .map_err(PipelineError::Textures)?;
+    let references = tracker.start_blended_pass(refs, initial)?;
+    let (second, second_info) = pass(tracker)?;
+    Ok(Passes {
+        records: second,
+        info: second_info,
+        first: Some((records, info)),
+        references,
+    })
 }
 
 /// One pass of [`track_source`] over `range`; `progress` gets the frames done.
@@ -791,7 +544,7 @@ fn track_pass(
         if previous_lost {
             if let Some(find) = relocate.as_mut() {
                 if let Some(l) = find(&frame) {
-                    let start = crate::photometric::pose_of(&tracker.params());
+                    let start = fsp_track::photometric::pose_of(&tracker.params());
                     let fit = landmarks_at(&l, frame.index).and_then(|points| {
                         fit_points(
                             model,
@@ -820,48 +573,6 @@ fn track_pass(
         return Err(PipelineError::NoFrames);
     }
     Ok((records, summary))
-}
-
-/// Checks that a file can be created at `path` (its folder exists and is writable) before long
-/// work starts; leaves nothing behind.
-pub fn check_writable(path: &Path) -> Result<()> {
-    let dir = match path.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p,
-        _ => Path::new("."),
-    };
-    let err = |source: std::io::Error| {
-        PipelineError::Output(OutputError::Write {
-            path: path.to_path_buf(),
-            source,
-        })
-    };
-    if path.is_dir() {
-        return Err(err(std::io::Error::new(
-            std::io::ErrorKind::IsADirectory,
-            "it is a folder, not a file",
-        )));
-    }
-    if !dir.is_dir() {
-        // Name the part of the path that is wrong rather than the probe file's name.
-        let existing = dir
-            .ancestors()
-            .find(|a| !a.as_os_str().is_empty() && a.exists());
-        let message = match existing {
-            Some(a) if !a.is_dir() => format!("{} is a file, not a folder", a.display()),
-            _ => format!("the folder {} does not exist", dir.display()),
-        };
-        return Err(err(std::io::Error::new(
-            std::io::ErrorKind::NotFound,
-            message,
-        )));
-    }
-    tempfile::NamedTempFile::new_in(dir).map_err(|e| {
-        // tempfile appends the random name of its probe file; leave it out.
-        let text = e.to_string();
-        let text = text.split(" at path ").next().unwrap_or(&text).to_string();
-        err(std::io::Error::new(e.kind(), text))
-    })?;
-    Ok(())
 }
 
 /// The landmarks of `scheme` projected from the subject's shape `mean + Φ₄ fsp` at `pose`

@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use fsp_core::ict::{regions, IctData};
 use fsp_core::SpeechModel;
-use fsp_track::synth::{self, SynthHead, EXPRESSIONS};
+use fsp_synth::{self as synth, SynthHead, EXPRESSIONS};
 
 fn ict_dir() -> Option<PathBuf> {
     let dir = std::env::var_os("FSP_ICT")

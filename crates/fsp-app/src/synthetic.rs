@@ -1,0 +1,109 @@
+//! The synthetic evaluation: a sequence of [`fsp_synth`] tracked and compared with its truth.
+
+use fsp_io::FrameRecord;
+use fsp_synth::{compare_with_truth, SynthOptions, TruthErrors};
+
+use crate::pipeline::PipelineError;
+
+/// What [`track_synthetic`] measured.
+#[derive(Debug, Clone)]
+pub struct SyntheticRun {
+    pub records: Vec<FrameRecord>,
+    pub errors: TruthErrors,
+    /// Milliseconds of each `Tracker::step` (of the blended pass, with multi-texture).
+    pub step_ms: Vec<f64>,
+    /// Process CPU time (user + system, every thread) per frame over the pass of those steps
+    /// (steps and records), in ms, mean;
+    /// `None` where `/proc/self/stat` is not readable. Less inflated than wall-clock time by
+    /// other work on a busy machine.
+    pub step_cpu_ms: Option<f64>,
+    /// Multi-texture tracking: the first, single-texture pass's errors on the same sequence.
+    pub first_pass: Option<TruthErrors>,
+    /// Multi-texture tracking: the references blended (viseme, frame).
+    pub references: Vec<(String, usize)>,
+}
+
+impl SyntheticRun {
+    /// Median of [`SyntheticRun::step_ms`].
+    pub fn median_ms(&self) -> f64 {
+        let mut t = self.step_ms.clone();
+        t.sort_by(f64::total_cmp);
+        t.get(t.len() / 2).copied().unwrap_or(f64::NAN)
+    }
+}
+
+/// Synthesises the sequence of `opts` in memory, adapts the model on frame 0's landmarks,
+/// tracks every frame with `options` on `backend` and compares with the truth.
+pub fn track_synthetic(
+    opts: &SynthOptions,
+    options: fsp_track::tracker::TrackerOptions,
+    backend: fsp_track::tracker::BackendChoice,
+) -> Result<SyntheticRun, PipelineError> {
+    let model = fsp_core::SpeechModel::builtin();
+    let mut frames = Vec::new();
+    let seq = fsp_synth::synthesize(opts, |f| {
+        frames.push(f);
+        Ok(())
+    })
+    .map_err(|e| PipelineError::Synth(e.to_string()))?;
+    let lm = &seq.landmarks0;
+    let points = crate::pipeline::landmarks_at(lm, 0)?;
+    let subject = crate::pipeline::adapt_points(model, lm, points, &seq.camera)?;
+    let file = fsp_io::SubjectFile {
+        subject,
+        texture: frames[0].image.clone(),
+        origin: fsp_io::SubjectOrigin {
+            source: "(synthetic)".into(),
+            frame: 0,
+            landmarks: "(synthetic)".into(),
+        },
+    };
+    let mut tracker = fsp_track::tracker::Tracker::new(
+        model,
+        &file.subject,
+        &file.texture,
+        seq.camera,
+        backend,
+        options,
+    )?;
+    let pass = |tracker: &mut fsp_track::tracker::Tracker| {
+        let mut records = Vec::with_capacity(frames.len());
+        let mut step_ms = Vec::with_capacity(frames.len());
+        let cpu0 = fsp_render::synthetic::process_cpu_ms();
+        for f in &frames {
+            let t0 = std::time::Instant::now();
+            let r = tracker.step(&f.image)?;
+            step_ms.push(t0.elapsed().as_secs_f64() * 1e3);
+            records.push(r.to_record(model, &file.subject.mean, f.index, f.time_s));
+        }
+        let cpu = cpu0
+            .zip(fsp_render::synthetic::process_cpu_ms())
+            .map(|(a, b)| (b - a) / frames.len().max(1) as f64);
+        Ok::<_, PipelineError>((records, (step_ms, cpu)))
+    };
+    let passes = crate::pipeline::run_passes(model, &file, &mut tracker, None, pass, |i| {
+        frames
+            .get(i)
+            .map(|f| f.image.clone())
+            .ok_or_else(|| format!("frame {i} is past the sequence's end"))
+    })?;
+    let records = passes.records;
+    let (step_ms, step_cpu_ms) = passes.info;
+    let first_pass = passes
+        .first
+        .map(|(first, _)| compare_with_truth(&seq.truth, &first));
+    let references = passes
+        .references
+        .into_iter()
+        .map(|r| (r.viseme, r.frame))
+        .collect();
+    let errors = compare_with_truth(&seq.truth, &records);
+    Ok(SyntheticRun {
+        records,
+        errors,
+        step_ms,
+        step_cpu_ms,
+        first_pass,
+        references,
+    })
+}

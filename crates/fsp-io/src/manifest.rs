@@ -1,0 +1,86 @@
+//! Batch manifests: a CSV listing videos (and optionally their landmarks and subjects).
+
+/// One video line of a batch manifest (`fsp batch`): its `video` cell and optional `landmarks`
+/// and `subject` cells, as written (paths are resolved by the caller); `line` is 1-based.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ManifestRow {
+    pub line: usize,
+    pub video: String,
+    pub landmarks: Option<String>,
+    pub subject: Option<String>,
+}
+
+/// What is wrong with a manifest's text.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum ManifestError {
+    #[error("is empty: give a header line with a `video` column, then one video per line")]
+    Empty,
+    #[error(
+        "has no `video` column in its header ({0}): its first line must name the columns, \
+         e.g. `video,landmarks`"
+    )]
+    NoVideoColumn(String),
+    #[error("line {0}: no video path in the `video` column")]
+    NoVideo(usize),
+    #[error("lists no video")]
+    NoRows,
+}
+
+/// Splits one CSV line into fields (double quotes, with "" inside, as CSV writes them), each
+/// trimmed.
+pub fn csv_fields(line: &str) -> Vec<String> {
+    let mut out = Vec::new();
+    let mut cur = String::new();
+    let mut quoted = false;
+    let mut chars = line.chars().peekable();
+    while let Some(c) = chars.next() {
+        match (c, quoted) {
+            ('"', true) if chars.peek() == Some(&'"') => {
+                cur.push('"');
+                chars.next();
+            }
+            ('"', _) => quoted = !quoted,
+            (',', false) => out.push(std::mem::take(&mut cur)),
+            _ => cur.push(c),
+        }
+    }
+    out.push(cur);
+    out.into_iter().map(|f| f.trim().to_string()).collect()
+}
+
+/// Parses a batch manifest: a CSV with a header naming a `video` column (any case, optional
+/// byte-order mark) and optional `landmarks` and `subject` columns; blank lines are skipped and
+/// empty cells are absent.
+pub fn parse_manifest(text: &str) -> Result<Vec<ManifestRow>, ManifestError> {
+    let mut lines = text
+        .lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty());
+    let Some((_, header)) = lines.next() else {
+        return Err(ManifestError::Empty);
+    };
+    let cols = csv_fields(header.trim_start_matches('\u{feff}'));
+    let col = |n: &str| cols.iter().position(|c| c.eq_ignore_ascii_case(n));
+    let Some(vc) = col("video") else {
+        return Err(ManifestError::NoVideoColumn(header.trim().to_string()));
+    };
+    let (lc, sc) = (col("landmarks"), col("subject"));
+    let mut out = Vec::new();
+    for (i, line) in lines {
+        let f = csv_fields(line);
+        let get = |c: Option<usize>| c.and_then(|c| f.get(c)).filter(|s| !s.is_empty()).cloned();
+        let Some(video) = get(Some(vc)) else {
+            return Err(ManifestError::NoVideo(i + 1));
+        };
+        out.push(ManifestRow {
+            line: i + 1,
+            video,
+            landmarks: get(lc),
+            subject: get(sc),
+        });
+    }
+    if out.is_empty() {
+        return Err(ManifestError::NoRows);
+    }
+    Ok(out)
+}
