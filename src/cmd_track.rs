@@ -3,7 +3,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
 use clap::{Args, ValueEnum};
-use fsp_app::job::{adapt_on_first_face, write_track, TrackJob, TrackOutcome};
+use fsp_app::job::{adapt_on_first_face, TrackJob, TrackOutcome};
 use fsp_app::pipeline::{
     adapt_on_frame, camera_for, check_landmark_size, fit_points, landmarks_at, read_frame,
     BackendKind, Progress,
@@ -351,37 +351,34 @@ pub(crate) fn track(a: &TrackArgs) -> Result<TrackOutcome> {
         }
     }
     a.tuning.check()?;
-    // Fail on unwritable outputs before the long work.
-    check_writable(&a.out)?;
-    if let Some(j) = &a.json {
-        check_writable(j)?;
-    }
     let model = SpeechModel::builtin();
     let job = job(a);
-    let prepared = job.prepare(model)?;
-    let searched = a.landmarks.is_none() && (a.subject.is_none() || a.repose);
-    let asked = a.adapt_frame.unwrap_or(a.start);
-    if searched && !a.quiet && prepared.adapt_frame != asked {
-        eprintln!("first face found on frame {}", prepared.adapt_frame);
-    }
     let bar = crate::progress_bar(
         a.quiet,
-        if prepared.options.textures.is_multi() {
+        if job.options.textures.is_multi() {
             "tracking twice (one texture, then blended)"
         } else {
             "tracking"
         },
     );
-    let result = prepared.track(model, |p: Progress| {
-        if let Some(t) = p.total {
-            bar.set_length(t as u64);
-        }
-        bar.set_position(p.done as u64);
-    });
+    let result = job.run_to_files(
+        model,
+        &a.out,
+        a.json.as_deref(),
+        |frame| {
+            if !a.quiet {
+                bar.suspend(|| eprintln!("first face found on frame {frame}"));
+            }
+        },
+        |p: Progress| {
+            if let Some(t) = p.total {
+                bar.set_length(t as u64);
+            }
+            bar.set_position(p.done as u64);
+        },
+    );
     bar.finish_and_clear();
-    let out = result?;
-    write_track(&a.out, a.json.as_deref(), &out.meta, &out.records)?;
-    Ok(out)
+    Ok(result?)
 }
 
 pub fn run_adapt(a: AdaptArgs) -> Result<()> {

@@ -7,14 +7,6 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 mod cmd_batch;
-/// The pieces of `fsp batch`, for the Python package's Ray runner.
-pub mod batch {
-    pub use crate::cmd_batch::{
-        earlier_row, finished, name_items, read_manifest, track_item, write_summary, Item, Row,
-        SUMMARY_COLUMNS,
-    };
-    pub use crate::cmd_track::{BackendArg, TuningArgs};
-}
 mod cmd_export;
 mod cmd_landmarks;
 mod cmd_model;

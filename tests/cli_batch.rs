@@ -261,7 +261,7 @@ fn batch_passes_the_fitting_options_to_each_video_and_checks_them_first() {
         (["--iterations", "0"], "--iterations must be at least 1"),
         (
             ["--prior-rest-frames", "0"],
-            "--prior-rest-frames must be a number > 0 (or inf), got 0",
+            "--prior-rest-frames must be a number > 0 (or infinity), got 0",
         ),
         (
             ["--lip-contact", "-0.5"],

@@ -15,7 +15,7 @@ use fsp_core::SpeechModel;
 use fsp_detect::FaceFinder;
 use fsp_io::track_file::{write_csv, write_json, CameraMeta};
 use fsp_io::video::{FrameRange, VideoSource};
-use fsp_io::{FrameRecord, OutputError, SubjectFile, SubjectOrigin, TrackMeta};
+use fsp_io::{check_writable, FrameRecord, OutputError, SubjectFile, SubjectOrigin, TrackMeta};
 use fsp_track::photometric::JacobianMode;
 use fsp_track::tracker::{auto_downscale, TrackerOptions};
 use serde_json::json;
@@ -268,6 +268,33 @@ impl TrackJob {
             }
         }
         Ok(())
+    }
+
+    /// Tracks and writes the CSV and, when asked, the JSON: what `fsp track --out --json` and
+    /// each video of `fsp batch` do. Unwritable outputs fail before the long work; a failure
+    /// leaves no result file. `found(frame)` is called when the face search started on an
+    /// earlier frame than the one it found the face on.
+    pub fn run_to_files(
+        &self,
+        model: &SpeechModel,
+        csv: &Path,
+        json: Option<&Path>,
+        mut found: impl FnMut(usize),
+        progress: impl FnMut(Progress),
+    ) -> Result<TrackOutcome> {
+        self.validate()?;
+        check_writable(csv)?;
+        if let Some(j) = json {
+            check_writable(j)?;
+        }
+        let prepared = self.prepare(model)?;
+        let searched = self.landmarks.is_none() && (self.subject.is_none() || self.repose);
+        if searched && prepared.adapt_frame != self.adapt_frame.unwrap_or(self.start) {
+            found(prepared.adapt_frame);
+        }
+        let out = prepared.track(model, progress)?;
+        write_track(csv, json, &out.meta, &out.records)?;
+        Ok(out)
     }
 
     /// Opens the video and makes the subject (finding the face where no landmarks are given).

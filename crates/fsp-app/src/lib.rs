@@ -2,6 +2,7 @@
 //! tracking job end to end (subject, first face, relocation, the one- or two-pass schedule,
 //! the track file and its metadata), batch, figures, overlays and export.
 
+pub mod batch;
 pub mod export;
 pub mod faces;
 pub mod job;

@@ -230,10 +230,11 @@ fn save_to_an_unwritable_place_names_it() {
 fn mediapipe_fixtures_load() {
     for name in ["bbaf2n.mediapipe468.json", "bbie8n.mediapipe468.json"] {
         let path = fixture(name);
-        if !path.exists() {
-            eprintln!("skipping: {} not present", path.display());
-            continue;
-        }
+        assert!(
+            path.exists(),
+            "{} is missing (a committed fixture)",
+            path.display()
+        );
         let lm = Landmarks::load(&path).unwrap();
         assert_eq!(lm.scheme, Scheme::MediaPipe468);
         assert_eq!(lm.image_size, [360, 288]);

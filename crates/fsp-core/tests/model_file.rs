@@ -127,8 +127,11 @@ fn no_skin_triangle_crosses_the_mouth_opening() {
 }
 
 #[test]
-fn default_is_the_builtin_model() {
-    assert_eq!(&SpeechModel::default(), SpeechModel::builtin());
+fn the_builtin_model_is_the_committed_asset() {
+    // The embedded model is the file in assets/, read through the public loader.
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/fsp-model.bin");
+    let loaded = SpeechModel::load(&path).unwrap();
+    assert_eq!(&loaded, SpeechModel::builtin());
 }
 
 /// `bytes` as the payload of a well-formed file: magic, version, length and the right checksum.

@@ -68,7 +68,8 @@ fn csv_header_is_exactly_the_schema() {
          rot_z_deg,tx,ty,tz,cost,iterations,pixels,converged,lip_aperture_mm,lip_width_mm,\
          lip_protrusion_mm,jaw_drop_mm"
     );
-    assert_eq!(CSV_COLUMNS.len(), 20);
+    // The schema constant is what the writer writes.
+    assert_eq!(header.split(',').collect::<Vec<_>>(), CSV_COLUMNS);
     assert_eq!(text.lines().count(), 5);
 }
 

@@ -1,13 +1,13 @@
 //! The pieces of `fsp batch` for `fsp.ray` (and any other scheduler): plan the outputs, track
 //! one video, read back finished ones, write summary.csv. Rows are dicts keyed by
-//! `fsp_cli::batch::SUMMARY_COLUMNS`.
+//! `fsp_app::batch::SUMMARY_COLUMNS`.
 
 use std::path::{Path, PathBuf};
 
-use fsp_cli::batch::{
-    earlier_row, finished, name_items, read_manifest, track_item, write_summary, BackendArg, Item,
-    Row, TuningArgs,
+use fsp_app::batch::{
+    earlier_row, finished, name_items, read_manifest, track_item, write_summary, Item, Row,
 };
+use fsp_app::job::TrackJob;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
@@ -25,7 +25,7 @@ fn to_tuple(i: Item) -> ItemTuple {
 pub fn batch_manifest(py: Python<'_>, manifest: PathBuf) -> PyResult<Vec<ItemTuple>> {
     let items = py
         .detach(|| read_manifest(&manifest))
-        .map_err(|e| errors::FspError::new_err(format!("{e:#}")))?;
+        .map_err(|e| errors::FspError::new_err(e.to_string()))?;
     Ok(items.into_iter().map(to_tuple).collect())
 }
 
@@ -105,7 +105,7 @@ pub fn batch_track<'py>(
     repose: bool,
     textures: &str,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let backend = BackendArg::from(crate::track::parse_backend(backend)?);
+    let backend = crate::track::parse_backend(backend)?;
     let textures = match textures {
         "single" => fsp_track::multitex::Textures::Single,
         "auto" => fsp_track::multitex::Textures::Auto,
@@ -116,17 +116,16 @@ pub fn batch_track<'py>(
         }
     };
     let it = item(video, name, landmarks, None);
-    let row = py.detach(|| {
-        track_item(
-            &it,
-            &out,
-            subject.as_deref(),
-            repose,
-            backend,
-            &textures,
-            &TuningArgs::default(),
-        )
-    });
+    let job = TrackJob {
+        repose,
+        backend,
+        options: fsp_track::tracker::TrackerOptions {
+            textures,
+            ..Default::default()
+        },
+        ..TrackJob::new(PathBuf::new())
+    };
+    let row = py.detach(|| track_item(&it, &out, subject.as_deref(), &job));
     row_dict(py, &row)
 }
 
@@ -184,5 +183,5 @@ pub fn batch_write_summary(
     }
     let path = Path::new(&out).join("summary.csv");
     py.detach(|| write_summary(&path, &parsed))
-        .map_err(|e| errors::OutputError::new_err(format!("{e:#}")))
+        .map_err(|e| errors::OutputError::new_err(e.to_string()))
 }

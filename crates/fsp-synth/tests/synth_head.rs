@@ -6,13 +6,20 @@ use fsp_core::ict::{regions, IctData};
 use fsp_core::SpeechModel;
 use fsp_synth::{self as synth, SynthHead, EXPRESSIONS};
 
-fn ict_dir() -> Option<PathBuf> {
+/// ICT-FaceKit's data in `../shared/data/ict-facekit` (or `FSP_ICT`); a failure naming it when
+/// it is missing.
+fn ict_dir() -> PathBuf {
     let dir = std::env::var_os("FSP_ICT")
         .map(PathBuf::from)
         .unwrap_or_else(|| {
             PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/ict-facekit")
         });
-    dir.join("generic_neutral_mesh.obj").exists().then_some(dir)
+    assert!(
+        dir.join("generic_neutral_mesh.obj").exists(),
+        "ICT-FaceKit's data is missing from {}: these tests need ../shared beside the clone (or FSP_ICT)",
+        dir.display()
+    );
+    dir
 }
 
 #[test]
@@ -110,10 +117,7 @@ fn photo_landmarks_land_near_the_mesh_landmarks() {
 
 #[test]
 fn asset_matches_ict_data() {
-    let Some(dir) = ict_dir() else {
-        eprintln!("ICT-FaceKit data not found: skipped");
-        return;
-    };
+    let dir = ict_dir();
     let ict = IctData::load(&dir).unwrap();
     let (photo, lm) = synth::astronaut();
     let head = SynthHead::from_ict(&ict, Some(0), SpeechModel::builtin(), &photo, &lm).unwrap();
@@ -159,7 +163,7 @@ fn regenerate() {
         eprintln!("set FSP_REGEN_SYNTH_HEAD=1 to rewrite assets/synth-head.bin");
         return;
     }
-    let dir = ict_dir().expect("ICT-FaceKit data (set FSP_ICT)");
+    let dir = ict_dir();
     let out = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../assets/synth-head.bin");
     synth::write_builtin_head(&dir, &out).unwrap();
     println!(

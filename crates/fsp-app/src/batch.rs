@@ -1,0 +1,306 @@
+//! Many videos, one summary: the pieces of `fsp batch` (the command line runs them N at a time,
+//! `fsp.ray` on a cluster). Each video is tracked exactly as `fsp track` would; a failure (or
+//! panic) becomes a `failed` row of `summary.csv` and never stops the others; a video whose
+//! CSV and JSON exist is read back instead (resume).
+
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use fsp_core::SpeechModel;
+use fsp_io::manifest::{parse_manifest, ManifestError};
+use fsp_io::{write_atomic, OutputError};
+
+use crate::job::TrackJob;
+
+/// Video file extensions taken from a folder manifest.
+pub const VIDEO_EXTENSIONS: [&str; 8] = ["mpg", "mpeg", "mp4", "mov", "avi", "mkv", "webm", "m4v"];
+
+/// A manifest that cannot be read, naming it and the fix.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{0}")]
+pub struct BatchError(pub String);
+
+/// One video of the manifest.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Item {
+    pub video: PathBuf,
+    pub landmarks: Option<PathBuf>,
+    pub subject: Option<PathBuf>,
+    /// Output name (file stem, made unique).
+    pub name: String,
+}
+
+/// One row of summary.csv.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Row {
+    pub video: PathBuf,
+    /// Output name: NAME.csv, NAME.json.
+    pub name: String,
+    /// `done`, `done earlier` (skipped: its results exist) or `failed`.
+    pub status: &'static str,
+    pub frames: Option<usize>,
+    /// Fraction of the frames where Levenberg–Marquardt converged.
+    pub converged: Option<f64>,
+    pub lost: Option<usize>,
+    pub seconds: Option<f64>,
+    pub error: String,
+}
+
+/// The summary's columns.
+pub const SUMMARY_COLUMNS: [&str; 8] = [
+    "video",
+    "output",
+    "status",
+    "frames",
+    "converged_fraction",
+    "lost",
+    "seconds",
+    "error",
+];
+
+fn csv_quote(s: &str) -> String {
+    if s.contains([',', '"', '\n', '\r']) {
+        format!("\"{}\"", s.replace('"', "\"\"").replace(['\n', '\r'], " "))
+    } else {
+        s.to_string()
+    }
+}
+
+/// Reads a manifest: a CSV file or a folder of videos.
+pub fn read_manifest(path: &Path) -> Result<Vec<Item>, BatchError> {
+    let mut items = if path.is_dir() {
+        let mut v: Vec<PathBuf> = std::fs::read_dir(path)
+            .map_err(|e| BatchError(format!("reading the folder {}: {e}", path.display())))?
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| {
+                p.is_file()
+                    && p.extension().and_then(|e| e.to_str()).is_some_and(|e| {
+                        VIDEO_EXTENSIONS.contains(&e.to_ascii_lowercase().as_str())
+                    })
+            })
+            .collect();
+        v.sort();
+        if v.is_empty() {
+            return Err(BatchError(format!(
+                "the folder {} holds no videos ({}): give a folder of videos or a CSV manifest",
+                path.display(),
+                VIDEO_EXTENSIONS.join(", ")
+            )));
+        }
+        v.into_iter()
+            .map(|video| Item {
+                video,
+                landmarks: None,
+                subject: None,
+                name: String::new(),
+            })
+            .collect::<Vec<_>>()
+    } else {
+        let text = std::fs::read_to_string(path).map_err(|e| {
+            BatchError(format!(
+                "reading the manifest {} (a CSV with a `video` column, or a folder of videos): {e}",
+                path.display()
+            ))
+        })?;
+        let base = path.parent().unwrap_or(Path::new("."));
+        let resolve = |s: &str| {
+            let p = PathBuf::from(s);
+            if p.is_absolute() {
+                p
+            } else {
+                base.join(p)
+            }
+        };
+        let rows = parse_manifest(&text).map_err(|e| match e {
+            ManifestError::NoVideo(line) => BatchError(format!(
+                "{} line {line}: no video path in the `video` column",
+                path.display()
+            )),
+            e => BatchError(format!("the manifest {} {e}", path.display())),
+        })?;
+        let out: Vec<Item> = rows
+            .iter()
+            .map(|r| Item {
+                video: resolve(&r.video),
+                landmarks: r.landmarks.as_deref().map(resolve),
+                subject: r.subject.as_deref().map(resolve),
+                name: String::new(),
+            })
+            .collect();
+        out
+    };
+    name_items(&mut items);
+    Ok(items)
+}
+
+/// Gives each item its output name: the video's file stem, numbered (`-2`, `-3`, ...) when
+/// videos share it.
+pub fn name_items(items: &mut [Item]) {
+    let mut seen: HashMap<String, usize> = HashMap::new();
+    for it in items.iter_mut() {
+        let stem = it
+            .video
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_else(|| "video".into());
+        let n = seen.entry(stem.clone()).or_insert(0);
+        *n += 1;
+        it.name = if *n == 1 { stem } else { format!("{stem}-{n}") };
+    }
+}
+
+fn panic_text(p: &(dyn std::any::Any + Send)) -> String {
+    p.downcast_ref::<&str>()
+        .map(|s| s.to_string())
+        .or_else(|| p.downcast_ref::<String>().cloned())
+        .unwrap_or_else(|| "unknown panic".into())
+}
+
+/// Tracks one item as `fsp track` does, writing `out`/NAME.csv and NAME.json; `subject` is used
+/// when the item has none. Never panics: failures (panics included) become a `failed` row.
+/// `job`: every option but the video, its landmarks and subject (`job.repose` applies to items
+/// with a subject only).
+pub fn track_item(item: &Item, out: &Path, subject: Option<&Path>, job: &TrackJob) -> Row {
+    let csv = out.join(format!("{}.csv", item.name));
+    let json = out.join(format!("{}.json", item.name));
+    let subject = item
+        .subject
+        .clone()
+        .or_else(|| subject.map(Path::to_path_buf));
+    let job = TrackJob {
+        video: item.video.clone(),
+        landmarks: item.landmarks.clone(),
+        repose: job.repose && subject.is_some(),
+        subject,
+        ..job.clone()
+    };
+    let t0 = Instant::now();
+    let model = SpeechModel::builtin();
+    let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        job.run_to_files(model, &csv, Some(&json), |_| {}, |_| {})
+    }));
+    let seconds = Some(t0.elapsed().as_secs_f64());
+    let mut row = Row {
+        video: item.video.clone(),
+        name: item.name.clone(),
+        status: "failed",
+        frames: None,
+        converged: None,
+        lost: None,
+        seconds,
+        error: String::new(),
+    };
+    match result {
+        Ok(Ok(out)) => {
+            let n = out.records.len();
+            row.status = "done";
+            row.frames = Some(n);
+            row.lost = Some(out.summary.lost);
+            row.converged =
+                Some(out.records.iter().filter(|r| r.converged).count() as f64 / n.max(1) as f64);
+        }
+        Ok(Err(e)) => row.error = e.to_string(),
+        Err(p) => row.error = format!("internal error (please report): {}", panic_text(&*p)),
+    }
+    row
+}
+
+/// Whether an earlier run finished NAME: both its CSV and its JSON exist (each is written
+/// atomically, the CSV first).
+pub fn finished(out: &Path, name: &str) -> bool {
+    out.join(format!("{name}.csv")).exists() && out.join(format!("{name}.json")).exists()
+}
+
+/// A row for a video finished by an earlier run, read back from its CSV.
+pub fn earlier_row(item: &Item, csv: &Path) -> Row {
+    let (status, frames, converged, lost, error) = match fsp_io::track_file::read_csv(csv) {
+        Ok(r) => {
+            let n = r.len();
+            (
+                "done earlier",
+                Some(n),
+                Some(r.iter().filter(|x| x.converged).count() as f64 / n.max(1) as f64),
+                Some(r.iter().filter(|x| x.is_lost()).count()),
+                String::new(),
+            )
+        }
+        Err(e) => (
+            "failed",
+            None,
+            None,
+            None,
+            format!("{e}: delete it, or run with --overwrite"),
+        ),
+    };
+    Row {
+        video: item.video.clone(),
+        name: item.name.clone(),
+        status,
+        frames,
+        converged,
+        lost,
+        seconds: None,
+        error,
+    }
+}
+
+/// Writes summary.csv ([`SUMMARY_COLUMNS`]) atomically: one line per row present.
+pub fn write_summary(path: &Path, rows: &[Option<Row>]) -> Result<(), OutputError> {
+    let mut s = SUMMARY_COLUMNS.join(",");
+    s.push('\n');
+    for r in rows.iter().flatten() {
+        let opt = |v: Option<String>| v.unwrap_or_default();
+        s.push_str(
+            &[
+                csv_quote(&r.video.display().to_string()),
+                csv_quote(&format!("{}.csv", r.name)),
+                r.status.to_string(),
+                opt(r.frames.map(|v| v.to_string())),
+                opt(r.converged.map(|v| format!("{v:.4}"))),
+                opt(r.lost.map(|v| v.to_string())),
+                opt(r.seconds.map(|v| format!("{v:.2}"))),
+                csv_quote(&r.error),
+            ]
+            .join(","),
+        );
+        s.push('\n');
+    }
+    write_atomic(path, s.as_bytes())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use fsp_io::manifest::csv_fields;
+    use std::path::PathBuf;
+
+    #[test]
+    fn csv_fields_handle_quotes() {
+        assert_eq!(csv_fields("a, \"b,c\" ,d"), ["a", "b,c", "d"]);
+        assert_eq!(csv_fields("\"say \"\"hi\"\"\""), ["say \"hi\""]);
+        assert_eq!(csv_quote("x,y"), "\"x,y\"");
+    }
+
+    #[test]
+    fn manifest_csv_resolves_paths_and_names() {
+        let d = tempfile::tempdir().unwrap();
+        let m = d.path().join("m.csv");
+        std::fs::write(
+            &m,
+            "video,landmarks\na/clip.mp4,a/l.json\nb/clip.mp4,\n/abs/other.mpg,\n",
+        )
+        .unwrap();
+        let items = read_manifest(&m).unwrap();
+        assert_eq!(items.len(), 3);
+        assert_eq!(items[0].video, d.path().join("a/clip.mp4"));
+        assert_eq!(items[0].landmarks, Some(d.path().join("a/l.json")));
+        assert_eq!(items[1].landmarks, None);
+        assert_eq!(items[2].video, PathBuf::from("/abs/other.mpg"));
+        let names: Vec<_> = items.iter().map(|i| i.name.as_str()).collect();
+        assert_eq!(names, ["clip", "clip-2", "other"]);
+        std::fs::write(&m, "path\nx.mp4\n").unwrap();
+        let e = read_manifest(&m).unwrap_err().to_string();
+        assert!(e.contains("no `video` column"), "{e}");
+    }
+}
