@@ -292,7 +292,8 @@ pub fn run_render(a: RenderArgs) -> Result<()> {
             &subject.texture,
             &infos,
             |i| {
-                fsp_app::pipeline::read_frame(&source, i)
+                source
+                    .read_frame(i)
                     .map(|f| f.image)
                     .map_err(|e| e.to_string())
             },

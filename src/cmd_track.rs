@@ -5,8 +5,8 @@ use anyhow::{bail, Context, Result};
 use clap::{Args, ValueEnum};
 use fsp_app::job::{adapt_on_first_face, TrackJob, TrackOutcome};
 use fsp_app::pipeline::{
-    adapt_on_frame, camera_for, check_landmark_size, fit_points, landmarks_at, read_frame,
-    BackendKind, Progress,
+    adapt_on_frame, camera_for, check_landmark_size, fit_points, landmarks_at, BackendKind,
+    Progress,
 };
 use fsp_core::landmarks::Landmarks;
 use fsp_core::SpeechModel;
@@ -236,7 +236,8 @@ pub struct AdaptArgs {
     /// Landmarks JSON of the image (or per frame of the video); default: found by fsp.
     #[arg(long, value_name = "L.json")]
     pub landmarks: Option<PathBuf>,
-    /// Frame of a video to adapt on.
+    /// Frame of a video to adapt on; without --landmarks, the first frame from N on that shows
+    /// the face (at most 250 frames), as `fsp track` starts.
     #[arg(long, value_name = "N", default_value_t = 0)]
     pub frame: usize,
     /// When fsp finds the face itself and there are several: 0 = the largest, 1 = the next, ...
@@ -431,7 +432,7 @@ pub fn run_fit(a: FitArgs) -> Result<()> {
     )?;
     if a.frame > 0 {
         // Fail clearly on a frame past the end.
-        read_frame(&source, a.frame)?;
+        source.read_frame(a.frame)?;
     }
     let camera = camera_for(info.width, info.height, a.focal);
     let points = landmarks_at(&landmarks, a.frame)?;

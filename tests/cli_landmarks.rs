@@ -142,7 +142,7 @@ fn no_face_on_photographs_without_one_nor_on_blank_frames() {
 fn one_image_gives_a_single_image_file() {
     let dir = tempfile::tempdir().unwrap();
     let src = fsp_io::video::VideoSource::open(shared("grid-s1/video/bbaf2n.mpg")).unwrap();
-    let frame = fsp_app::pipeline::read_frame(&src, 0).unwrap();
+    let frame = src.read_frame(0).unwrap();
     let png = dir.path().join("frame0.png");
     frame.image.save(&png).unwrap();
     let out = dir.path().join("l.json");
@@ -204,7 +204,7 @@ fn track_without_a_face_names_the_frames_searched() {
 /// The GRID frame `index` of bbaf2n.
 fn grid_frame(index: usize) -> image::RgbImage {
     let src = fsp_io::video::VideoSource::open(shared("grid-s1/video/bbaf2n.mpg")).unwrap();
-    fsp_app::pipeline::read_frame(&src, index).unwrap().image
+    src.read_frame(index).unwrap().image
 }
 
 fn eye_centre_and_distance(p: &[[f64; 2]]) -> ([f64; 2], f64) {

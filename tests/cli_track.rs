@@ -371,7 +371,7 @@ fn fit_prints_a_table_and_writes_json() {
     let frame0 = out.path().join("frame0.png");
     // The first frame of the clip as an image.
     let src = fsp_io::video::VideoSource::open(grid("bbaf2n")).unwrap();
-    let f = fsp_app::pipeline::read_frame(&src, 0).unwrap();
+    let f = src.read_frame(0).unwrap();
     f.image.save(&frame0).unwrap();
     let o = run_ok(
         fsp()

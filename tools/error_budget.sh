@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The synthetic tracking error, taken apart: tracks the generator's sequences (ICT identities 0, 5
-# and 11, 60 frames, crates/fsp-track/src/synth) first as they are, then with its departures
+# and 11, 60 frames, crates/fsp-synth/src) first as they are, then with its departures
 # from the tracker's assumptions removed one after the other, and prints per row the worst
 # FSP RMSE per parameter (σ) and rotation RMSE (degrees, worst axis) over the three
 # identities, in both Jacobian modes: the error that each departure adds. A second table asks
@@ -19,7 +19,7 @@ fi
 jacs=(analytic fd)
 [ "${1:-}" = "--quick" ] && jacs=(analytic)
 export WGPU_BACKEND="${WGPU_BACKEND:-vulkan}" NODEVICE_SELECT=1
-cargo build -q --locked --release -p fsp-track --example synth_eval
+cargo build -q --locked --release -p fsp-app --example synth_eval
 bin=target/release/examples/synth_eval
 
 clean="oracle=1 insub=1 prior=0"

@@ -2,7 +2,7 @@
 //! finite-difference Jacobians on the same synthetic sequences at 360×288 (GRID's size) and
 //! 640×480, CPU renderer and, when wgpu finds an adapter, the GPU renderer; one table.
 //!
-//! `cargo bench -p fsp-track --bench tracking [-- FRAMES]` (default 20 frames; the defaults of
+//! `cargo bench -p fsp-app --bench tracking [-- FRAMES]` (default 20 frames; the defaults of
 //! `SynthOptions` otherwise: head motion, lighting change, noise σ = 2/255). Besides the
 //! wall-clock median per frame, the process CPU time per frame (all threads), which other work
 //! on a busy machine inflates less: compare builds on it, side by side. One more row per size

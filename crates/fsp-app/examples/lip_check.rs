@@ -1,6 +1,6 @@
 //! Lip landmarks of a tracked clip against reference MediaPipe landmarks, per frame.
 //!
-//! `cargo run -p fsp-track --example lip_check -- TRACK.csv SUBJECT.json LANDMARKS.json`
+//! `cargo run -p fsp-app --example lip_check -- TRACK.csv SUBJECT.json LANDMARKS.json`
 use fsp_app::pipeline::{project_landmarks, MEDIAPIPE_LIPS, MEDIAPIPE_OUTER_EYE_CORNERS};
 
 fn main() {

@@ -1,6 +1,6 @@
 //! Tracks an in-memory synthetic sequence and prints the error against its truth.
 //!
-//! `cargo run --release -p fsp-track --example synth_eval -- frames=60 noise=0.0078 light=1
+//! `cargo run --release -p fsp-app --example synth_eval -- frames=60 noise=0.0078 light=1
 //!  motion=1 head=1 off=1 seed=1 w=360 h=288 jac=analytic|fd backend=cpu|gpu levels=2 iters=10 illum=1 shade=1 prior=0.002 prior_frames=25|inf contact=0.1 rs=0.01 pred=1
 //!  insub=0 lambert=1 oracle=0 identity=N v=0 cmp=0 scan=0 dump=FRAME`
 //!

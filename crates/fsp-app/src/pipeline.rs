@@ -54,12 +54,6 @@ pub enum PipelineError {
     NoLandmarkFrame(usize, String),
     #[error("the landmarks file marks frame {0} as having no face: choose another frame with --adapt-frame/--frame")]
     NoFace(usize),
-    #[error("frame {frame} is past the end of {path} ({n} frames): choose an earlier frame")]
-    FramePastEnd {
-        frame: usize,
-        path: PathBuf,
-        n: usize,
-    },
     #[error(transparent)]
     SubjectFile(#[from] SubjectFileError),
     #[error("the subject was adapted on a {sw}x{sh} video but {path} is {w}x{h}: adapt a subject on this video (fsp adapt), or give --landmarks too so it is re-posed on this clip")]
@@ -102,22 +96,6 @@ pub fn camera_for(width: u32, height: u32, focal: Option<f64>) -> Camera {
     match focal {
         Some(f) => Camera::with_focal(width, height, f),
         None => Camera::default_for(width, height),
-    }
-}
-
-/// Decodes frame `index` of `source` (or takes it from [`VideoSource::remember`]).
-pub fn read_frame(source: &VideoSource, index: usize) -> Result<Frame> {
-    if let Some(frame) = source.remembered(index) {
-        return Ok(frame);
-    }
-    let mut frames = source.frames(FrameRange::new(index, Some(index + 1)))?;
-    match frames.next() {
-        Some(frame) => Ok(frame?),
-        None => Err(PipelineError::FramePastEnd {
-            frame: index,
-            path: source.path().to_path_buf(),
-            n: source.info().estimated_frames().unwrap_or(0) as usize,
-        }),
     }
 }
 
@@ -227,7 +205,7 @@ fn frame_input<'a>(
     check_landmark_size(landmarks, (info.width, info.height), &name)?;
     Ok(FrameInput {
         points: landmarks_at(landmarks, frame)?,
-        image: read_frame(source, frame)?.image,
+        image: source.read_frame(frame)?.image,
         camera: camera_for(info.width, info.height, focal),
         origin: SubjectOrigin {
             source: name,
@@ -461,7 +439,8 @@ pub fn track_source(
             Ok((records, s))
         },
         |i| {
-            read_frame(source, i)
+            source
+                .read_frame(i)
                 .map(|f| f.image)
                 .map_err(|e| e.to_string())
         },

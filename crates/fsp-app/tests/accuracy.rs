@@ -7,7 +7,7 @@
 //! otherwise as always (ICT's full mesh, the photo texture, the CPU reference renderer
 //! supersampled 3×, noise 2/255), so this measures the optimiser, the gain compensation and
 //! the adaptation, and fails when any regresses; the full sequences (shading, light drift,
-//! head motion, smile) are measured by `cargo bench -p fsp-track --bench tracking` and the
+//! head motion, smile) are measured by `cargo bench -p fsp-app --bench tracking` and the
 //! `synth_eval` example.
 mod common;
 

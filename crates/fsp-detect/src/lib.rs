@@ -13,6 +13,16 @@
 //!
 //! The same two steps as MediaPipe's FaceMesh with `refine_landmarks=False` on a frame where it
 //! detects (it re-uses the previous frame's landmarks for the region when tracking).
+//!
+//! ```
+//! use fsp_detect::FaceFinder;
+//!
+//! // The embedded networks find no face in a grey image.
+//! let finder = FaceFinder::new().unwrap();
+//! let grey = image::RgbImage::from_pixel(192, 192, image::Rgb([128, 128, 128]));
+//! assert!(finder.detect(&grey).unwrap().is_empty());
+//! assert!(finder.find(&grey, 0).unwrap().is_none());
+//! ```
 
 use std::io::Cursor;
 

@@ -2,6 +2,17 @@
 //! ([`video`]), the per-frame track files `fsp track` writes ([`track_file`]), subject files
 //! ([`subject_file`]), word alignments ([`align`]), batch manifests ([`manifest`]) and the one
 //! atomic-write helper every writer uses ([`atomic`]).
+//!
+//! ```
+//! use fsp_io::align::parse_grid_align;
+//!
+//! // A GRID alignment: start and end in 1/25000 s, then the word.
+//! let words = parse_grid_align("0 23750 sil\n23750 29500 bin\n29500 34000 blue\n").unwrap();
+//! assert_eq!(words.len(), 3);
+//! assert_eq!(words[1].label, "bin");
+//! assert!((words[1].start_s - 0.95).abs() < 1e-9);
+//! assert!(words[0].is_silence());
+//! ```
 
 pub mod align;
 pub mod atomic;

@@ -74,6 +74,12 @@ pub enum VideoError {
     },
     #[error("ffmpeg failed writing {path}: {detail}")]
     Encode { path: PathBuf, detail: String },
+    #[error("frame {frame} is past the end of {path} ({n} frames): choose an earlier frame")]
+    FramePastEnd {
+        frame: usize,
+        path: PathBuf,
+        n: usize,
+    },
 }
 
 type Result<T> = std::result::Result<T, VideoError>;
@@ -153,8 +159,24 @@ pub struct VideoSource {
 }
 
 impl VideoSource {
+    /// Decodes frame `index` (or takes it from [`VideoSource::remember`]).
+    pub fn read_frame(&self, index: usize) -> Result<Frame> {
+        if let Some(frame) = self.remembered(index) {
+            return Ok(frame);
+        }
+        let mut frames = self.frames(FrameRange::new(index, Some(index + 1)))?;
+        match frames.next() {
+            Some(frame) => frame,
+            None => Err(VideoError::FramePastEnd {
+                frame: index,
+                path: self.path().to_path_buf(),
+                n: self.info().estimated_frames().unwrap_or(0) as usize,
+            }),
+        }
+    }
+
     /// Keeps `frame` (one at a time), so that reading it again ([`VideoSource::remembered`],
-    /// `pipeline::read_frame`) needs no decoder: a face found on a frame and the adaptation on
+    /// `read_frame`) needs no decoder: a face found on a frame and the adaptation on
     /// that frame then share one decode.
     pub fn remember(&self, frame: &Frame) {
         *self.remembered.lock().unwrap_or_else(|e| e.into_inner()) = Some(frame.clone());

@@ -366,3 +366,22 @@ fn damage_concealed_inside_a_complete_clip_is_not_an_error() {
     assert_eq!(frames.len(), 75);
     assert_eq!(frames[74].index, 74);
 }
+
+/// A remembered frame is what `VideoSource::read_frame` returns for its index (no second decode), and only
+/// for its index; clones of the source share it.
+#[test]
+fn a_remembered_frame_is_read_back_without_decoding() {
+    let source = VideoSource::open(grid_clip("bbaf2n.mpg")).unwrap();
+    let decoded = source.read_frame(3).unwrap();
+    assert_eq!(decoded.index, 3);
+    // A frame that the decoder could not give, so that reading it back proves the shortcut.
+    let mut marked = decoded.clone();
+    marked.image.put_pixel(0, 0, Rgb([1, 2, 3]));
+    source.clone().remember(&marked);
+    let again = source.read_frame(3).unwrap();
+    assert_eq!(again.image.get_pixel(0, 0), &Rgb([1, 2, 3]));
+    let other = source.read_frame(4).unwrap();
+    assert_eq!(other.index, 4);
+    assert_ne!(other.image.get_pixel(0, 0), &Rgb([1, 2, 3]));
+    assert_eq!(source.remembered(4).map(|f| f.index), None);
+}

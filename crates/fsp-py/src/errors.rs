@@ -82,9 +82,7 @@ pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
 pub(crate) fn pipeline(e: PipelineError) -> PyErr {
     let msg = e.to_string();
     match e {
-        PipelineError::Video(_) | PipelineError::FramePastEnd { .. } | PipelineError::NoFrames => {
-            VideoError::new_err(msg)
-        }
+        PipelineError::Video(_) | PipelineError::NoFrames => VideoError::new_err(msg),
         PipelineError::NoFace(_) | PipelineError::Face(FaceError::NotFound { .. }) => {
             NoFaceError::new_err(msg)
         }

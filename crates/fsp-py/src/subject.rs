@@ -6,7 +6,6 @@ use std::sync::Arc;
 use fsp_app::job::{adapt_on_first_face, Provenance};
 use fsp_app::pipeline::{
     adapt_on_frame, adapt_points, camera_for, check_landmark_size, fit_points, landmarks_at,
-    read_frame,
 };
 use fsp_core::camera::Pose;
 use fsp_core::landmarks::{Landmarks, Scheme};
@@ -406,8 +405,8 @@ pub fn adapt(
                 return Ok(PySubject::adapted(file, model));
             }
             let f = py
-                .detach(|| read_frame(&source, frame))
-                .map_err(errors::pipeline)?;
+                .detach(|| source.read_frame(frame))
+                .map_err(errors::video)?;
             (f.image, path.display().to_string())
         }
         None => (image_arg(image, "image")?, FROM_ARRAY.to_string()),

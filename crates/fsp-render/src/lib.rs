@@ -13,6 +13,24 @@
 //!   for tests and benchmarks, and their CPU clock ([`synthetic::process_cpu_ms`]).
 //!
 //! The crate takes screen-space geometry only; see [`types`] for the conventions.
+//!
+//! ```
+//! use fsp_render::cpu::{render, CpuRenderOptions, Shading};
+//! use fsp_render::synthetic::{smooth_texture, Camera, SyntheticFace};
+//! use fsp_render::TextureLayer;
+//!
+//! // A textured cap 90 px wide, rendered on the CPU, covers thousands of the 160² pixels.
+//! let face = SyntheticFace::new(24, 48);
+//! let cam = Camera::centred(800.0, 160, 160);
+//! let pose = SyntheticFace::pose_at_depth(SyntheticFace::depth_for_width(&cam, 90.0));
+//! let texture = smooth_texture(128, 128, 3);
+//! let layers = [TextureLayer { image: &texture, uvs: &face.uvs }];
+//! let shading = Shading::Textured { layers: &layers, weights: &[1.0] };
+//! let out = render(&face.project(&cam, &pose), &face.triangles, &shading,
+//!     &CpuRenderOptions::new(160, 160)).unwrap();
+//! let covered = out.covered_count() as f64;
+//! assert!(covered > 4000.0 && covered < 0.6 * 160.0 * 160.0, "{covered}");
+//! ```
 
 pub mod context;
 pub mod cpu;

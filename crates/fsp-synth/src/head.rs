@@ -168,7 +168,7 @@ pub fn builtin_atlas() -> &'static RgbaImage {
 }
 
 /// Writes the built-in head asset (identity 0, the astronaut photo) from the ICT-FaceKit folder:
-/// `FSP_REGEN_SYNTH_HEAD=1 cargo test -p fsp-track --test synth_head -- --ignored regenerate`.
+/// `FSP_REGEN_SYNTH_HEAD=1 cargo test -p fsp-synth --test synth_head -- --ignored regenerate`.
 pub fn write_builtin_head(
     ict_dir: &std::path::Path,
     out: &std::path::Path,

@@ -14,6 +14,21 @@
 //! Truth: FSP = a_rest + pinv(Φ₄)(X_frame − X_rest) over the tracking model's vertices (through
 //! `source_index`), X_rest = neutral + identity + mouthPress 0.15, kept within ±[`FSP_LIMIT`] σ;
 //! pose = the pose used to render (model frame → camera frame, as the tracker's `Pose`).
+//!
+//! ```
+//! use fsp_synth::{synthesize, SynthOptions};
+//!
+//! // Two small frames of a talking head, with the truth they were rendered from.
+//! let opts = SynthOptions { frames: 2, width: 160, height: 128, ..SynthOptions::default() };
+//! let mut frames = Vec::new();
+//! let seq = synthesize(&opts, |f| {
+//!     frames.push(f);
+//!     Ok(())
+//! })
+//! .unwrap();
+//! assert_eq!(seq.truth.len(), 2);
+//! assert_eq!(frames[0].image.dimensions(), (160, 128));
+//! ```
 
 mod eval;
 mod head;
