@@ -8,6 +8,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use fsp_core::SpeechModel;
+use fsp_io::csv_text::write_rows;
 use fsp_io::manifest::{parse_manifest, ManifestError};
 use fsp_io::{write_atomic, OutputError};
 
@@ -58,14 +59,6 @@ pub const SUMMARY_COLUMNS: [&str; 8] = [
     "seconds",
     "error",
 ];
-
-fn csv_quote(s: &str) -> String {
-    if s.contains([',', '"', '\n', '\r']) {
-        format!("\"{}\"", s.replace('"', "\"\"").replace(['\n', '\r'], " "))
-    } else {
-        s.to_string()
-    }
-}
 
 /// Reads a manifest: a CSV file or a folder of videos.
 pub fn read_manifest(path: &Path) -> Result<Vec<Item>, BatchError> {
@@ -247,39 +240,49 @@ pub fn earlier_row(item: &Item, csv: &Path) -> Row {
 
 /// Writes summary.csv ([`SUMMARY_COLUMNS`]) atomically: one line per row present.
 pub fn write_summary(path: &Path, rows: &[Option<Row>]) -> Result<(), OutputError> {
-    let mut s = SUMMARY_COLUMNS.join(",");
-    s.push('\n');
-    for r in rows.iter().flatten() {
-        let opt = |v: Option<String>| v.unwrap_or_default();
-        s.push_str(
-            &[
-                csv_quote(&r.video.display().to_string()),
-                csv_quote(&format!("{}.csv", r.name)),
-                r.status.to_string(),
-                opt(r.frames.map(|v| v.to_string())),
-                opt(r.converged.map(|v| format!("{v:.4}"))),
-                opt(r.lost.map(|v| v.to_string())),
-                opt(r.seconds.map(|v| format!("{v:.2}"))),
-                csv_quote(&r.error),
-            ]
-            .join(","),
-        );
-        s.push('\n');
-    }
-    write_atomic(path, s.as_bytes())
+    let opt = |v: Option<String>| v.unwrap_or_default();
+    let lines = rows.iter().flatten().map(|r| {
+        [
+            r.video.display().to_string(),
+            format!("{}.csv", r.name),
+            r.status.to_string(),
+            opt(r.frames.map(|v| v.to_string())),
+            opt(r.converged.map(|v| format!("{v:.4}"))),
+            opt(r.lost.map(|v| v.to_string())),
+            opt(r.seconds.map(|v| format!("{v:.2}"))),
+            // One line per video: a message's line breaks become spaces.
+            r.error.replace(['\n', '\r'], " "),
+        ]
+    });
+    write_atomic(path, write_rows(&SUMMARY_COLUMNS, lines).as_bytes())
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use fsp_io::manifest::csv_fields;
     use std::path::PathBuf;
 
     #[test]
-    fn csv_fields_handle_quotes() {
-        assert_eq!(csv_fields("a, \"b,c\" ,d"), ["a", "b,c", "d"]);
-        assert_eq!(csv_fields("\"say \"\"hi\"\"\""), ["say \"hi\""]);
-        assert_eq!(csv_quote("x,y"), "\"x,y\"");
+    fn summary_quotes_what_needs_it_and_keeps_one_line_per_video() {
+        let d = tempfile::tempdir().unwrap();
+        let row = Row {
+            video: PathBuf::from("a,b.mp4"),
+            name: "ab".into(),
+            status: "failed",
+            frames: None,
+            converged: None,
+            lost: None,
+            seconds: Some(1.0),
+            error: "bad \"x\"\nsecond line".into(),
+        };
+        let p = d.path().join("summary.csv");
+        write_summary(&p, &[Some(row), None]).unwrap();
+        let text = std::fs::read_to_string(&p).unwrap();
+        assert_eq!(
+            text.lines().nth(1).unwrap(),
+            "\"a,b.mp4\",ab.csv,failed,,,,1.00,\"bad \"\"x\"\" second line\""
+        );
+        assert_eq!(text.lines().count(), 2);
     }
 
     #[test]

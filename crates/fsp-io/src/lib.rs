@@ -16,6 +16,7 @@
 
 pub mod align;
 pub mod atomic;
+pub mod csv_text;
 pub mod manifest;
 pub mod subject_file;
 pub mod track_file;

@@ -24,56 +24,33 @@ pub enum ManifestError {
     NoVideo(usize),
     #[error("lists no video")]
     NoRows,
-}
-
-/// Splits one CSV line into fields (double quotes, with "" inside, as CSV writes them), each
-/// trimmed.
-pub fn csv_fields(line: &str) -> Vec<String> {
-    let mut out = Vec::new();
-    let mut cur = String::new();
-    let mut quoted = false;
-    let mut chars = line.chars().peekable();
-    while let Some(c) = chars.next() {
-        match (c, quoted) {
-            ('"', true) if chars.peek() == Some(&'"') => {
-                cur.push('"');
-                chars.next();
-            }
-            ('"', _) => quoted = !quoted,
-            (',', false) => out.push(std::mem::take(&mut cur)),
-            _ => cur.push(c),
-        }
-    }
-    out.push(cur);
-    out.into_iter().map(|f| f.trim().to_string()).collect()
+    #[error("line {0}: {1}")]
+    Csv(usize, String),
 }
 
 /// Parses a batch manifest: a CSV with a header naming a `video` column (any case, optional
 /// byte-order mark) and optional `landmarks` and `subject` columns; blank lines are skipped and
 /// empty cells are absent.
 pub fn parse_manifest(text: &str) -> Result<Vec<ManifestRow>, ManifestError> {
-    let mut lines = text
-        .lines()
-        .enumerate()
-        .filter(|(_, l)| !l.trim().is_empty());
-    let Some((_, header)) = lines.next() else {
+    let rows = crate::csv_text::read_rows(text.trim_start_matches('\u{feff}'))
+        .map_err(|(line, message)| ManifestError::Csv(line, message))?;
+    let mut rows = rows.into_iter();
+    let Some((_, cols)) = rows.next() else {
         return Err(ManifestError::Empty);
     };
-    let cols = csv_fields(header.trim_start_matches('\u{feff}'));
     let col = |n: &str| cols.iter().position(|c| c.eq_ignore_ascii_case(n));
     let Some(vc) = col("video") else {
-        return Err(ManifestError::NoVideoColumn(header.trim().to_string()));
+        return Err(ManifestError::NoVideoColumn(cols.join(",")));
     };
     let (lc, sc) = (col("landmarks"), col("subject"));
     let mut out = Vec::new();
-    for (i, line) in lines {
-        let f = csv_fields(line);
+    for (line, f) in rows {
         let get = |c: Option<usize>| c.and_then(|c| f.get(c)).filter(|s| !s.is_empty()).cloned();
         let Some(video) = get(Some(vc)) else {
-            return Err(ManifestError::NoVideo(i + 1));
+            return Err(ManifestError::NoVideo(line));
         };
         out.push(ManifestRow {
-            line: i + 1,
+            line,
             video,
             landmarks: get(lc),
             subject: get(sc),

@@ -241,9 +241,7 @@ fn cell(v: f64) -> String {
 
 /// The CSV text of `records` (header + one line per record).
 pub fn to_csv_string(records: &[FrameRecord]) -> String {
-    let mut out = CSV_COLUMNS.join(",");
-    out.push('\n');
-    for r in records {
+    let rows = records.iter().map(|r| {
         let f = r.floats();
         let mut row: Vec<String> = Vec::with_capacity(CSV_COLUMNS.len());
         row.push(r.frame.to_string());
@@ -252,10 +250,9 @@ pub fn to_csv_string(records: &[FrameRecord]) -> String {
         row.push(r.pixels.to_string());
         row.push(if r.converged { "1" } else { "0" }.to_string());
         row.extend(f[12..].iter().map(|&v| cell(v)));
-        out.push_str(&row.join(","));
-        out.push('\n');
-    }
-    out
+        row
+    });
+    crate::csv_text::write_rows(&CSV_COLUMNS, rows)
 }
 
 /// Writes `records` as CSV, atomically.
@@ -279,18 +276,14 @@ pub fn read_csv(path: impl AsRef<Path>) -> Result<Vec<FrameRecord>, OutputError>
 
 /// Parses CSV text; errors are `(1-based line, message)`.
 pub fn parse_csv(text: &str) -> Result<Vec<FrameRecord>, (usize, String)> {
-    let mut lines = text.lines().enumerate();
-    let header = lines.next().map(|(_, l)| l.trim()).unwrap_or("");
-    if header != CSV_COLUMNS.join(",") {
-        return Err((1, format!("unexpected header {header:?}")));
+    let rows = crate::csv_text::read_rows(text)?;
+    let mut rows = rows.into_iter();
+    let header = rows.next().map(|(_, h)| h).unwrap_or_default();
+    if header != CSV_COLUMNS {
+        return Err((1, format!("unexpected header {:?}", header.join(","))));
     }
     let mut records = Vec::new();
-    for (i, line) in lines {
-        let line_no = i + 1;
-        if line.trim().is_empty() {
-            continue;
-        }
-        let cells: Vec<&str> = line.split(',').map(str::trim).collect();
+    for (line_no, cells) in rows {
         if cells.len() != CSV_COLUMNS.len() {
             let msg = format!("{} cells, expected {}", cells.len(), CSV_COLUMNS.len());
             return Err((line_no, msg));
@@ -302,12 +295,12 @@ pub fn parse_csv(text: &str) -> Result<Vec<FrameRecord>, (usize, String)> {
             )
         };
         let float = |col: usize| -> Result<f64, (usize, String)> {
-            match cells[col] {
+            match cells[col].as_str() {
                 "" => Ok(f64::NAN),
                 s => s.parse().map_err(|_| bad(col)),
             }
         };
-        let converged = match cells[15] {
+        let converged = match cells[15].as_str() {
             "1" => true,
             "0" => false,
             _ => return Err(bad(15)),

@@ -212,44 +212,40 @@ pub const TRUTH_COLUMNS: &[&str] = CSV_COLUMNS.split_at(12).0;
 
 /// The CSV text of truth records (header [`TRUTH_COLUMNS`]).
 pub fn truth_csv(truth: &[SynthTruth]) -> String {
-    let mut s = TRUTH_COLUMNS.join(",");
-    s.push('\n');
-    for t in truth {
+    let rows = truth.iter().map(|t| {
         let r = t.rotation_deg();
         let p = t.pose.translation;
         let v = [
             t.time_s, t.fsp[0], t.fsp[1], t.fsp[2], t.fsp[3], r[0], r[1], r[2], p[0], p[1], p[2],
         ];
-        s.push_str(&t.frame.to_string());
-        for x in v {
-            s.push_str(&format!(",{x}"));
-        }
-        s.push('\n');
-    }
-    s
+        std::iter::once(t.frame.to_string()).chain(v.map(|x| format!("{x}")))
+    });
+    fsp_io::csv_text::write_rows(TRUTH_COLUMNS, rows)
 }
 
 /// Parses [`truth_csv`]'s text.
 pub fn parse_truth_csv(text: &str) -> Result<Vec<SynthTruth>, SynthError> {
-    let mut lines = text.lines();
-    let header = lines.next().unwrap_or_default();
-    if header.split(',').collect::<Vec<_>>().as_slice() != TRUTH_COLUMNS {
+    let rows = fsp_io::csv_text::read_rows(text)
+        .map_err(|(line, e)| SynthError::Options(format!("truth CSV line {line}: {e}")))?;
+    let mut rows = rows.into_iter();
+    let header = rows.next().map(|(_, h)| h).unwrap_or_default();
+    if header != TRUTH_COLUMNS {
         return Err(SynthError::Options(format!(
-            "truth CSV header is {header:?}, expected {}",
+            "truth CSV header is {:?}, expected {}",
+            header.join(","),
             TRUTH_COLUMNS.join(",")
         )));
     }
     let mut out = Vec::new();
-    for (i, line) in lines.enumerate().filter(|(_, l)| !l.trim().is_empty()) {
-        let v: Vec<f64> = line
-            .split(',')
-            .map(|c| c.trim().parse::<f64>())
+    for (line, cells) in rows {
+        let v: Vec<f64> = cells
+            .iter()
+            .map(|c| c.parse::<f64>())
             .collect::<Result<_, _>>()
-            .map_err(|e| SynthError::Options(format!("truth CSV line {}: {e}", i + 2)))?;
+            .map_err(|e| SynthError::Options(format!("truth CSV line {line}: {e}")))?;
         if v.len() != TRUTH_COLUMNS.len() {
             return Err(SynthError::Options(format!(
-                "truth CSV line {} has {} cells",
-                i + 2,
+                "truth CSV line {line} has {} cells",
                 v.len()
             )));
         }
