@@ -17,11 +17,14 @@
 //! σ units. Variances are sums of squared displacements over the tracking mesh's vertices.
 //! A shape is coded by the same sequence (a_k = ⟨w_k, R_k⟩ / σ_k, R_{k+1} = R_k − σ_k a_k φ_k),
 //! which reproduces the closure feature exactly and so keeps closed lips closed.
-use serde::{Deserialize, Serialize};
-
 use crate::corpus::{Corpus, Viseme, VISEMES_TOML};
 use crate::ict::{regions, IctData};
 use crate::lipgap::LipGeometry;
+use crate::model::{BuildReport, VisemeReport};
+
+/// The vertex kinds belong to the model ([`crate::model::VertexKind`]); re-exported here for the
+/// crates that import them from the builder.
+pub use crate::model::VertexKind;
 
 /// The names of the modes, in order.
 pub const MODE_NAMES: [&str; 6] = [
@@ -39,47 +42,6 @@ const FRONT_TEETH_DEPTH_MM: f64 = 20.0;
 const INCISOR_DEPTH_MM: f64 = 4.0;
 /// Lip-gap profiles: offsets from the midline (mm), the central third of the mouth.
 pub const PROFILE_OFFSETS_MM: [f64; 5] = [-8.0, -4.0, 0.0, 4.0, 8.0];
-
-/// Kind of each tracking-mesh vertex (how the renderer may treat it).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
-pub enum VertexKind {
-    #[default]
-    Skin,
-    MouthInterior,
-    Teeth,
-}
-
-/// How one viseme is reconstructed by the model.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
-pub struct VisemeReport {
-    pub name: String,
-    /// Code with all modes (σ units).
-    pub code: Vec<f64>,
-    /// Largest vertex error with 4 and with all modes (mm).
-    pub max_error_4_mm: f64,
-    pub max_error_all_mm: f64,
-    /// Signed midline lip gap of the corpus shape and of its reconstructions (mm).
-    pub gap_mm: f64,
-    pub gap_4_mm: f64,
-    pub gap_all_mm: f64,
-    /// Smallest gap over all profiles of the reconstruction with all modes (mm).
-    pub min_gap_all_mm: f64,
-}
-
-/// What the builder measured; stored in the model file for `fsp model info`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
-pub struct BuildReport {
-    pub corpus_size: usize,
-    pub cumulative_variance_4: f64,
-    pub cumulative_variance_all: f64,
-    /// |r| between the jaw score and the jawOpen weight over the corpus.
-    pub jaw_weight_correlation: f64,
-    pub visemes: Vec<VisemeReport>,
-    /// Signed midline gap of X(a_rest) (mm).
-    pub rest_gap_mm: f64,
-    /// Number of ICT vertices the tracking mesh was cut from.
-    pub source_vertices: usize,
-}
 
 /// Errors of the builder.
 #[derive(Debug, thiserror::Error)]

@@ -17,12 +17,13 @@
 //! ```
 //! The model id is the first 16 hex digits of the payload's SHA-256. All numbers are written in
 //! a fixed order, so building twice gives the same bytes.
+use std::sync::OnceLock;
+
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
-use crate::builder::{BuildReport, VertexKind};
 use crate::lipgap::LipGeometry;
-use crate::model::{Mode, SpeechModel, SurfacePoint};
+use crate::model::{BuildReport, Mode, SpeechModel, SurfacePoint, VertexKind, DEFAULT_MODEL_BYTES};
 
 /// Magic bytes at the start of a model file.
 pub const MAGIC: &[u8; 8] = b"FSPMODEL";
@@ -99,6 +100,35 @@ pub fn to_bytes(m: &SpeechModel) -> Vec<u8> {
     out.extend_from_slice(&p);
     out.extend_from_slice(&Sha256::digest(&p));
     out
+}
+
+impl Default for SpeechModel {
+    fn default() -> Self {
+        Self::builtin().clone()
+    }
+}
+
+/// The model's file side: the built-in model (parsed from the embedded file), loading and saving.
+impl SpeechModel {
+    /// The built-in reference model (embedded in the library; parsed once).
+    pub fn builtin() -> &'static SpeechModel {
+        static M: OnceLock<SpeechModel> = OnceLock::new();
+        M.get_or_init(|| {
+            read(DEFAULT_MODEL_BYTES).expect("the embedded default model is valid (tested)")
+        })
+    }
+
+    /// Reads a model file.
+    pub fn load(path: &std::path::Path) -> Result<Self, FormatError> {
+        let bytes =
+            std::fs::read(path).map_err(|e| FormatError::Io(path.display().to_string(), e))?;
+        read(&bytes)
+    }
+
+    /// Writes the model file (atomically: a temporary file renamed into place).
+    pub fn save(&self, path: &std::path::Path) -> Result<(), FormatError> {
+        write_file(self, path)
+    }
 }
 
 /// The content id of a payload.

@@ -15,9 +15,9 @@
 //! MediaPipe's 10 iris points (468–477) have no counterpart on the tracking mesh.
 use std::path::Path;
 
-use crate::builder::VertexKind;
 use crate::landmarks::{MEDIAPIPE468_INDEX, MULTIPIE68_INDEX};
 use crate::model::SurfacePoint;
+use crate::model::VertexKind;
 use crate::rbf::{similarity, Rbf};
 
 /// Errors reading the canonical face model.

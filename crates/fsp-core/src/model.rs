@@ -3,10 +3,6 @@
 //! Units: millimetres. Model frame: x towards the image right when the head faces the camera,
 //! y down, z away from the camera (into the head), i.e. the OpenCV camera frame of a head seen
 //! frontally with an identity rotation. Parameters `a` are in σ units of each mode.
-use std::sync::OnceLock;
-
-use crate::builder::{BuildReport, VertexKind};
-use crate::format::{self, FormatError};
 use crate::lipgap::{LipGeometry, Measures};
 
 /// A point on the mesh surface: a triangle and barycentric coordinates (summing to 1).
@@ -29,8 +25,50 @@ pub struct Mode {
     pub variance_explained: f32,
 }
 
+/// Kind of each tracking-mesh vertex (how the renderer may treat it).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize, Default)]
+pub enum VertexKind {
+    #[default]
+    Skin,
+    MouthInterior,
+    Teeth,
+}
+
+/// How one viseme is reconstructed by the model.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize, Default)]
+pub struct VisemeReport {
+    pub name: String,
+    /// Code with all modes (σ units).
+    pub code: Vec<f64>,
+    /// Largest vertex error with 4 and with all modes (mm).
+    pub max_error_4_mm: f64,
+    pub max_error_all_mm: f64,
+    /// Signed midline lip gap of the corpus shape and of its reconstructions (mm).
+    pub gap_mm: f64,
+    pub gap_4_mm: f64,
+    pub gap_all_mm: f64,
+    /// Smallest gap over all profiles of the reconstruction with all modes (mm).
+    pub min_gap_all_mm: f64,
+}
+
+/// What the builder measured; stored in the model file for `fsp model info`.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize, Default)]
+pub struct BuildReport {
+    pub corpus_size: usize,
+    pub cumulative_variance_4: f64,
+    pub cumulative_variance_all: f64,
+    /// |r| between the jaw score and the jawOpen weight over the corpus.
+    pub jaw_weight_correlation: f64,
+    pub visemes: Vec<VisemeReport>,
+    /// Signed midline gap of X(a_rest) (mm).
+    pub rest_gap_mm: f64,
+    /// Number of ICT vertices the tracking mesh was cut from.
+    pub source_vertices: usize,
+}
+
 /// The speech model. `basis[k][v]` is the displacement (mm) of vertex `v` for one σ of mode `k`.
-/// `SpeechModel::default()` is the built-in reference model (embedded, no file needed).
+/// `SpeechModel::default()` is the built-in reference model (embedded, no file needed); reading,
+/// writing and the built-in model are in [`crate::format`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct SpeechModel {
     /// Content id: hex SHA-256 prefix of the model file's payload.
@@ -59,33 +97,7 @@ pub struct SpeechModel {
 /// The default model, built by `fsp model build` from ICT-FaceKit Light and committed.
 pub const DEFAULT_MODEL_BYTES: &[u8] = include_bytes!("../../../assets/fsp-model.bin");
 
-impl Default for SpeechModel {
-    fn default() -> Self {
-        Self::builtin().clone()
-    }
-}
-
 impl SpeechModel {
-    /// The built-in reference model (embedded in the library; parsed once).
-    pub fn builtin() -> &'static SpeechModel {
-        static M: OnceLock<SpeechModel> = OnceLock::new();
-        M.get_or_init(|| {
-            format::read(DEFAULT_MODEL_BYTES).expect("the embedded default model is valid (tested)")
-        })
-    }
-
-    /// Reads a model file.
-    pub fn load(path: &std::path::Path) -> Result<Self, FormatError> {
-        let bytes =
-            std::fs::read(path).map_err(|e| FormatError::Io(path.display().to_string(), e))?;
-        format::read(&bytes)
-    }
-
-    /// Writes the model file (atomically: a temporary file renamed into place).
-    pub fn save(&self, path: &std::path::Path) -> Result<(), FormatError> {
-        format::write_file(self, path)
-    }
-
     pub fn n_vertices(&self) -> usize {
         self.mean.len()
     }

@@ -107,7 +107,7 @@ fn no_skin_triangle_crosses_the_mouth_opening() {
         .iter()
         .map(|t| (t, t.map(|v| m.kinds[v as usize])))
     {
-        if k.iter().any(|k| *k != fsp_core::builder::VertexKind::Skin) {
+        if k.iter().any(|k| *k != fsp_core::model::VertexKind::Skin) {
             continue;
         }
         for i in 0..3 {
