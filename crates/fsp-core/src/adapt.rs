@@ -263,31 +263,7 @@ fn adapt_with_map(
     let r = rot(&p);
     let s = p[6].exp();
     let t = nalgebra::Vector3::new(p[3], p[4], p[5]);
-    // Displacements at the landmark points, in the scaled model frame.
-    let mut ctrl = Vec::new();
-    let mut disp = Vec::new();
-    for (x, q) in pts.iter().zip(&obs) {
-        let xs = s * nalgebra::Vector3::from(*x);
-        let y = r * xs + t;
-        let target = nalgebra::Vector3::new(
-            (q[0] - camera.cx) * y[2] / camera.fx,
-            (q[1] - camera.cy) * y[2] / camera.fy,
-            y[2],
-        );
-        let d = r.transpose() * (target - y);
-        // Merge points closer than 0.5 mm (several landmarks on one spot).
-        if let Some(k) = ctrl.iter().position(|c: &[f64; 3]| {
-            (c[0] - xs[0]).powi(2) + (c[1] - xs[1]).powi(2) + (c[2] - xs[2]).powi(2) < 0.25
-        }) {
-            let dk: &mut [f64; 3] = &mut disp[k];
-            for c in 0..3 {
-                dk[c] = 0.5 * (dk[c] + d[c]);
-            }
-            continue;
-        }
-        ctrl.push([xs[0], xs[1], xs[2]]);
-        disp.push([d[0], d[1], d[2]]);
-    }
+    let (ctrl, disp) = landmark_displacements(&pts, &obs, camera, &r, s, &t);
     let rbf = Rbf::fit(&ctrl, &disp, RBF_SMOOTHING)?;
     let new_rest: Vec<[f64; 3]> = rest
         .iter()
@@ -340,4 +316,42 @@ fn adapt_with_map(
         rms_px: (se / used.len() as f64).sqrt(),
         scheme: scheme.into(),
     })
+}
+
+/// The displacements that carry the scaled model's landmark points `pts` (at scale `s`, pose
+/// `r`, `t`) onto the camera rays through the observations `obs`, in the scaled model frame:
+/// the RBF's control points and values.
+fn landmark_displacements(
+    pts: &[[f64; 3]],
+    obs: &[[f64; 2]],
+    camera: &Camera,
+    r: &nalgebra::Matrix3<f64>,
+    s: f64,
+    t: &nalgebra::Vector3<f64>,
+) -> (Vec<[f64; 3]>, Vec<[f64; 3]>) {
+    let mut ctrl = Vec::new();
+    let mut disp = Vec::new();
+    for (x, q) in pts.iter().zip(obs) {
+        let xs = s * nalgebra::Vector3::from(*x);
+        let y = r * xs + t;
+        let target = nalgebra::Vector3::new(
+            (q[0] - camera.cx) * y[2] / camera.fx,
+            (q[1] - camera.cy) * y[2] / camera.fy,
+            y[2],
+        );
+        let d = r.transpose() * (target - y);
+        // Merge points closer than 0.5 mm (several landmarks on one spot).
+        if let Some(k) = ctrl.iter().position(|c: &[f64; 3]| {
+            (c[0] - xs[0]).powi(2) + (c[1] - xs[1]).powi(2) + (c[2] - xs[2]).powi(2) < 0.25
+        }) {
+            let dk: &mut [f64; 3] = &mut disp[k];
+            for c in 0..3 {
+                dk[c] = 0.5 * (dk[c] + d[c]);
+            }
+            continue;
+        }
+        ctrl.push([xs[0], xs[1], xs[2]]);
+        disp.push([d[0], d[1], d[2]]);
+    }
+    (ctrl, disp)
 }
