@@ -14,9 +14,15 @@
 //! assert_eq!(e.for_cli(), "--levels must be 1..=6, got 9");
 //! ```
 
+pub mod frames;
 pub mod illumination;
 pub mod landmark_fit;
 pub mod lm;
 pub mod multitex;
+pub mod options;
 pub mod photometric;
+pub mod texture;
 pub mod tracker;
+
+/// FSPs tracked (the first four modes).
+pub const N_FSP: usize = 4;

@@ -36,7 +36,11 @@ use fsp_core::adapt::Subject;
 use fsp_core::SpeechModel;
 use image::RgbImage;
 
-use crate::photometric::{Reference, ReferenceInfo, N_FSP};
+use fsp_core::camera::{Camera, Pose};
+use image::RgbaImage;
+
+use crate::texture::pad_texture;
+use crate::N_FSP;
 use fsp_io::FrameRecord;
 
 /// The reference visemes: label and the corpus entry whose configuration it stands for
@@ -429,5 +433,103 @@ mod tests {
         // Far from every reference the weights still sum to 1 (no underflow to 0/0).
         let w = blend_weights(&g, &[300.0, -300.0, 300.0, 300.0], refs.iter().copied());
         assert!((w.iter().sum::<f32>() - 1.0).abs() < 1e-5, "{w:?}");
+    }
+}
+
+/// One reference texture of multi-texture tracking: a frame of the video
+/// with its own alignment of the subject mesh.
+#[derive(Debug, Clone)]
+pub struct Reference {
+    /// The viseme it stands for (`rest`, `a`, `i`, `u`, `p`, `f`).
+    pub label: String,
+    /// The frame's index in the video.
+    pub frame: usize,
+    /// The frame's FSP (σ): X_k = X(fsp).
+    pub fsp: [f64; N_FSP],
+    /// The pose its uvs were projected with; None when they were given ([`Reference::with_uv`]).
+    pub pose: Option<Pose>,
+    /// λ_k (1/mm²).
+    pub lambda: f64,
+    /// The frame padded as [`pad_texture`] does.
+    pub texture: RgbaImage,
+    /// The mesh at `fsp`, posed as in the frame, projected: per-vertex uvs into `texture`.
+    pub uvs: Vec<[f32; 2]>,
+}
+
+impl Reference {
+    /// The reference of `image` (a frame seen by `camera`) where the subject's mesh has
+    /// `pose` and `fsp`.
+    pub fn from_frame(
+        model: &SpeechModel,
+        subject: &Subject,
+        camera: &Camera,
+        image: &RgbaImage,
+        pose: &Pose,
+        fsp: [f64; N_FSP],
+        label: &str,
+        frame: usize,
+        lambda: f64,
+    ) -> Reference {
+        let uv: Vec<[f32; 2]> = model
+            .shape_with_mean_f64(&subject.mean, &fsp)
+            .into_iter()
+            .map(|x| {
+                let q = pose.project(camera, x);
+                [
+                    (q[0] / f64::from(camera.width)) as f32,
+                    (q[1] / f64::from(camera.height)) as f32,
+                ]
+            })
+            .collect();
+        Reference {
+            pose: Some(*pose),
+            ..Reference::with_uv(model, image, &uv, fsp, label, frame, lambda)
+        }
+    }
+
+    /// The reference of `image` whose (unpadded) per-vertex uvs are `uv`: e.g. the adaptation
+    /// frame with the subject's own uvs, at `a_rest`.
+    pub fn with_uv(
+        model: &SpeechModel,
+        image: &RgbaImage,
+        uv: &[[f32; 2]],
+        fsp: [f64; N_FSP],
+        label: &str,
+        frame: usize,
+        lambda: f64,
+    ) -> Reference {
+        let (texture, uvs) = pad_texture(image, uv, &model.kinds);
+        Reference {
+            label: label.to_string(),
+            frame,
+            fsp,
+            pose: None,
+            lambda,
+            texture,
+            uvs,
+        }
+    }
+}
+
+/// What a track records of a reference (`meta.options.references` of its JSON), enough to
+/// make it again from the video ([`rebuild_references`]).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ReferenceInfo {
+    pub viseme: String,
+    pub frame: usize,
+    pub fsp: [f64; N_FSP],
+    /// None: the subject's own texture and uvs (the adaptation frame).
+    pub pose: Option<Pose>,
+}
+
+impl Reference {
+    /// What a track records of it.
+    pub fn info(&self) -> ReferenceInfo {
+        ReferenceInfo {
+            viseme: self.label.clone(),
+            frame: self.frame,
+            fsp: self.fsp,
+            pose: self.pose,
+        }
     }
 }

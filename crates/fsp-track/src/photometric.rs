@@ -20,7 +20,6 @@
 //! points the uvs of the mouth-interior and teeth vertices at them.
 
 use fsp_core::adapt::Subject;
-use fsp_core::builder::VertexKind;
 use fsp_core::camera::{projection_jacobians, Camera, Pose, N_PARAMS};
 use fsp_core::lipgap::LipGeometry;
 use fsp_core::SpeechModel;
@@ -29,18 +28,15 @@ use fsp_render::{
     GpuContext, GpuRenderer, Normal as RNormal, RenderError, RenderOutput, RobustParams,
     TextureLayer, VertexJacobian,
 };
-use image::{Rgba, RgbaImage};
+use image::RgbaImage;
 use nalgebra::{DMatrix, DVector};
 use rayon::prelude::*;
 
 use crate::lm::{Normal, Problem};
 
-/// FSPs tracked (the first four modes).
-pub const N_FSP: usize = 4;
-/// Colour of the mouth-interior patch of the texture.
-pub const MOUTH_INTERIOR_RGB: [u8; 3] = [40, 20, 20];
-/// Colour of the teeth patch of the texture.
-pub const TEETH_RGB: [u8; 3] = [200, 195, 185];
+pub use crate::multitex::{Reference, ReferenceInfo};
+pub use crate::texture::{pad_texture, MOUTH_INTERIOR_RGB, TEETH_RGB};
+pub use crate::N_FSP;
 /// Finite-difference steps (the paper perturbs "by a small δ" and gives no value): 6e-5 rad,
 /// 0.015 mm, 0.0015 σ, a few thousandths of a pixel at GRID's size. Steps 33× larger (0.002
 /// rad, 0.5 mm, 0.05 σ, ~0.1–0.3 px), used before, gave much worse synthetic tracking in this
@@ -84,104 +80,6 @@ pub fn params_of(pose: &Pose, fsp: &[f64; N_FSP]) -> [f64; N_PARAMS] {
     p[3..6].copy_from_slice(&pose.translation);
     p[6..].copy_from_slice(fsp);
     p
-}
-
-/// One reference texture of multi-texture tracking ([`crate::multitex`]): a frame of the video
-/// with its own alignment of the subject mesh.
-#[derive(Debug, Clone)]
-pub struct Reference {
-    /// The viseme it stands for (`rest`, `a`, `i`, `u`, `p`, `f`).
-    pub label: String,
-    /// The frame's index in the video.
-    pub frame: usize,
-    /// The frame's FSP (σ): X_k = X(fsp).
-    pub fsp: [f64; N_FSP],
-    /// The pose its uvs were projected with; None when they were given ([`Reference::with_uv`]).
-    pub pose: Option<Pose>,
-    /// λ_k (1/mm²).
-    pub lambda: f64,
-    /// The frame padded as [`pad_texture`] does.
-    pub texture: RgbaImage,
-    /// The mesh at `fsp`, posed as in the frame, projected: per-vertex uvs into `texture`.
-    pub uvs: Vec<[f32; 2]>,
-}
-
-impl Reference {
-    /// The reference of `image` (a frame seen by `camera`) where the subject's mesh has
-    /// `pose` and `fsp`.
-    pub fn from_frame(
-        model: &SpeechModel,
-        subject: &Subject,
-        camera: &Camera,
-        image: &RgbaImage,
-        pose: &Pose,
-        fsp: [f64; N_FSP],
-        label: &str,
-        frame: usize,
-        lambda: f64,
-    ) -> Reference {
-        let uv: Vec<[f32; 2]> = model
-            .shape_with_mean_f64(&subject.mean, &fsp)
-            .into_iter()
-            .map(|x| {
-                let q = pose.project(camera, x);
-                [
-                    (q[0] / f64::from(camera.width)) as f32,
-                    (q[1] / f64::from(camera.height)) as f32,
-                ]
-            })
-            .collect();
-        Reference {
-            pose: Some(*pose),
-            ..Reference::with_uv(model, image, &uv, fsp, label, frame, lambda)
-        }
-    }
-
-    /// The reference of `image` whose (unpadded) per-vertex uvs are `uv`: e.g. the adaptation
-    /// frame with the subject's own uvs, at `a_rest`.
-    pub fn with_uv(
-        model: &SpeechModel,
-        image: &RgbaImage,
-        uv: &[[f32; 2]],
-        fsp: [f64; N_FSP],
-        label: &str,
-        frame: usize,
-        lambda: f64,
-    ) -> Reference {
-        let (texture, uvs) = pad_texture(image, uv, &model.kinds);
-        Reference {
-            label: label.to_string(),
-            frame,
-            fsp,
-            pose: None,
-            lambda,
-            texture,
-            uvs,
-        }
-    }
-}
-
-/// What a track records of a reference (`meta.options.references` of its JSON), enough to
-/// make it again from the video ([`crate::multitex::rebuild_references`]).
-#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct ReferenceInfo {
-    pub viseme: String,
-    pub frame: usize,
-    pub fsp: [f64; N_FSP],
-    /// None: the subject's own texture and uvs (the adaptation frame).
-    pub pose: Option<Pose>,
-}
-
-impl Reference {
-    /// What a track records of it.
-    pub fn info(&self) -> ReferenceInfo {
-        ReferenceInfo {
-            viseme: self.label.clone(),
-            frame: self.frame,
-            fsp: self.fsp,
-            pose: self.pose,
-        }
-    }
 }
 
 /// The subject's mesh with its (padded) texture: everything the renderer needs.
@@ -384,43 +282,6 @@ impl JacobianInputs<'_> {
             });
         jac
     }
-}
-
-/// The adaptation image padded below with the mouth-interior (left) and teeth (right) patches;
-/// skin uvs rescaled in v, mouth-interior and teeth uvs at the centres of their patches.
-pub fn pad_texture(
-    image: &RgbaImage,
-    uv: &[[f32; 2]],
-    kinds: &[VertexKind],
-) -> (RgbaImage, Vec<[f32; 2]>) {
-    let (w, h) = image.dimensions();
-    let pad = (h / 16).max(8);
-    let total = h + pad;
-    let mut tex = RgbaImage::new(w, total);
-    for (x, y, px) in tex.enumerate_pixels_mut() {
-        *px = if y < h {
-            *image.get_pixel(x, y)
-        } else {
-            let c = if x < w / 2 {
-                MOUTH_INTERIOR_RGB
-            } else {
-                TEETH_RGB
-            };
-            Rgba([c[0], c[1], c[2], 255])
-        };
-    }
-    let sv = h as f32 / total as f32;
-    let v_patch = (h as f32 + pad as f32 / 2.0) / total as f32;
-    let uvs = uv
-        .iter()
-        .enumerate()
-        .map(|(i, t)| match kinds.get(i).copied().unwrap_or_default() {
-            VertexKind::Skin => [t[0], t[1] * sv],
-            VertexKind::MouthInterior => [0.25, v_patch],
-            VertexKind::Teeth => [0.75, v_patch],
-        })
-        .collect();
-    (tex, uvs)
 }
 
 /// Where the renders and reductions run.

@@ -23,19 +23,22 @@ use fsp_core::adapt::{adapt, AdaptError, Subject};
 use fsp_core::camera::{Camera, Pose, N_PARAMS};
 use fsp_core::SpeechModel;
 use fsp_render::{GpuContext, RenderError, RobustParams};
-use image::{RgbImage, RgbaImage};
+use image::RgbImage;
 use nalgebra::DVector;
-
-use rayon::prelude::*;
 
 use crate::illumination::{fit_gain, Normals};
 use crate::lm::{minimize, Bounds, LmConfig, LmError};
-use crate::multitex::Textures;
 use crate::photometric::{
-    cpu_render, params_of, pose_of, Backend, JacobianMode, LipContact, PhotometricProblem,
-    Reference, ReferenceInfo, TexturedFace, N_FSP, PARAM_SCALES,
+    cpu_render, params_of, pose_of, Backend, LipContact, PhotometricProblem, Reference,
+    ReferenceInfo, TexturedFace, N_FSP, PARAM_SCALES,
 };
 use fsp_io::FrameRecord;
+
+pub use crate::frames::{auto_downscale, downsample, scaled_camera};
+pub use crate::options::{
+    OptionError, TrackerOptions, COST_TOLERANCE, DEFAULT_LIP_CONTACT, DEFAULT_POSE_PREDICTION,
+    DEFAULT_PRIOR_REST_FRAMES, STEP_TOLERANCE,
+};
 
 /// FSP bound (σ units).
 pub const FSP_BOUND: f64 = 3.0;
@@ -45,191 +48,6 @@ pub const FSP_BOUND: f64 = 3.0;
 pub enum BackendChoice {
     Gpu(Box<GpuContext>),
     Cpu,
-}
-
-/// LM stops on a level when no parameter moves by more than this fraction of its scale
-/// ([`PARAM_SCALES`]: 0.002 rad, 0.2 mm, 0.02 σ, well under the accuracy wanted), or when an
-/// accepted step lowers the cost by less than [`COST_TOLERANCE`] of it. Measured on GRID
-/// bbaf2n and bwbt8p and the `fsp demo` sequence against 1e-3 / 1e-6: LM iterations per frame
-/// 18.8 → 6.5 on GRID (2.3× less time) with the same lip-landmark agreement with MediaPipe
-/// (1.23 → 1.24 % of the eye distance on bbaf2n) and demo FSP errors within 0.05 σ.
-pub const STEP_TOLERANCE: f64 = 0.2;
-/// See [`STEP_TOLERANCE`].
-pub const COST_TOLERANCE: f64 = 1e-3;
-
-/// [`TrackerOptions::pose_prediction`]'s default. LM stops on a level within its tolerances of
-/// the optimum, on the side it came from, so a search that starts at the previous pose lags a
-/// turning head, and the lag leaks into the FSP; starting at the constant-velocity prediction
-/// removes most of it and leaves LM less to do. The FSP are not predicted: at 25 frames/s the
-/// lips reverse within a few frames (predicting them too lowered the labiodental AUC on GRID;
-/// the README's tracking section has the figures).
-pub const DEFAULT_POSE_PREDICTION: f64 = 1.0;
-
-/// [`TrackerOptions::prior_rest_frames`]'s default: a_rest counts as one second of video at
-/// 25 frames/s. The prior shrinks the FSP toward its centre: on the synthetic sequences
-/// (`synth_eval`, ICT identities 0, 5, 11, analytic Jacobian) a line fitted to tracked against
-/// true FSP has slopes of 0.48–0.85. A centre held at a_rest turns that into an offset toward
-/// a_rest wherever a clip's FSP sit away from it; the moving centre lies nearer them. The mean
-/// FSP RMSE over the three went 0.397 / 0.155 / 0.247 / 0.463 → 0.326 / 0.137 / 0.247 /
-/// 0.337 σ and the worst rotation RMSE 0.53 → 0.44° (finite differences 0.53 → 0.46°), while
-/// the GRID word AUCs moved by at most 0.016 and LatentSync still tracked all 250 frames
-/// (`eval/run.sh`). The README's tracking section has the figures.
-pub const DEFAULT_PRIOR_REST_FRAMES: f64 = 25.0;
-
-/// [`TrackerOptions::lip_contact`]'s default (cost per mm² of lip penetration). Without it the
-/// linear modes moved the lips through each other on 30 % of the frames of GRID s1 and
-/// LatentSync, by up to 5.1 mm (the CSV's `lip_aperture_mm` < 0); at 0.1 that is 0.4 % of
-/// frames, by at most 0.39 mm, while the word AUCs moved by at most 0.013 and the lip
-/// landmarks' distance to MediaPipe's went 1.35 → 1.34 % of the eye distance (`eval/run.sh`;
-/// the README's tracking section).
-pub const DEFAULT_LIP_CONTACT: f64 = 0.1;
-
-/// Tracker settings.
-#[derive(Debug, Clone, PartialEq)]
-pub struct TrackerOptions {
-    pub jacobian: JacobianMode,
-    /// Pyramid levels (≥ 1); 2 = half and full resolution.
-    pub levels: usize,
-    /// LM iterations per level.
-    pub max_iterations: usize,
-    /// Geman–McClure σ (squared colour units).
-    pub robust_sigma: f32,
-    /// Loss: cost above this.
-    pub max_cost: f64,
-    /// Loss: covered pixels below this fraction of the first frame's.
-    pub min_pixel_fraction: f64,
-    /// Loss: more than this fraction of the vertices projected outside the image.
-    pub max_outside_fraction: f64,
-    /// Weight β of the FSP prior β Σ (a − c)² added to the cost (mean Geman–McClure ρ per pixel).
-    pub fsp_prior: f64,
-    /// The prior's centre c: `(w a_rest + Σ a_t) / (w + n)` over the n frames this tracker has
-    /// tracked (lost ones left out; [`Tracker::restart`] keeps them, so the blended pass of
-    /// multi-texture tracking starts with the first pass's frames), with `w` this value (> 0, in
-    /// frames). The centre thus starts at a_rest and moves to the clip's mean FSP as frames come
-    /// in: a hierarchical prior whose centre is itself estimated, with a_rest as its prior worth
-    /// `w` frames. `f64::INFINITY` keeps the centre at a_rest. See
-    /// [`DEFAULT_PRIOR_REST_FRAMES`].
-    pub prior_rest_frames: f64,
-    /// Weight κ of the lips' non-penetration penalty κ min(0, gap − margin)² (gap in mm, the
-    /// inner-lip midline gap; [`LipContact`]); 0 leaves it out. See [`DEFAULT_LIP_CONTACT`].
-    pub lip_contact: f64,
-    /// Working resolution: the finest pyramid level is the frame box-filtered by this factor
-    /// (1 = full resolution). Large videos track as fast as small ones at a small cost in
-    /// precision; see [`auto_downscale`].
-    pub downscale: u32,
-    /// Compensate global lighting changes before each level ([`crate::illumination`]).
-    pub illumination: bool,
-    /// With `illumination`: also the shading change from the model's normals (a face that turns
-    /// or deforms under a fixed light, a light that swings; [`crate::illumination`]).
-    pub shading: bool,
-    /// Where each frame's search starts: the head pose at the previous frame's solution plus
-    /// this fraction (0..=1) of its change between the two frames before (constant-velocity
-    /// prediction), the FSP at the previous solution; 0 starts from the previous solution, as
-    /// the paper does. Used only when those two frames were both tracked. See
-    /// [`DEFAULT_POSE_PREDICTION`].
-    pub pose_prediction: f64,
-    /// One texture, or blended reference textures ([`crate::multitex`]); the two-pass
-    /// schedule of the latter is run by the application layer (`fsp_app`), the tracker
-    /// itself blends what
-    /// [`Tracker::set_references`] gives it.
-    pub textures: Textures,
-}
-
-impl Default for TrackerOptions {
-    fn default() -> Self {
-        TrackerOptions {
-            jacobian: JacobianMode::Analytic,
-            levels: 2,
-            max_iterations: 10,
-            robust_sigma: 0.01,
-            max_cost: 0.6,
-            min_pixel_fraction: 0.3,
-            max_outside_fraction: 0.2,
-            illumination: true,
-            shading: true,
-            downscale: 1,
-            fsp_prior: 0.002,
-            prior_rest_frames: DEFAULT_PRIOR_REST_FRAMES,
-            lip_contact: DEFAULT_LIP_CONTACT,
-            pose_prediction: DEFAULT_POSE_PREDICTION,
-            textures: Textures::Single,
-        }
-    }
-}
-
-/// An option out of its range: the option's name (as Python spells it, `snake_case`; the
-/// command line writes it `--kebab-case`) and what it must be.
-#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("{name} {requirement}")]
-pub struct OptionError {
-    /// `levels`, `iterations`, `downscale`, `fsp_prior`, `prior_rest_frames`, `lip_contact`,
-    /// `pose_prediction` or `robust_sigma`.
-    pub name: &'static str,
-    /// "must be 1..=6, got 9".
-    pub requirement: String,
-}
-
-impl OptionError {
-    fn new(name: &'static str, requirement: String) -> OptionError {
-        OptionError { name, requirement }
-    }
-
-    /// The message with the option as the command line spells it: `--levels must be …`.
-    pub fn for_cli(&self) -> String {
-        format!("--{} {}", self.name.replace('_', "-"), self.requirement)
-    }
-}
-
-impl TrackerOptions {
-    /// Checks every value's range: the one check the command line and Python both call.
-    pub fn validate(&self) -> Result<(), OptionError> {
-        if !(1..=6).contains(&self.levels) {
-            let got = self.levels;
-            return Err(OptionError::new(
-                "levels",
-                format!("must be 1..=6, got {got}"),
-            ));
-        }
-        if self.max_iterations == 0 {
-            return Err(OptionError::new(
-                "iterations",
-                "must be at least 1, got 0".into(),
-            ));
-        }
-        if !(1..=16).contains(&self.downscale) {
-            let got = self.downscale;
-            return Err(OptionError::new(
-                "downscale",
-                format!("must be 1..=16, got {got}"),
-            ));
-        }
-        if !(self.fsp_prior >= 0.0 && self.fsp_prior.is_finite()) {
-            let got = self.fsp_prior;
-            let req = format!("must be a finite number ≥ 0, got {got}");
-            return Err(OptionError::new("fsp_prior", req));
-        }
-        if self.prior_rest_frames.is_nan() || self.prior_rest_frames <= 0.0 {
-            let got = self.prior_rest_frames;
-            let req = format!("must be a number > 0 (or infinity), got {got}");
-            return Err(OptionError::new("prior_rest_frames", req));
-        }
-        if !(self.lip_contact >= 0.0 && self.lip_contact.is_finite()) {
-            let got = self.lip_contact;
-            let req = format!("must be a finite number ≥ 0, got {got}");
-            return Err(OptionError::new("lip_contact", req));
-        }
-        if !(0.0..=1.0).contains(&self.pose_prediction) {
-            let got = self.pose_prediction;
-            let req = format!("must be a number from 0 to 1, got {got}");
-            return Err(OptionError::new("pose_prediction", req));
-        }
-        if !(self.robust_sigma > 0.0 && self.robust_sigma.is_finite()) {
-            let got = self.robust_sigma;
-            let req = format!("must be a finite number > 0, got {got}");
-            return Err(OptionError::new("robust_sigma", req));
-        }
-        Ok(())
-    }
 }
 
 /// Errors of the tracker (losing the face is not one: see [`FrameResult::lost`]).
@@ -304,82 +122,6 @@ impl FrameResult {
             lip_protrusion_mm: m.lip_protrusion_mm,
             jaw_drop_mm: m.jaw_drop_mm,
         }
-    }
-}
-
-/// The working-resolution factor for a `width`×`height` video: `max(w, h) / 640` rounded down,
-/// at least 1 (1080p → 3, 720p → 2, GRID's 360×288 → 1).
-pub fn auto_downscale(width: u32, height: u32) -> u32 {
-    (width.max(height) / 640).clamp(1, 16)
-}
-
-/// Box-filter downsampling by `k` (k × k blocks, remainder cropped, each channel the rounded
-/// mean) to RGBA with alpha 255; `k = 1` converts. Output rows in parallel. Summing each output
-/// row's k source rows column by column first, and converting `k = 1` without sums, took
-/// (medians of 200, 2 cores) 50 against 310 µs at k = 1 and 88 against 110 µs at k = 2 on a
-/// 360×288 frame, 1.02 against 1.33 ms at k = 3 and 0.51 against 0.79 ms at k = 6 on a
-/// 1080×1920 one, with the same pixels.
-pub fn downsample(img: &RgbImage, k: u32) -> RgbaImage {
-    let k = k.max(1);
-    let (w, h) = (img.width() / k, img.height() / k);
-    let (kk, n) = (k as usize, k * k);
-    let src = img.as_raw();
-    let stride = 3 * img.width() as usize;
-    // The source bytes of a row that whole blocks cover.
-    let wide = 3 * kk * w as usize;
-    let mut out = RgbaImage::new(w, h);
-    if w == 0 {
-        return out;
-    }
-    if kk == 1 {
-        out.par_chunks_mut(4 * w as usize)
-            .zip(src.par_chunks(stride))
-            .for_each(|(row, line)| {
-                for (px, p) in row.chunks_exact_mut(4).zip(line.chunks_exact(3)) {
-                    px.copy_from_slice(&[p[0], p[1], p[2], 255]);
-                }
-            });
-        return out;
-    }
-    // Per output row: the k source rows summed column by column (contiguous adds), then each
-    // block's k columns.
-    out.par_chunks_mut(4 * w as usize)
-        .enumerate()
-        .for_each_init(
-            || vec![0u32; wide],
-            |col, (y, row)| {
-                col.fill(0);
-                for dy in 0..kk {
-                    let line = &src[(y * kk + dy) * stride..][..wide];
-                    for (c, &v) in col.iter_mut().zip(line) {
-                        *c += u32::from(v);
-                    }
-                }
-                for (px, block) in row.chunks_exact_mut(4).zip(col.chunks_exact(3 * kk)) {
-                    let mut s = [0u32; 3];
-                    for p in block.chunks_exact(3) {
-                        for c in 0..3 {
-                            s[c] += p[c];
-                        }
-                    }
-                    let m = s.map(|v| ((v + n / 2) / n) as u8);
-                    px.copy_from_slice(&[m[0], m[1], m[2], 255]);
-                }
-            },
-        );
-    out
-}
-
-/// The camera of a frame downsampled by `k`.
-pub fn scaled_camera(camera: &Camera, k: u32) -> Camera {
-    let s = f64::from(k);
-    Camera {
-        fx: camera.fx / s,
-        fy: camera.fy / s,
-        cx: camera.cx / s,
-        cy: camera.cy / s,
-        width: camera.width / k,
-        height: camera.height / k,
     }
 }
 
