@@ -12,21 +12,11 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::OnceLock;
 
-use common::{fsp, root};
+use common::{fixture, fsp};
 use fsp_core::model::DEFAULT_MODEL_BYTES;
 
 fn grid() -> PathBuf {
-    let p = root().join("../shared/data/grid-s1/video/bbaf2n.mpg");
-    assert!(
-        p.exists(),
-        "{} is missing: the tests need ../shared/data next to the clone",
-        p.display()
-    );
-    p
-}
-
-fn fixture(name: &str) -> PathBuf {
-    root().join("tests/fixtures").join(name)
+    common::grid("bbaf2n")
 }
 
 /// Per-frame landmarks of [`grid`] (75 frames).

@@ -2,26 +2,12 @@
 //! networks; fixtures in tests/fixtures made with tools/mediapipe_landmarks.py), photographs and
 //! frames without a face, and `fsp track VIDEO` with no landmarks given.
 mod common;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
-use common::{fsp, root};
+use common::{fixture, fsp, shared};
 use fsp_core::landmarks::Landmarks;
 use fsp_io::track_file::read_csv;
 use std::process::Command;
-
-fn shared(rel: &str) -> PathBuf {
-    let p = root().join("../shared/data").join(rel);
-    assert!(
-        p.exists(),
-        "{} is missing: the tests need ../shared/data",
-        p.display()
-    );
-    p
-}
-
-fn fixture(name: &str) -> PathBuf {
-    root().join("tests/fixtures").join(name)
-}
 
 fn run(c: &mut Command) -> std::process::Output {
     c.output().unwrap()

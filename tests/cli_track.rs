@@ -1,10 +1,10 @@
 //! End-to-end: the real `fsp` binary's synth, track, adapt, fit and demo commands, their
 //! output schemas and their error paths.
 mod common;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::sync::OnceLock;
 
-use common::{fsp, root};
+use common::{fixture, fsp, grid, root, run_ok};
 use fsp_app::pipeline::lip_errors;
 use fsp_core::landmarks::Landmarks;
 use fsp_core::SpeechModel;
@@ -12,32 +12,6 @@ use fsp_io::track_file::{read_csv, read_json, FrameRecord};
 use fsp_io::SubjectFile;
 use fsp_synth::{compare_with_truth, parse_truth_csv};
 use std::process::Command;
-
-fn grid(clip: &str) -> PathBuf {
-    let p = root().join(format!("../shared/data/grid-s1/video/{clip}.mpg"));
-    assert!(
-        p.exists(),
-        "{} is missing: the tests need ../shared/data next to the clone",
-        p.display()
-    );
-    p
-}
-
-fn fixture(name: &str) -> PathBuf {
-    root().join("tests/fixtures").join(name)
-}
-
-fn run_ok(c: &mut Command) -> std::process::Output {
-    let out = c.output().unwrap();
-    assert!(
-        out.status.success(),
-        "exit {:?}\nstdout: {}\nstderr: {}",
-        out.status.code(),
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    out
-}
 
 /// Runs `c`, expects exit `code`, and returns stderr.
 fn run_err(c: &mut Command, code: i32) -> String {

@@ -17,3 +17,37 @@ pub fn fsp() -> Command {
 pub fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
+
+/// A file under `../shared/data` next to the clone; fails naming it when it is missing.
+pub fn shared(rel: &str) -> PathBuf {
+    let p = root().join("../shared/data").join(rel);
+    assert!(
+        p.exists(),
+        "{} is missing: the tests need ../shared/data next to the clone",
+        p.display()
+    );
+    p
+}
+
+/// The GRID clip `clip` of speaker s1 (`../shared/data/grid-s1/video/CLIP.mpg`).
+pub fn grid(clip: &str) -> PathBuf {
+    shared(&format!("grid-s1/video/{clip}.mpg"))
+}
+
+/// A committed test fixture (`tests/fixtures/NAME`).
+pub fn fixture(name: &str) -> PathBuf {
+    root().join("tests/fixtures").join(name)
+}
+
+/// Runs `c`, expects success, and returns its output (both streams shown on failure).
+pub fn run_ok(c: &mut Command) -> std::process::Output {
+    let out = c.output().unwrap();
+    assert!(
+        out.status.success(),
+        "exit {:?}\nstdout: {}\nstderr: {}",
+        out.status.code(),
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}

@@ -290,21 +290,8 @@ pub fn read(bytes: &[u8]) -> Result<SpeechModel, FormatError> {
 /// Writes a model file atomically (temporary file in the same folder, then rename).
 pub fn write_file(m: &SpeechModel, path: &std::path::Path) -> Result<(), FormatError> {
     let bytes = to_bytes(m);
-    let err = |e| FormatError::Write(path.display().to_string(), e);
-    let dir = path
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(std::path::Path::new("."));
-    let tmp = dir.join(format!(
-        ".{}.tmp{}",
-        path.file_name().and_then(|n| n.to_str()).unwrap_or("model"),
-        std::process::id()
-    ));
-    std::fs::write(&tmp, &bytes).map_err(err)?;
-    std::fs::rename(&tmp, path).map_err(|e| {
-        let _ = std::fs::remove_file(&tmp);
-        err(e)
-    })
+    crate::atomic::write_atomic(path, &bytes)
+        .map_err(|e| FormatError::Write(path.display().to_string(), e))
 }
 
 /// The id a model would get when written.

@@ -15,7 +15,6 @@
 //! are the subject's: on a frontal face the subject's right eye is on the image's left.
 
 use std::collections::HashSet;
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
@@ -353,27 +352,11 @@ impl Landmarks {
     pub fn save(&self, path: impl AsRef<Path>) -> Result<(), LandmarksError> {
         let path = path.as_ref();
         let text = self.to_json_string()?;
-        let err = |source| LandmarksError::Write {
+        let bytes = [text.as_bytes(), b"\n"].concat();
+        crate::atomic::write_atomic(path, &bytes).map_err(|source| LandmarksError::Write {
             path: path.to_path_buf(),
             source,
-        };
-        let dir = match path.parent() {
-            Some(p) if !p.as_os_str().is_empty() => p,
-            _ => Path::new("."),
-        };
-        let mut tmp = tempfile::NamedTempFile::new_in(dir).map_err(err)?;
-        tmp.write_all(text.as_bytes()).map_err(err)?;
-        tmp.write_all(b"\n").map_err(err)?;
-        tmp.as_file().sync_all().map_err(err)?;
-        // Temporary files are created 0600; a landmarks file is an ordinary document.
-        #[cfg(unix)]
-        {
-            use std::os::unix::fs::PermissionsExt;
-            let perms = std::fs::Permissions::from_mode(0o644);
-            tmp.as_file().set_permissions(perms).map_err(err)?;
-        }
-        tmp.persist(path).map_err(|e| err(e.error))?;
-        Ok(())
+        })
     }
 
     /// Number of points per frame (the scheme's count, or the number of names).

@@ -20,6 +20,7 @@ pub mod model;
 pub use camera::{Camera, Pose};
 pub use model::{Mode, SpeechModel, SurfacePoint};
 pub mod adapt;
+pub mod atomic;
 pub mod builder;
 pub mod corpus;
 pub mod format;

@@ -1,6 +1,5 @@
 //! Writing files so that a failure leaves nothing half-written.
 
-use std::io::Write;
 use std::path::Path;
 
 use crate::track_file::OutputError;
@@ -8,25 +7,10 @@ use crate::track_file::OutputError;
 /// Writes `bytes` to `path` atomically: a temporary file in the same folder, then a rename. On
 /// failure no file is left behind.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), OutputError> {
-    let err = |source| OutputError::Write {
+    fsp_core::atomic::write_atomic(path, bytes).map_err(|source| OutputError::Write {
         path: path.to_path_buf(),
         source,
-    };
-    let dir = match path.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p,
-        _ => Path::new("."),
-    };
-    let mut tmp = tempfile::NamedTempFile::new_in(dir).map_err(err)?;
-    tmp.write_all(bytes).map_err(err)?;
-    tmp.as_file().sync_all().map_err(err)?;
-    #[cfg(unix)]
-    {
-        use std::os::unix::fs::PermissionsExt;
-        let perms = std::fs::Permissions::from_mode(0o644);
-        tmp.as_file().set_permissions(perms).map_err(err)?;
-    }
-    tmp.persist(path).map_err(|e| err(e.error))?;
-    Ok(())
+    })
 }
 
 /// Checks that a file can be created at `path` (its folder exists and is writable) before long

@@ -54,10 +54,8 @@ pub const REFERENCE_VISEMES: [(&str, &str); 6] = [
     ("f", "f_a"),
 ];
 
-/// λ_k = LAMBDA_SCALE / d_k² ([`lambdas`]). Measured on the synthetic test
-/// (tests/multitex.rs, three identities, mean FSP RMSE over the four FSP, single texture
-/// 0.543 σ, with an earlier tracker): 0.1 → 0.543, 0.25 → 0.537, 0.5 → 0.533, 2 → 0.546,
-/// 8 → 0.583 σ.
+/// λ_k = LAMBDA_SCALE / d_k² ([`lambdas`]); how the value was chosen is in
+/// `docs/design-notes.md` (several textures).
 pub const LAMBDA_SCALE: f64 = 0.5;
 
 /// Which textures the tracker blends.

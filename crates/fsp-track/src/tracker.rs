@@ -373,8 +373,8 @@ impl Tracker {
     /// Called from outside rayon's pool, the whole step runs on one of its workers: the
     /// renderer's, the reduction's and the gain fit's parallel loops (several in each LM
     /// evaluation) then fork inside the pool instead of each being injected from this thread
-    /// and waited for (a futex wake-up and wait each). Measured on the tracking sequence at
-    /// 360×288 (2 cores): 12.3–13.4 against 13.7–15.7 ms a frame, six alternating runs.
+    /// and waited for (a futex wake-up and wait each); `docs/design-notes.md` (tracking speed)
+    /// has what that saves.
     pub fn step(&mut self, frame: &RgbImage) -> Result<FrameResult, TrackError> {
         if rayon::current_thread_index().is_none() {
             return rayon::scope(|_| self.step_in_pool(frame));

@@ -25,7 +25,7 @@ pub fn head(ict: &IctData, identity: usize) -> Arc<SynthHead> {
 }
 
 /// The full synthetic sequence of ICT identity `identity` (60 frames, seed `identity + 1`, the
-/// generator's defaults otherwise): what `synth_eval identity=N seed=N+1` tracks.
+/// generator's defaults otherwise): what `synth_eval --identity N --seed N+1` tracks.
 pub fn full_sequence(ict: &IctData, identity: usize) -> SynthOptions {
     SynthOptions {
         frames: 60,
