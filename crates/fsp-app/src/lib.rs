@@ -1,7 +1,8 @@
 //! fsp-app: the application layer the `fsp` command line and the Python package share. A
 //! tracking job end to end ([`job`]: subject, first face ([`faces`]), relocation, the one- or
 //! two-pass schedule ([`pipeline`]), the track file and its metadata), batch ([`batch`]), glTF
-//! and ARKit export ([`export`]) and the synthetic evaluation ([`synthetic`]).
+//! and ARKit export ([`export`]), the synthetic evaluation ([`synthetic`]), the FSP figures
+//! ([`figures`]) and the overlay videos ([`overlay`]).
 //!
 //! ```
 //! use fsp_app::job::TrackJob;
@@ -20,7 +21,10 @@
 pub mod batch;
 pub mod export;
 pub mod faces;
+pub mod figures;
 pub mod job;
+mod linalg;
+pub mod overlay;
 pub mod pipeline;
 pub mod synthetic;
 

@@ -10,16 +10,12 @@ use json::{accessor, animation, buffer, camera, material, mesh, scene, Index};
 use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
 
 use super::{Sample, EXTREME_SIGMA, FSP_NAMES};
+use crate::linalg::matrix;
 
 /// A model-frame point (mm; x right, y down, z away from the camera) in glTF's axes (m; y up,
 /// z towards the camera).
 pub fn to_gltf(p: [f64; 3]) -> [f64; 3] {
     [p[0] / 1000.0, -p[1] / 1000.0, -p[2] / 1000.0]
-}
-
-/// A row-major [`Mat3`] as an nalgebra matrix.
-fn matrix(m: &Mat3) -> Matrix3<f64> {
-    Matrix3::from_fn(|i, j| m[i][j])
 }
 
 /// The head node's rotation as a glTF quaternion `[x, y, z, w]`: the rotation `C R C` of `pose`
