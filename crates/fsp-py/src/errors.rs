@@ -61,6 +61,12 @@ pyo3::create_exception!(
     "A synthetic sequence could not be made."
 );
 pyo3::create_exception!(fsp, ModelError, FspError, "A model file could not be read.");
+pyo3::create_exception!(
+    fsp,
+    InputError,
+    FspError,
+    "An input file (a track, an alignment) is missing or is not what fsp reads."
+);
 
 pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let py = m.py();
@@ -75,6 +81,7 @@ pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("OutputError", py.get_type::<OutputError>())?;
     m.add("SynthError", py.get_type::<SynthError>())?;
     m.add("ModelError", py.get_type::<ModelError>())?;
+    m.add("InputError", py.get_type::<InputError>())?;
     Ok(())
 }
 

@@ -11,6 +11,7 @@ mod batch;
 mod convert;
 mod detect;
 mod errors;
+mod figures;
 mod media;
 mod model;
 mod subject;
@@ -44,6 +45,9 @@ fn _fsp(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(subject::render, m)?)?;
     m.add_function(wrap_pyfunction!(media::synth, m)?)?;
     m.add_function(wrap_pyfunction!(media::main, m)?)?;
+    m.add_function(wrap_pyfunction!(figures::plot, m)?)?;
+    m.add_function(wrap_pyfunction!(figures::render_video, m)?)?;
+    m.add_function(wrap_pyfunction!(figures::animate, m)?)?;
     m.add(
         "CSV_COLUMNS",
         pyo3::types::PyTuple::new(py, fsp_io::track_file::CSV_COLUMNS)?,

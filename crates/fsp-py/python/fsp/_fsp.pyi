@@ -25,6 +25,7 @@ class RenderError(FspError): ...
 class OutputError(FspError): ...
 class SynthError(FspError): ...
 class ModelError(FspError): ...
+class InputError(FspError): ...
 
 class SpeechModel:
     """The linear speech model X(a) = mu + Phi a (mm; a in sigma units)."""
@@ -287,6 +288,46 @@ def synth(
     head_motion: float = 1.0,
 ) -> Synth: ...
 def main(args: Optional[Sequence[str]] = None) -> int: ...
+
+def plot(
+    tracks: Sequence[PathLike],
+    out: PathLike,
+    alignments: Optional[Sequence[PathLike]] = None,
+    *,
+    tier: Optional[str] = None,
+    any_words: bool = False,
+    title: Optional[str] = None,
+    width: int = 1200,
+    height: int = 900,
+) -> None:
+    """``fsp plot``: the four FSP of result CSVs over time into ``out`` (.png or .svg), several
+    tracks time-aligned on the words of ``alignments`` (one per track)."""
+def render_video(
+    track: PathLike,
+    video: PathLike,
+    out: PathLike,
+    *,
+    layout: Optional[Sequence[str]] = None,
+    subject: Optional[PathLike] = None,
+    crop: str = "face",
+    supersample: int = 2,
+    scale: Optional[int] = None,
+) -> Tuple[int, int, int]:
+    """``fsp render``: the tracked video side by side with the model (mp4); returns (frames,
+    width, height)."""
+def animate(
+    track: PathLike,
+    image: PathLike,
+    out: PathLike,
+    *,
+    landmarks: Optional[PathLike] = None,
+    audio: Optional[PathLike] = None,
+    fps: Optional[float] = None,
+    head_motion: bool = True,
+    supersample: int = 2,
+) -> Tuple[int, float, int, int]:
+    """``fsp animate``: a still photo driven by a track (mp4); returns (frames, fps, width,
+    height)."""
 
 def landmarks(image: ArrayLike, face: int = 0, *, z: bool = False) -> npt.NDArray[np.float64]:
     """(468, 2) pixel landmarks (scheme mediapipe468) of face ``face`` (0 = largest), or
