@@ -11,11 +11,16 @@
 //! It is the test oracle of the GPU path, a CPU fallback renderer, and (with `supersample` > 1)
 //! a renderer for synthetic ground truth.
 
+mod buffers;
 mod raster;
 mod reduce;
+mod rounding;
+mod shade;
 
-pub use raster::{recycle, render, sample_bilinear};
+pub use buffers::recycle;
+pub use raster::render;
 pub use reduce::{reduce_analytic, reduce_fd};
+pub use shade::sample_bilinear;
 
 use crate::types::{TextureLayer, Viewport, DEFAULT_MARGIN};
 

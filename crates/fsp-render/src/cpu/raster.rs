@@ -1,12 +1,15 @@
-//! The reference rasteriser.
-
-use image::RgbaImage;
+//! The reference rasteriser: vertices snapped to the sub-pixel grid, exact fixed-point coverage
+//! with the top-left rule, perspective-correct barycentrics, the depth test, and the raster
+//! split into pieces of triangles merged in order; then each pixel shaded (`shade.rs`).
 
 use super::{CpuRenderOptions, Shading};
 use crate::error::{RenderError, Result};
 use rayon::prelude::*;
 use std::sync::Mutex;
 
+use super::buffers::{empty_output, keep, kept, refill};
+use super::rounding::round;
+use super::shade::shade;
 use super::threads;
 use crate::types::{RenderOutput, Viewport, MAX_TEXTURES, NO_TRIANGLE};
 
@@ -17,75 +20,6 @@ const _: () = assert!(1 << SUBPIXEL_BITS == SUBPIXEL as i64);
 /// Farthest a drawn vertex may be from the viewport's origin, in samples: 2^20 samples is
 /// 2^28 fixed-point units, whose edge products (< 2^58) fit in an i64.
 const MAX_OFFSET: f64 = (1u64 << 20) as f64;
-
-/// Bilinear sample of `img` at `uv` ([0, 1], origin top-left): texel centres at +0.5,
-/// clamp-to-edge, linear RGB = byte / 255. Matches the GPU sampler.
-pub fn sample_bilinear(img: &RgbaImage, uv: [f32; 2]) -> [f32; 3] {
-    let (w, h) = (img.width() as i64, img.height() as i64);
-    let x = uv[0] as f64 * w as f64 - 0.5;
-    let y = uv[1] as f64 * h as f64 - 0.5;
-    let (xf, yf) = (floor(x), floor(y));
-    let (fx, fy) = (x - xf, y - yf);
-    let raw = img.as_raw();
-    let (i, j) = (xf as i64, yf as i64);
-    let texel = |i: i64, j: i64| {
-        let k = 4 * (j.clamp(0, h - 1) * w + i.clamp(0, w - 1)) as usize;
-        [raw[k] as f64, raw[k + 1] as f64, raw[k + 2] as f64]
-    };
-    let (a, b, c, d) = if i >= 0 && j >= 0 && i + 1 < w && j + 1 < h {
-        // All four texels inside (nearly every sample): no clamping.
-        let k = 4 * (j * w + i) as usize;
-        let k2 = k + 4 * w as usize;
-        let t = |k: usize| [raw[k] as f64, raw[k + 1] as f64, raw[k + 2] as f64];
-        (t(k), t(k + 4), t(k2), t(k2 + 4))
-    } else {
-        (
-            texel(i, j),
-            texel(i + 1, j),
-            texel(i, j + 1),
-            texel(i + 1, j + 1),
-        )
-    };
-    // The horizontal weights with the 1/255 folded in (a division per channel was a fifth of
-    // the rendering's time).
-    let (tx0, tx1) = ((1.0 - fx) * (1.0 / 255.0), fx * (1.0 / 255.0));
-    let mut out = [0.0f32; 3];
-    for k in 0..3 {
-        let top = a[k] * tx0 + b[k] * tx1;
-        let bottom = c[k] * tx0 + d[k] * tx1;
-        out[k] = (top * (1.0 - fy) + bottom * fy) as f32;
-    }
-    out
-}
-
-/// `x.floor()` without a libm call (the baseline x86-64 target has no rounding instruction);
-/// the same value for every finite `x` below 2^52 in magnitude, and NaN or ±∞ pass through.
-#[inline]
-fn floor(x: f64) -> f64 {
-    if x.is_nan() || x.abs() >= 4.5e15 {
-        return x.floor();
-    }
-    let t = x as i64 as f64;
-    if t > x {
-        t - 1.0
-    } else {
-        t
-    }
-}
-
-/// `x.round()` (half away from zero) without a libm call, like [`floor`]: the same value for
-/// every finite `x` below 2^52 in magnitude; NaN or ±∞ pass through.
-#[inline]
-fn round(x: f64) -> f64 {
-    if x.is_nan() || x.abs() >= 4.5e15 {
-        return x.round();
-    }
-    let a = x.abs();
-    let t = a as i64 as f64;
-    // Branch-free: the fraction's test is a coin toss for snapped vertex coordinates.
-    let r = t + f64::from(u8::from(a - t >= 0.5));
-    r.copysign(x)
-}
 
 /// Edge function of fixed-point positions (exact).
 fn edge(a: [i64; 2], b: [i64; 2], p: [i64; 2]) -> i64 {
@@ -140,52 +74,6 @@ fn check_inputs(
     Ok(())
 }
 
-fn shade(shading: &Shading<'_>, tri: [u32; 3], b: [f32; 3]) -> [f32; 3] {
-    let interp3 = |v: &[[f32; 3]]| {
-        let mut o = [0.0f32; 3];
-        for (i, &vi) in tri.iter().enumerate() {
-            for k in 0..3 {
-                o[k] += b[i] * v[vi as usize][k];
-            }
-        }
-        o
-    };
-    match shading {
-        Shading::Textured { layers, weights } => {
-            let mut c = [0.0f32; 3];
-            for (layer, &w) in layers.iter().zip(weights.iter()) {
-                if w == 0.0 {
-                    continue;
-                }
-                let mut uv = [0.0f32; 2];
-                for (i, &vi) in tri.iter().enumerate() {
-                    uv[0] += b[i] * layer.uvs[vi as usize][0];
-                    uv[1] += b[i] * layer.uvs[vi as usize][1];
-                }
-                let s = sample_bilinear(layer.image, uv);
-                for k in 0..3 {
-                    c[k] += w * s[k];
-                }
-            }
-            c
-        }
-        Shading::VertexColours(colours) => interp3(colours),
-        Shading::Lambert {
-            normals,
-            albedo,
-            light,
-        } => {
-            let n = interp3(normals);
-            let l = light.direction;
-            let nn = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt().max(1e-12);
-            let ll = (l[0] * l[0] + l[1] * l[1] + l[2] * l[2]).sqrt().max(1e-12);
-            let cos = (n[0] * l[0] + n[1] * l[1] + n[2] * l[2]) / (nn * ll);
-            let s = light.ambient + light.diffuse * cos.max(0.0);
-            [albedo[0] * s, albedo[1] * s, albedo[2] * s]
-        }
-    }
-}
-
 /// One vertex on screen: snapped position in 1/SUBPIXEL samples (coverage), exact position in
 /// samples (barycentrics), camera z.
 type ScreenVertex = Option<([i64; 2], [f64; 2], f64)>;
@@ -201,63 +89,6 @@ struct Samples {
 /// (the tracker renders ten times a frame) cost more than the drawing at small sizes, mostly
 /// in page faults.
 static POOL: Mutex<Vec<Samples>> = Mutex::new(Vec::new());
-/// Most buffers kept in [`POOL`] (one per raster piece of a render, one per thread).
-const POOL_BUFFERS: usize = 8;
-/// Largest buffer kept in [`POOL`], in samples (24 bytes each): 2^18 is a 512² viewport.
-const POOL_MAX_SAMPLES: usize = 1 << 18;
-
-/// Render outputs handed back by [`recycle`], for [`render`]'s next outputs.
-static OUTPUTS: Mutex<Vec<RenderOutput>> = Mutex::new(Vec::new());
-
-/// Hands a render's buffers back for the next [`render`] to fill, instead of that render
-/// allocating (and the system zeroing) fresh ones: what a loop of renders of about the same
-/// size, like the tracker's, saves by calling it when it is done with each output. Dropping an
-/// output instead is always fine.
-pub fn recycle(out: RenderOutput) {
-    let n = out.colour.len();
-    keep(&OUTPUTS, out, n);
-}
-
-/// A buffer set kept in `pool`, if there is one.
-fn kept<T>(pool: &Mutex<Vec<T>>) -> Option<T> {
-    pool.lock().unwrap_or_else(|e| e.into_inner()).pop()
-}
-
-/// Keeps `item` (buffers of `samples` entries) in `pool` for a later render, unless the pool is
-/// full or the buffers are large.
-fn keep<T>(pool: &Mutex<Vec<T>>, item: T, samples: usize) {
-    if samples > POOL_MAX_SAMPLES {
-        return;
-    }
-    let mut pool = pool.lock().unwrap_or_else(|e| e.into_inner());
-    if pool.len() < POOL_BUFFERS {
-        pool.push(item);
-    }
-}
-
-/// `v` as `n` copies of `value`, in its own allocation.
-fn refill<T: Clone>(v: &mut Vec<T>, n: usize, value: T) {
-    v.clear();
-    v.resize(n, value);
-}
-
-/// [`RenderOutput::empty`] of `vp`, in recycled buffers when there are some; without `ids`
-/// the triangle ids and barycentrics are left for the caller to replace.
-fn empty_output(vp: Viewport, ids: bool) -> RenderOutput {
-    let Some(mut out) = kept(&OUTPUTS) else {
-        return RenderOutput::empty(vp);
-    };
-    let n = vp.area();
-    out.viewport = vp;
-    refill(&mut out.colour, n, [0.0; 3]);
-    refill(&mut out.coverage, n, 0.0);
-    if ids {
-        refill(&mut out.triangle, n, NO_TRIANGLE);
-        refill(&mut out.bary, n, [0.0; 3]);
-    }
-    out
-}
-
 impl Samples {
     fn new(n: usize) -> Self {
         Self {
@@ -603,34 +434,6 @@ mod tests {
             tris.push([3 * t as u32, 3 * t as u32 + 1, 3 * t as u32 + 2]);
         }
         (screen, tris)
-    }
-
-    #[test]
-    fn round_and_floor_match_the_library() {
-        let mut state = 0x9e37_79b9_7f4a_7c15u64;
-        let mut values = vec![
-            0.5,
-            -0.5,
-            1.5,
-            -2.5,
-            0.49999999999999994,
-            -0.0,
-            4.4e15,
-            -4.6e15,
-        ];
-        for _ in 0..100_000 {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            let u = (state >> 11) as f64 / (1u64 << 53) as f64;
-            values.push((u - 0.5) * 2e6);
-            values.push(((u - 0.5) * 4000.0).round() / 2.0); // halves
-        }
-        for v in values {
-            assert_eq!(round(v), v.round(), "round({v})");
-            assert_eq!(floor(v), v.floor(), "floor({v})");
-        }
-        assert!(round(f64::NAN).is_nan() && floor(f64::NAN).is_nan());
     }
 
     #[test]

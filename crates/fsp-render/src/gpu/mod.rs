@@ -400,32 +400,18 @@ impl GpuRenderer {
             }
         }
         let device = &ctx.device;
-        let make = |label, format, layers, usage| {
-            device.create_texture(&wgpu::TextureDescriptor {
-                label: Some(label),
-                size: wgpu::Extent3d {
-                    width: w,
-                    height: h,
-                    depth_or_array_layers: layers,
-                },
-                mip_level_count: 1,
-                sample_count: 1,
-                dimension: wgpu::TextureDimension::D2,
-                format,
-                usage,
-                view_formats: &[],
-            })
-        };
-        let ids = make(
+        let ids = target_texture(
+            device,
             "ids",
             ID_FORMAT,
-            FD_RENDERS as u32,
+            (w, h, FD_RENDERS as u32),
             wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING,
         );
-        let depth = make(
+        let depth = target_texture(
+            device,
             "depth",
             DEPTH_FORMAT,
-            1,
+            (w, h, 1),
             wgpu::TextureUsages::RENDER_ATTACHMENT,
         );
         let id_layer_views = (0..FD_RENDERS as u32)
@@ -443,16 +429,30 @@ impl GpuRenderer {
             ..Default::default()
         });
         let pixels = w as u64 * h as u64;
-        let buffer = |label, size| {
-            device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some(label),
-                size,
-                usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
-                mapped_at_creation: false,
-            })
-        };
-        let shaded = buffer("shaded", FD_RENDERS as u64 * pixels * 16);
-        let bary = buffer("bary", pixels * 16);
+        let shaded = target_buffer(device, "shaded", FD_RENDERS as u64 * pixels * 16);
+        let bary = target_buffer(device, "bary", pixels * 16);
+        let resolve_bg = self.resolve_bind_group(device, &ids_array_view, &shaded, &bary);
+        self.targets = Some(Targets {
+            width: w,
+            height: h,
+            id_layer_views,
+            depth_view: depth.create_view(&Default::default()),
+            shaded,
+            bary,
+            resolve_bg,
+        });
+        self.reduce_bgs = None;
+    }
+
+    /// The bind group of resolve.wgsl: the mesh, its textures, the id layers and the targets
+    /// `shaded` and `bary` it writes.
+    fn resolve_bind_group(
+        &self,
+        device: &wgpu::Device,
+        ids_array_view: &wgpu::TextureView,
+        shaded: &wgpu::Buffer,
+        bary: &wgpu::Buffer,
+    ) -> wgpu::BindGroup {
         let mut entries = vec![
             wgpu::BindGroupEntry {
                 binding: 0,
@@ -484,7 +484,7 @@ impl GpuRenderer {
         entries.extend([
             wgpu::BindGroupEntry {
                 binding: 11,
-                resource: wgpu::BindingResource::TextureView(&ids_array_view),
+                resource: wgpu::BindingResource::TextureView(ids_array_view),
             },
             wgpu::BindGroupEntry {
                 binding: 12,
@@ -495,22 +495,46 @@ impl GpuRenderer {
                 resource: bary.as_entire_binding(),
             },
         ]);
-        let resolve_bg = device.create_bind_group(&wgpu::BindGroupDescriptor {
+        device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("resolve"),
             layout: &self.pipelines.resolve_bgl,
             entries: &entries,
-        });
-        self.targets = Some(Targets {
-            width: w,
-            height: h,
-            id_layer_views,
-            depth_view: depth.create_view(&Default::default()),
-            shaded,
-            bary,
-            resolve_bg,
-        });
-        self.reduce_bgs = None;
+        })
     }
+}
+
+/// A 2-D render target of `size` = (width, height, layers).
+fn target_texture(
+    device: &wgpu::Device,
+    label: &str,
+    format: wgpu::TextureFormat,
+    (width, height, layers): (u32, u32, u32),
+    usage: wgpu::TextureUsages,
+) -> wgpu::Texture {
+    device.create_texture(&wgpu::TextureDescriptor {
+        label: Some(label),
+        size: wgpu::Extent3d {
+            width,
+            height,
+            depth_or_array_layers: layers,
+        },
+        mip_level_count: 1,
+        sample_count: 1,
+        dimension: wgpu::TextureDimension::D2,
+        format,
+        usage,
+        view_formats: &[],
+    })
+}
+
+/// A storage buffer of `size` bytes the shaders write and the readback copies from.
+fn target_buffer(device: &wgpu::Device, label: &str, size: u64) -> wgpu::Buffer {
+    device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some(label),
+        size,
+        usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
+        mapped_at_creation: false,
+    })
 }
 
 #[cfg(test)]

@@ -106,180 +106,50 @@ pub(crate) struct Pipelines {
 
 impl Pipelines {
     pub fn new(device: &wgpu::Device) -> Result<Self> {
-        let vf = wgpu::ShaderStages::VERTEX_FRAGMENT;
         let cs = wgpu::ShaderStages::COMPUTE;
-        let render_entries = [
-            buffer_entry(0, vf, wgpu::BufferBindingType::Uniform),
-            storage(1, wgpu::ShaderStages::VERTEX, true),
-            storage(2, wgpu::ShaderStages::VERTEX, true),
-        ];
-        let mut resolve_entries = vec![
-            buffer_entry(0, cs, wgpu::BufferBindingType::Uniform),
-            storage(1, cs, true),
-            storage(2, cs, true),
-            storage(3, cs, true),
-            wgpu::BindGroupLayoutEntry {
-                binding: 4,
-                visibility: cs,
-                ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
-                count: None,
-            },
-        ];
-        for k in 0..6 {
-            resolve_entries.push(texture(
-                5 + k,
-                cs,
-                wgpu::TextureSampleType::Float { filterable: true },
-                D2,
-            ));
-        }
-        resolve_entries.push(texture(
-            11,
-            cs,
-            wgpu::TextureSampleType::Uint,
-            wgpu::TextureViewDimension::D2Array,
-        ));
-        resolve_entries.push(storage(12, cs, false));
-        resolve_entries.push(storage(13, cs, false));
-        let bgl = |label, entries: &[wgpu::BindGroupLayoutEntry]| {
-            device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-                label: Some(label),
-                entries,
-            })
-        };
-        let common = |extra: Vec<wgpu::BindGroupLayoutEntry>| {
-            let mut v = vec![
-                buffer_entry(0, cs, wgpu::BufferBindingType::Uniform),
-                storage(1, cs, false),
-                texture(2, cs, UNFILTERABLE, D2),
-            ];
-            v.extend(extra);
-            v
-        };
         let nthreads = [("NTHREADS", REDUCE_THREADS as f64)];
-        let compile = |label: &'static str, src: String| {
-            scoped(device, label, true, || {
-                device.create_shader_module(wgpu::ShaderModuleDescriptor {
-                    label: Some(label),
-                    source: wgpu::ShaderSource::Wgsl(src.into()),
-                })
-            })
-        };
-        let compute = |label: &'static str,
-                       module: &wgpu::ShaderModule,
-                       layout: &wgpu::BindGroupLayout,
-                       constants: &[(&str, f64)]| {
-            let pl = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-                label: Some(label),
-                bind_group_layouts: &[Some(layout)],
-                immediate_size: 0,
-            });
-            scoped(device, label, true, || {
-                device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-                    label: Some(label),
-                    layout: Some(&pl),
-                    module,
-                    entry_point: Some("main"),
-                    compilation_options: wgpu::PipelineCompilationOptions {
-                        constants,
-                        ..Default::default()
-                    },
-                    cache: None,
-                })
-            })
-        };
 
-        let render_bgl = bgl("render", &render_entries);
-        // The triangle id from the rasteriser where the device can, else from a flat varying
-        // (one more interpolant per triangle: slower on lavapipe, same pixels).
-        let primitive = device.features().contains(wgpu::Features::PRIMITIVE_INDEX);
-        let (render_module, vs, fs) = if primitive {
-            (
-                compile("render.wgsl", sources::render_primitive())?,
-                "vs_main",
-                "fs_primitive",
-            )
-        } else {
-            (
-                compile("render.wgsl", sources::RENDER.to_string())?,
-                "vs_flat",
-                "fs_flat",
-            )
-        };
-        let render_pl = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-            label: Some("render"),
-            bind_group_layouts: &[Some(&render_bgl)],
-            immediate_size: 0,
-        });
-        // Two id pipelines: both windings drawn, and back faces culled
-        // (GpuRenderer::set_cull_back_faces).
-        let render_pipeline = |cull_mode: Option<wgpu::Face>| {
-            scoped(device, "render pipeline", true, || {
-                device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-                    label: Some("render"),
-                    layout: Some(&render_pl),
-                    vertex: wgpu::VertexState {
-                        module: &render_module,
-                        entry_point: Some(vs),
-                        compilation_options: Default::default(),
-                        buffers: &[],
-                    },
-                    primitive: wgpu::PrimitiveState {
-                        topology: wgpu::PrimitiveTopology::TriangleList,
-                        cull_mode,
-                        front_face: wgpu::FrontFace::Ccw,
-                        ..Default::default()
-                    },
-                    depth_stencil: Some(wgpu::DepthStencilState {
-                        format: DEPTH_FORMAT,
-                        depth_write_enabled: Some(true),
-                        depth_compare: Some(wgpu::CompareFunction::Less),
-                        stencil: Default::default(),
-                        bias: Default::default(),
-                    }),
-                    multisample: Default::default(),
-                    fragment: Some(wgpu::FragmentState {
-                        module: &render_module,
-                        entry_point: Some(fs),
-                        compilation_options: Default::default(),
-                        targets: &[Some(ID_FORMAT.into())],
-                    }),
-                    multiview_mask: None,
-                    cache: None,
-                })
-            })
-        };
-        let render = render_pipeline(None)?;
-        let render_culled = render_pipeline(Some(wgpu::Face::Back))?;
+        let render_bgl = bgl(device, "render", &render_entries());
+        let (render, render_culled) = render_pipelines(device, &render_bgl)?;
 
-        let resolve_bgl = bgl("resolve", &resolve_entries);
-        let resolve_module = compile("resolve.wgsl", sources::RESOLVE.to_string())?;
-        let resolve = compute("resolve", &resolve_module, &resolve_bgl, &[])?;
+        let resolve_bgl = bgl(device, "resolve", &resolve_entries());
+        let resolve_module = compile(device, "resolve.wgsl", sources::RESOLVE.to_string())?;
+        let resolve = compute(device, "resolve", &resolve_module, &resolve_bgl, &[])?;
 
         let analytic_bgl = bgl(
+            device,
             "reduce_analytic",
-            &common(vec![
+            &reduce_entries(vec![
                 storage(3, cs, true),
                 storage(4, cs, true),
                 storage(5, cs, true),
                 storage(6, cs, true),
             ]),
         );
-        let analytic_module = compile("reduce_analytic.wgsl", sources::analytic())?;
+        let analytic_module = compile(device, "reduce_analytic.wgsl", sources::analytic())?;
         let analytic = compute(
+            device,
             "reduce_analytic",
             &analytic_module,
             &analytic_bgl,
             &nthreads,
         )?;
 
-        let fd_bgl = bgl("reduce_fd", &common(vec![storage(3, cs, true)]));
-        let fd_module = compile("reduce_fd.wgsl", sources::fd())?;
-        let fd = compute("reduce_fd", &fd_module, &fd_bgl, &nthreads)?;
+        let fd_bgl = bgl(
+            device,
+            "reduce_fd",
+            &reduce_entries(vec![storage(3, cs, true)]),
+        );
+        let fd_module = compile(device, "reduce_fd.wgsl", sources::fd())?;
+        let fd = compute(device, "reduce_fd", &fd_module, &fd_bgl, &nthreads)?;
 
-        let sum_bgl = bgl("reduce_sum", &[storage(0, cs, true), storage(1, cs, false)]);
-        let sum_module = compile("reduce_sum.wgsl", sources::REDUCE_SUM.to_string())?;
-        let sum = compute("reduce_sum", &sum_module, &sum_bgl, &nthreads)?;
+        let sum_bgl = bgl(
+            device,
+            "reduce_sum",
+            &[storage(0, cs, true), storage(1, cs, false)],
+        );
+        let sum_module = compile(device, "reduce_sum.wgsl", sources::REDUCE_SUM.to_string())?;
+        let sum = compute(device, "reduce_sum", &sum_module, &sum_bgl, &nthreads)?;
 
         Ok(Self {
             render_bgl,
@@ -295,4 +165,180 @@ impl Pipelines {
             sum,
         })
     }
+}
+
+/// The bindings of render.wgsl: the draw uniforms, positions and triangles.
+fn render_entries() -> [wgpu::BindGroupLayoutEntry; 3] {
+    let vf = wgpu::ShaderStages::VERTEX_FRAGMENT;
+    [
+        buffer_entry(0, vf, wgpu::BufferBindingType::Uniform),
+        storage(1, wgpu::ShaderStages::VERTEX, true),
+        storage(2, wgpu::ShaderStages::VERTEX, true),
+    ]
+}
+
+/// The bindings of resolve.wgsl: uniforms, positions, triangles, uvs, the sampler, the six
+/// textures, the id layers and the two outputs.
+fn resolve_entries() -> Vec<wgpu::BindGroupLayoutEntry> {
+    let cs = wgpu::ShaderStages::COMPUTE;
+    let mut resolve_entries = vec![
+        buffer_entry(0, cs, wgpu::BufferBindingType::Uniform),
+        storage(1, cs, true),
+        storage(2, cs, true),
+        storage(3, cs, true),
+        wgpu::BindGroupLayoutEntry {
+            binding: 4,
+            visibility: cs,
+            ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
+            count: None,
+        },
+    ];
+    for k in 0..6 {
+        resolve_entries.push(texture(
+            5 + k,
+            cs,
+            wgpu::TextureSampleType::Float { filterable: true },
+            D2,
+        ));
+    }
+    resolve_entries.push(texture(
+        11,
+        cs,
+        wgpu::TextureSampleType::Uint,
+        wgpu::TextureViewDimension::D2Array,
+    ));
+    resolve_entries.push(storage(12, cs, false));
+    resolve_entries.push(storage(13, cs, false));
+    resolve_entries
+}
+
+/// The bindings every reduction has (uniforms, partial sums, the frame), then `extra`.
+fn reduce_entries(extra: Vec<wgpu::BindGroupLayoutEntry>) -> Vec<wgpu::BindGroupLayoutEntry> {
+    let cs = wgpu::ShaderStages::COMPUTE;
+    let mut v = vec![
+        buffer_entry(0, cs, wgpu::BufferBindingType::Uniform),
+        storage(1, cs, false),
+        texture(2, cs, UNFILTERABLE, D2),
+    ];
+    v.extend(extra);
+    v
+}
+
+fn bgl(
+    device: &wgpu::Device,
+    label: &str,
+    entries: &[wgpu::BindGroupLayoutEntry],
+) -> wgpu::BindGroupLayout {
+    device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+        label: Some(label),
+        entries,
+    })
+}
+
+/// The WGSL module `src`, its validation errors caught ([`scoped`]).
+fn compile(device: &wgpu::Device, label: &'static str, src: String) -> Result<wgpu::ShaderModule> {
+    scoped(device, label, true, || {
+        device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some(label),
+            source: wgpu::ShaderSource::Wgsl(src.into()),
+        })
+    })
+}
+
+/// The compute pipeline of `module`'s `main` with the one bind group `layout` and the
+/// override `constants`.
+fn compute(
+    device: &wgpu::Device,
+    label: &'static str,
+    module: &wgpu::ShaderModule,
+    layout: &wgpu::BindGroupLayout,
+    constants: &[(&str, f64)],
+) -> Result<wgpu::ComputePipeline> {
+    let pl = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+        label: Some(label),
+        bind_group_layouts: &[Some(layout)],
+        immediate_size: 0,
+    });
+    scoped(device, label, true, || {
+        device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+            label: Some(label),
+            layout: Some(&pl),
+            module,
+            entry_point: Some("main"),
+            compilation_options: wgpu::PipelineCompilationOptions {
+                constants,
+                ..Default::default()
+            },
+            cache: None,
+        })
+    })
+}
+
+/// The two id pipelines: both windings drawn, and back faces culled
+/// (`GpuRenderer::set_cull_back_faces`).
+fn render_pipelines(
+    device: &wgpu::Device,
+    render_bgl: &wgpu::BindGroupLayout,
+) -> Result<(wgpu::RenderPipeline, wgpu::RenderPipeline)> {
+    // The triangle id from the rasteriser where the device can, else from a flat varying
+    // (one more interpolant per triangle: slower on lavapipe, same pixels).
+    let primitive = device.features().contains(wgpu::Features::PRIMITIVE_INDEX);
+    let (render_module, vs, fs) = if primitive {
+        (
+            compile(device, "render.wgsl", sources::render_primitive())?,
+            "vs_main",
+            "fs_primitive",
+        )
+    } else {
+        (
+            compile(device, "render.wgsl", sources::RENDER.to_string())?,
+            "vs_flat",
+            "fs_flat",
+        )
+    };
+    let render_pl = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+        label: Some("render"),
+        bind_group_layouts: &[Some(render_bgl)],
+        immediate_size: 0,
+    });
+    let render_pipeline = |cull_mode: Option<wgpu::Face>| {
+        scoped(device, "render pipeline", true, || {
+            device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+                label: Some("render"),
+                layout: Some(&render_pl),
+                vertex: wgpu::VertexState {
+                    module: &render_module,
+                    entry_point: Some(vs),
+                    compilation_options: Default::default(),
+                    buffers: &[],
+                },
+                primitive: wgpu::PrimitiveState {
+                    topology: wgpu::PrimitiveTopology::TriangleList,
+                    cull_mode,
+                    front_face: wgpu::FrontFace::Ccw,
+                    ..Default::default()
+                },
+                depth_stencil: Some(wgpu::DepthStencilState {
+                    format: DEPTH_FORMAT,
+                    depth_write_enabled: Some(true),
+                    depth_compare: Some(wgpu::CompareFunction::Less),
+                    stencil: Default::default(),
+                    bias: Default::default(),
+                }),
+                multisample: Default::default(),
+                fragment: Some(wgpu::FragmentState {
+                    module: &render_module,
+                    entry_point: Some(fs),
+                    compilation_options: Default::default(),
+                    targets: &[Some(ID_FORMAT.into())],
+                }),
+                multiview_mask: None,
+                cache: None,
+            })
+        })
+    };
+    Ok((
+        render_pipeline(None)?,
+        render_pipeline(Some(wgpu::Face::Back))?,
+    ))
 }
