@@ -127,28 +127,79 @@ pub fn fit_gain(
     if vp.is_empty() {
         return None;
     }
-    // n and n₀ at viewport pixel k, interpolated over the triangle seen there.
-    let normals_at = |k: usize| -> [f64; 6] {
-        let (Some(n), Some(&t)) = (normals, out.triangle.get(k)) else {
-            return [0.0; 6];
-        };
-        let Some(tri) = n.triangles.get(t as usize) else {
-            return [0.0; 6];
-        };
-        let b = out.bary[k];
-        std::array::from_fn(|c| {
-            let field = if c < 3 { n.current } else { n.adaptation };
-            (0..3)
-                .map(|i| {
-                    let v = field.get(tri[i] as usize).map_or(0.0, |n| n[c % 3]);
-                    f64::from(b[i]) * f64::from(v)
-                })
-                .sum()
-        })
+    let (samples, [xmin, xmax, ymin, ymax]) = gain_samples(out, frame, normals);
+    if samples.len() < 50 {
+        return None;
+    }
+    let centre = [(xmin + xmax) / 2.0, (ymin + ymax) / 2.0];
+    let half_size = [
+        ((xmax - xmin) / 2.0).max(1.0),
+        ((ymax - ymin) / 2.0).max(1.0),
+    ];
+    let g = solve_gain(&samples, centre, half_size, robust_sigma)?;
+    let shading_field = if normals.is_some() {
+        (0..vp.area())
+            .map(|k| {
+                let n = normals_at(out, normals, k);
+                (0..6).map(|c| g[3 + c] * n[c]).sum::<f64>() as f32
+            })
+            .collect()
+    } else {
+        Vec::new()
     };
-    // Samples: (u, v, rendered colour, frame colour, normals) of covered pixels, on a grid of
-    // every `stride`-th pixel when the face covers more than MAX_SAMPLES (the field has nine
-    // unknowns); the face's box from every covered pixel.
+    let (w, h) = (f64::from(frame.width()), f64::from(frame.height()));
+    let region = [
+        (xmin - half_size[0]).clamp(0.0, w) as u32,
+        (ymin - half_size[1]).clamp(0.0, h) as u32,
+        (xmax + half_size[0]).clamp(0.0, w).ceil() as u32,
+        (ymax + half_size[1]).clamp(0.0, h).ceil() as u32,
+    ];
+    Some(Gain {
+        coefficients: [g[0], g[1], g[2]],
+        shading: [[g[3], g[4], g[5]], [g[6], g[7], g[8]]],
+        viewport: vp,
+        shading_field,
+        centre,
+        half_size,
+        region,
+    })
+}
+
+/// One pixel of the gain fit: its centre (px), the rendered colour, the frame's colour, and
+/// n and n₀ there ([`normals_at`]).
+type GainSample = (f64, f64, [f64; 3], [f64; 3], [f64; 6]);
+
+/// n and n₀ at viewport pixel `k` of `out`, interpolated over the triangle seen there (zero
+/// without normals or triangle).
+#[inline]
+fn normals_at(out: &RenderOutput, normals: Option<Normals<'_>>, k: usize) -> [f64; 6] {
+    let (Some(n), Some(&t)) = (normals, out.triangle.get(k)) else {
+        return [0.0; 6];
+    };
+    let Some(tri) = n.triangles.get(t as usize) else {
+        return [0.0; 6];
+    };
+    let b = out.bary[k];
+    std::array::from_fn(|c| {
+        let field = if c < 3 { n.current } else { n.adaptation };
+        (0..3)
+            .map(|i| {
+                let v = field.get(tri[i] as usize).map_or(0.0, |n| n[c % 3]);
+                f64::from(b[i]) * f64::from(v)
+            })
+            .sum()
+    })
+}
+
+/// The samples of the fit: covered pixels, on a grid of every `stride`-th pixel when the face
+/// covers more than [`MAX_SAMPLES`] (the field has nine unknowns); and the face's box
+/// `[xmin, xmax, ymin, ymax]` (pixel centres) from every covered pixel.
+fn gain_samples(
+    out: &RenderOutput,
+    frame: &RgbaImage,
+    normals: Option<Normals<'_>>,
+) -> (Vec<GainSample>, [f64; 4]) {
+    let vp = out.viewport;
     let covered = out.coverage.iter().filter(|&&c| c >= 1.0).count();
     let stride = ((covered as f64 / MAX_SAMPLES).sqrt().ceil() as u32).max(1);
     let mut samples = Vec::new();
@@ -175,25 +226,29 @@ pub fn fit_gain(
                 fy,
                 r.map(f64::from),
                 [0, 1, 2].map(|c| f64::from(f[c]) / 255.0),
-                normals_at(k),
+                normals_at(out, normals, k),
             ));
         }
     }
-    if samples.len() < 50 {
-        return None;
-    }
-    let centre = [(xmin + xmax) / 2.0, (ymin + ymax) / 2.0];
-    let half_size = [
-        ((xmax - xmin) / 2.0).max(1.0),
-        ((ymax - ymin) / 2.0).max(1.0),
-    ];
+    (samples, [xmin, xmax, ymin, ymax])
+}
+
+/// The field's coefficients `[g₀, g₁, g₂, s, s₀]` by four rounds of iteratively reweighted least
+/// squares with Geman–McClure weights, u and v measured in the box `centre ± half_size`;
+/// `None` when a system is singular or its solution not finite.
+fn solve_gain(
+    samples: &[GainSample],
+    centre: [f64; 2],
+    half_size: [f64; 2],
+    robust_sigma: f64,
+) -> Option<SVector<f64, N_GAIN>> {
     let mut g = SVector::<f64, N_GAIN>::zeros();
     g[0] = 1.0;
     for _ in 0..4 {
         let mut upper = [[0.0f64; N_GAIN]; N_GAIN];
         let mut b = SVector::<f64, N_GAIN>::zeros();
         let mut total = 0.0;
-        for (x, y, r, f, n) in &samples {
+        for (x, y, r, f, n) in samples {
             let u = (x - centre[0]) / half_size[0];
             let v = (y - centre[1]) / half_size[1];
             let q = [1.0, u, v, n[0], n[1], n[2], n[3], n[4], n[5]];
@@ -222,32 +277,7 @@ pub fn fit_gain(
             return None;
         }
     }
-    let shading_field = if normals.is_some() {
-        (0..vp.area())
-            .map(|k| {
-                let n = normals_at(k);
-                (0..6).map(|c| g[3 + c] * n[c]).sum::<f64>() as f32
-            })
-            .collect()
-    } else {
-        Vec::new()
-    };
-    let (w, h) = (f64::from(frame.width()), f64::from(frame.height()));
-    let region = [
-        (xmin - half_size[0]).clamp(0.0, w) as u32,
-        (ymin - half_size[1]).clamp(0.0, h) as u32,
-        (xmax + half_size[0]).clamp(0.0, w).ceil() as u32,
-        (ymax + half_size[1]).clamp(0.0, h).ceil() as u32,
-    ];
-    Some(Gain {
-        coefficients: [g[0], g[1], g[2]],
-        shading: [[g[3], g[4], g[5]], [g[6], g[7], g[8]]],
-        viewport: vp,
-        shading_field,
-        centre,
-        half_size,
-        region,
-    })
+    Some(g)
 }
 
 #[cfg(test)]

@@ -368,27 +368,7 @@ pub fn minimize<P: Problem + ?Sized>(
     config: &LmConfig,
 ) -> Result<Report, LmError> {
     let n = problem.n_params();
-    let mismatch = |what, actual| LmError::DimensionMismatch {
-        what,
-        expected: n,
-        actual,
-    };
-    if p0.len() != n {
-        return Err(mismatch("initial parameters", p0.len()));
-    }
-    if !p0.iter().all(|v| v.is_finite()) {
-        return Err(LmError::NonFiniteStart);
-    }
-    let scales = match &config.scales {
-        Some(s) if s.len() != n => return Err(mismatch("scales", s.len())),
-        Some(s) => s.clone(),
-        None => DVector::from_element(n, 1.0),
-    };
-    let bounds = match &config.bounds {
-        Some(b) if b.len() != n => return Err(mismatch("bounds", b.len())),
-        Some(b) => b.clone(),
-        None => Bounds::unbounded(n),
-    };
+    let (scales, bounds) = checked_inputs(n, p0, config)?;
 
     let mut p = p0.clone();
     bounds.clamp(&mut p);
@@ -450,13 +430,7 @@ pub fn minimize<P: Problem + ?Sized>(
         let shapes_ok = next.g.len() == n && next.h.shape() == (n, n);
         if next.is_finite() && shapes_ok && actual > 0.0 {
             let predicted = -(cur.g.dot(&delta) + 0.5 * delta.dot(&(&cur.h * &delta)));
-            let factor = if predicted > 0.0 {
-                let rho = actual / predicted;
-                (1.0 - (2.0 * rho - 1.0).powi(3)).max(1.0 / 3.0)
-            } else {
-                1.0
-            };
-            lambda = (lambda * factor).max(1e-300);
+            lambda = (lambda * lambda_factor(actual, predicted)).max(1e-300);
             nu = 2.0;
             let old_cost = cur.cost;
             p = trial;
@@ -487,6 +461,49 @@ pub fn minimize<P: Problem + ?Sized>(
     report.lambda = lambda;
     report.params = p;
     Ok(report)
+}
+
+/// The scales and bounds of `config` for `n` parameters (ones and none when not given), after
+/// checking the dimensions of `p0`, the scales and the bounds, and that `p0` is finite.
+fn checked_inputs(
+    n: usize,
+    p0: &DVector<f64>,
+    config: &LmConfig,
+) -> Result<(DVector<f64>, Bounds), LmError> {
+    let mismatch = |what, actual| LmError::DimensionMismatch {
+        what,
+        expected: n,
+        actual,
+    };
+    if p0.len() != n {
+        return Err(mismatch("initial parameters", p0.len()));
+    }
+    if !p0.iter().all(|v| v.is_finite()) {
+        return Err(LmError::NonFiniteStart);
+    }
+    let scales = match &config.scales {
+        Some(s) if s.len() != n => return Err(mismatch("scales", s.len())),
+        Some(s) => s.clone(),
+        None => DVector::from_element(n, 1.0),
+    };
+    let bounds = match &config.bounds {
+        Some(b) if b.len() != n => return Err(mismatch("bounds", b.len())),
+        Some(b) => b.clone(),
+        None => Bounds::unbounded(n),
+    };
+    Ok((scales, bounds))
+}
+
+/// The factor λ is multiplied by after an accepted step that decreased the cost by `actual`
+/// against the quadratic model's `predicted` (Nielsen's rule on their ratio ρ).
+#[inline]
+fn lambda_factor(actual: f64, predicted: f64) -> f64 {
+    if predicted > 0.0 {
+        let rho = actual / predicted;
+        (1.0 - (2.0 * rho - 1.0).powi(3)).max(1.0 / 3.0)
+    } else {
+        1.0
+    }
 }
 
 /// `max_i |g_i| s_i` over the parameters not held at a bound; marks the held ones in `held`.
