@@ -1,0 +1,237 @@
+//! Tracking a video: the frames streamed through the [`Tracker`] with re-initialisation after a
+//! lost frame ([`track_source`]), and the one- or two-pass schedule of blended textures
+//! ([`run_passes`]).
+
+use fsp_core::camera::Pose;
+use fsp_core::landmarks::Landmarks;
+use fsp_core::SpeechModel;
+use fsp_io::video::{Frame, FrameRange, VideoSource};
+use fsp_io::{FrameRecord, SubjectFile};
+use fsp_track::tracker::{BackendChoice, Tracker, TrackerOptions};
+use image::RgbImage;
+
+use super::subject::fit_points;
+use super::{landmarks_at, PipelineError, Result};
+
+/// Progress of [`track_source`]: frames done and the expected total.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Progress {
+    pub done: usize,
+    pub total: Option<usize>,
+}
+
+/// What [`track_source`] did besides the records.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct TrackSummary {
+    pub frames: usize,
+    pub lost: usize,
+    /// Frames re-initialised from landmarks after a loss.
+    pub reinitialised: usize,
+    /// Multi-texture tracking: the references blended; empty with one texture.
+    pub references: Vec<fsp_track::photometric::ReferenceInfo>,
+    /// Multi-texture tracking: frames lost in the first, single-texture pass.
+    pub first_pass_lost: Option<usize>,
+}
+
+/// Finds landmarks on a frame after a lost one: returns one-image landmarks of that frame, or
+/// None (no face, or none known for it).
+pub type Relocator<'a> = dyn FnMut(&Frame) -> Option<Landmarks> + 'a;
+
+/// A [`Relocator`] that reads per-frame landmarks from a file (one-image files give nothing:
+/// their points belong to one frame only).
+pub fn landmarks_file_relocator(l: &Landmarks) -> impl FnMut(&Frame) -> Option<Landmarks> + '_ {
+    move |frame: &Frame| {
+        if l.single_image {
+            return None;
+        }
+        let points = l.frame(frame.index)?.to_vec();
+        let mut one = Landmarks::image(l.scheme, l.image_size, points);
+        one.names = l.names.clone();
+        Some(one)
+    }
+}
+
+/// Tracks frames `range` of `source` with `subject`; after a lost frame, asks `relocate` for
+/// landmarks of each following frame and re-initialises from a landmark fit when it gives some.
+pub fn track_source(
+    model: &SpeechModel,
+    source: &VideoSource,
+    subject: &SubjectFile,
+    initial: Option<(Pose, [f64; 4])>,
+    range: FrameRange,
+    options: TrackerOptions,
+    backend: BackendChoice,
+    mut relocate: Option<&mut Relocator<'_>>,
+    mut progress: impl FnMut(Progress),
+) -> Result<(Vec<FrameRecord>, TrackSummary)> {
+    let info = source.info();
+    let cam = subject.subject.camera;
+    if (cam.width, cam.height) != (info.width, info.height) {
+        return Err(PipelineError::SubjectSize {
+            path: source.path().to_path_buf(),
+            sw: cam.width,
+            sh: cam.height,
+            w: info.width,
+            h: info.height,
+        });
+    }
+    let mut tracker = Tracker::new(
+        model,
+        &subject.subject,
+        &subject.texture,
+        cam,
+        backend,
+        options,
+    )?;
+    let passes = if tracker.options().textures.is_multi() {
+        2
+    } else {
+        1
+    };
+    let total = info.estimated_frames().map(|n| {
+        let end = range.end.map_or(n as usize, |e| e.min(n as usize));
+        passes * end.saturating_sub(range.start)
+    });
+    progress(Progress { done: 0, total });
+    if let Some((pose, fsp)) = initial {
+        tracker.reinit(pose, fsp);
+    }
+    let mut done = 0;
+    let passes = run_passes(
+        model,
+        subject,
+        &mut tracker,
+        initial,
+        |tracker| {
+            let (records, s) = track_pass(
+                model,
+                source,
+                subject,
+                range,
+                tracker,
+                relocate.as_deref_mut(),
+                &mut |n| {
+                    progress(Progress {
+                        done: done + n,
+                        total,
+                    })
+                },
+            )?;
+            done += s.frames;
+            Ok((records, s))
+        },
+        |i| {
+            source
+                .read_frame(i)
+                .map(|f| f.image)
+                .map_err(|e| e.to_string())
+        },
+    )?;
+    let mut summary = passes.info;
+    summary.first_pass_lost = passes.first.map(|(_, s)| s.lost);
+    summary.references = passes.references;
+    Ok((passes.records, summary))
+}
+
+/// What [`run_passes`] gives: the last pass's records and what it said about them (`info`),
+/// and, with blended textures, the first pass's and the references blended in the second.
+#[derive(Debug)]
+pub struct Passes<P> {
+    pub records: Vec<FrameRecord>,
+    pub info: P,
+    pub first: Option<(Vec<FrameRecord>, P)>,
+    pub references: Vec<fsp_track::photometric::ReferenceInfo>,
+}
+
+/// The one- or two-pass schedule of paper §5, for every source of frames (a video, frames in
+/// memory, a synthetic sequence): `pass` tracks every frame once with the tracker as it is.
+/// With one texture that is all. With blended textures, the first pass's records choose the
+/// reference frames (read with `frame`), the tracker restarts from `initial` with them
+/// blended, and `pass` runs again.
+pub fn run_passes<P>(
+    model: &SpeechModel,
+    subject: &SubjectFile,
+    tracker: &mut Tracker,
+    initial: Option<(Pose, [f64; 4])>,
+    mut pass: impl FnMut(&mut Tracker) -> Result<(Vec<FrameRecord>, P)>,
+    frame: impl FnMut(usize) -> std::result::Result<RgbImage, String>,
+) -> Result<Passes<P>> {
+    let (records, info) = pass(tracker)?;
+    if !tracker.options().textures.is_multi() {
+        return Ok(Passes {
+            records,
+            info,
+            first: None,
+            references: Vec::new(),
+        });
+    }
+    let textures = tracker.options().textures.clone();
+    let refs = fsp_track::multitex::build_references(
+        model,
+        &subject.subject,
+        &subject.texture,
+        subject.origin.frame,
+        &records,
+        &textures,
+        frame,
+    )
+    .map_err(PipelineError::Textures)?;
+    let references = tracker.start_blended_pass(refs, initial)?;
+    let (second, second_info) = pass(tracker)?;
+    Ok(Passes {
+        records: second,
+        info: second_info,
+        first: Some((records, info)),
+        references,
+    })
+}
+
+/// One pass of [`track_source`] over `range`; `progress` gets the frames done.
+fn track_pass(
+    model: &SpeechModel,
+    source: &VideoSource,
+    subject: &SubjectFile,
+    range: FrameRange,
+    tracker: &mut Tracker,
+    mut relocate: Option<&mut Relocator<'_>>,
+    progress: &mut dyn FnMut(usize),
+) -> Result<(Vec<FrameRecord>, TrackSummary)> {
+    let cam = subject.subject.camera;
+    let mut records = Vec::new();
+    let mut summary = TrackSummary::default();
+    let mut previous_lost = false;
+    for frame in source.frames(range)? {
+        let frame = frame?;
+        if previous_lost {
+            if let Some(find) = relocate.as_mut() {
+                if let Some(l) = find(&frame) {
+                    let start = fsp_track::photometric::pose_of(&tracker.params());
+                    let fit = landmarks_at(&l, frame.index).and_then(|points| {
+                        fit_points(
+                            model,
+                            Some(&subject.subject.mean),
+                            &l,
+                            points,
+                            &cam,
+                            Some(start),
+                        )
+                    });
+                    if let Ok(fit) = fit {
+                        tracker.reinit(fit.pose, fit.fsp);
+                        summary.reinitialised += 1;
+                    }
+                }
+            }
+        }
+        let result = tracker.step(&frame.image)?;
+        previous_lost = result.lost;
+        summary.lost += usize::from(result.lost);
+        summary.frames += 1;
+        records.push(result.to_record(model, &subject.subject.mean, frame.index, frame.time_s));
+        progress(summary.frames);
+    }
+    if records.is_empty() {
+        return Err(PipelineError::NoFrames);
+    }
+    Ok((records, summary))
+}

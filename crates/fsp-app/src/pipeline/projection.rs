@@ -1,0 +1,83 @@
+//! The fitted model read as a landmark detector: its landmarks projected per frame, and their
+//! lip errors against reference landmarks.
+
+use fsp_core::camera::{Camera, Pose};
+use fsp_core::landmarks::Landmarks;
+use fsp_core::SpeechModel;
+use fsp_io::FrameRecord;
+
+/// The landmarks of `scheme` projected from the subject's shape `mean + Φ₄ fsp` at `pose`
+/// (NaN where the model has no counterpart): the fitted model seen as a landmark detector.
+pub fn project_landmarks(
+    model: &SpeechModel,
+    mean: &[[f32; 3]],
+    fsp: &[f64; 4],
+    pose: &Pose,
+    camera: &Camera,
+    scheme: &str,
+) -> Option<Vec<[f64; 2]>> {
+    let map = model.scheme_points(scheme)?;
+    let shape: Vec<[f32; 3]> = model
+        .shape_with_mean_f64(mean, fsp)
+        .iter()
+        .map(|p| p.map(|c| c as f32))
+        .collect();
+    Some(
+        map.iter()
+            .map(|sp| match sp {
+                Some(sp) => pose.project(camera, model.surface_point(&shape, sp).map(f64::from)),
+                None => [f64::NAN; 2],
+            })
+            .collect(),
+    )
+}
+
+/// MediaPipe FaceMesh's lip contour points (outer, then inner), indices into its 468.
+pub const MEDIAPIPE_LIPS: [usize; 40] = [
+    61, 146, 91, 181, 84, 17, 314, 405, 321, 375, 291, 409, 270, 269, 267, 0, 37, 39, 40, 185, 78,
+    95, 88, 178, 87, 14, 317, 402, 318, 324, 308, 415, 310, 311, 312, 13, 82, 81, 80, 191,
+];
+/// MediaPipe FaceMesh's outer eye corners (right eye of the subject, left eye).
+pub const MEDIAPIPE_OUTER_EYE_CORNERS: [usize; 2] = [33, 263];
+
+/// Per frame of `records`: the largest distance between the projected lip points and `reference`'s
+/// (MediaPipe 468/478 landmarks of the same frames), divided by the reference's outer-eye-corner
+/// distance; with `outer_only`, the outer contour alone (the first 20 of [`MEDIAPIPE_LIPS`]).
+/// `None` for a lost frame or one without reference landmarks.
+pub fn lip_errors(
+    model: &SpeechModel,
+    mean: &[[f32; 3]],
+    camera: &Camera,
+    records: &[FrameRecord],
+    reference: &Landmarks,
+    outer_only: bool,
+) -> Vec<(usize, Option<f64>)> {
+    let lips = if outer_only {
+        &MEDIAPIPE_LIPS[..20]
+    } else {
+        &MEDIAPIPE_LIPS[..]
+    };
+    records
+        .iter()
+        .map(|r| {
+            if r.is_lost() {
+                return (r.frame, None);
+            }
+            let Some(refp) = reference.frame(r.frame) else {
+                return (r.frame, None);
+            };
+            let Some(p) =
+                project_landmarks(model, mean, &r.fsp(), &r.pose(), camera, "mediapipe468")
+            else {
+                return (r.frame, None);
+            };
+            let [a, b] = MEDIAPIPE_OUTER_EYE_CORNERS.map(|k| refp[k]);
+            let eye = (a[0] - b[0]).hypot(a[1] - b[1]);
+            let worst = lips
+                .iter()
+                .map(|&k| (p[k][0] - refp[k][0]).hypot(p[k][1] - refp[k][1]))
+                .fold(0.0, f64::max);
+            (r.frame, Some(worst / eye))
+        })
+        .collect()
+}
