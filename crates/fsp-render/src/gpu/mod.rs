@@ -160,43 +160,7 @@ impl GpuRenderer {
         triangles: &[[u32; 3]],
         layers: &[TextureLayer<'_>],
     ) -> Result<Self> {
-        if layers.is_empty() || layers.len() > MAX_TEXTURES {
-            return Err(RenderError::invalid(
-                "layers",
-                "1..=6 textures",
-                layers.len(),
-            ));
-        }
-        if num_vertices == 0 || triangles.is_empty() {
-            return Err(RenderError::invalid(
-                "mesh",
-                "at least one triangle",
-                triangles.len(),
-            ));
-        }
-        if let Some(t) = triangles
-            .iter()
-            .flatten()
-            .find(|&&v| v as usize >= num_vertices)
-        {
-            return Err(RenderError::invalid(
-                "triangles",
-                format!("indices < {num_vertices}"),
-                t,
-            ));
-        }
-        for l in layers {
-            if l.uvs.len() != num_vertices {
-                return Err(RenderError::invalid("uvs", num_vertices, l.uvs.len()));
-            }
-            if l.image.width() == 0 || l.image.height() == 0 {
-                return Err(RenderError::invalid(
-                    "texture",
-                    "non-empty image",
-                    "0 pixels",
-                ));
-            }
-        }
+        check_mesh(num_vertices, triangles, layers)?;
         let device = &ctx.device;
         let pipelines = Pipelines::new(device)?;
         let usage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST;
@@ -252,18 +216,7 @@ impl GpuRenderer {
             wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
         );
 
-        let mut textures: Vec<wgpu::Texture> = layers
-            .iter()
-            .map(|l| upload_model_texture(ctx, l.image))
-            .collect();
-        let dummy = RgbaImage::new(1, 1);
-        while textures.len() < MAX_TEXTURES {
-            textures.push(upload_model_texture(ctx, &dummy));
-        }
-        let views: Vec<wgpu::TextureView> = textures
-            .iter()
-            .map(|t| t.create_view(&Default::default()))
-            .collect();
+        let (textures, views) = model_textures(ctx, layers);
         // Bilinear, clamp to edge, no mipmaps: matches `cpu::sample_bilinear`.
         let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
             label: Some("bilinear clamp"),
@@ -273,42 +226,12 @@ impl GpuRenderer {
             min_filter: wgpu::FilterMode::Linear,
             ..Default::default()
         });
-        let entries = [
-            wgpu::BindGroupEntry {
-                binding: 0,
-                resource: draw_uniforms.as_entire_binding(),
-            },
-            wgpu::BindGroupEntry {
-                binding: 1,
-                resource: positions.as_entire_binding(),
-            },
-            wgpu::BindGroupEntry {
-                binding: 2,
-                resource: tri_buf.as_entire_binding(),
-            },
-        ];
-        let (render_bg, sum_bg) = readback::scoped(device, "bind groups", false, || {
-            let render_bg = device.create_bind_group(&wgpu::BindGroupDescriptor {
-                label: Some("render"),
-                layout: &pipelines.render_bgl,
-                entries: &entries,
-            });
-            let sum_bg = device.create_bind_group(&wgpu::BindGroupDescriptor {
-                label: Some("reduce_sum"),
-                layout: &pipelines.sum_bgl,
-                entries: &[
-                    wgpu::BindGroupEntry {
-                        binding: 0,
-                        resource: partials.as_entire_binding(),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 1,
-                        resource: result.as_entire_binding(),
-                    },
-                ],
-            });
-            (render_bg, sum_bg)
-        })?;
+        let (render_bg, sum_bg) = fixed_bind_groups(
+            device,
+            &pipelines,
+            [&draw_uniforms, &positions, &tri_buf],
+            [&partials, &result],
+        )?;
         Ok(Self {
             num_vertices,
             num_triangles: triangles.len(),
@@ -501,6 +424,119 @@ impl GpuRenderer {
             entries: &entries,
         })
     }
+}
+
+/// Checks a mesh for [`GpuRenderer::new`]: 1..=6 layers of non-empty textures with one uv per
+/// vertex, at least one triangle, and every index below `num_vertices`.
+fn check_mesh(
+    num_vertices: usize,
+    triangles: &[[u32; 3]],
+    layers: &[TextureLayer<'_>],
+) -> Result<()> {
+    if layers.is_empty() || layers.len() > MAX_TEXTURES {
+        return Err(RenderError::invalid(
+            "layers",
+            "1..=6 textures",
+            layers.len(),
+        ));
+    }
+    if num_vertices == 0 || triangles.is_empty() {
+        return Err(RenderError::invalid(
+            "mesh",
+            "at least one triangle",
+            triangles.len(),
+        ));
+    }
+    if let Some(t) = triangles
+        .iter()
+        .flatten()
+        .find(|&&v| v as usize >= num_vertices)
+    {
+        return Err(RenderError::invalid(
+            "triangles",
+            format!("indices < {num_vertices}"),
+            t,
+        ));
+    }
+    for l in layers {
+        if l.uvs.len() != num_vertices {
+            return Err(RenderError::invalid("uvs", num_vertices, l.uvs.len()));
+        }
+        if l.image.width() == 0 || l.image.height() == 0 {
+            return Err(RenderError::invalid(
+                "texture",
+                "non-empty image",
+                "0 pixels",
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// The layers' textures uploaded, padded to [`MAX_TEXTURES`] with a 1×1 one, and their views.
+fn model_textures(
+    ctx: &GpuContext,
+    layers: &[TextureLayer<'_>],
+) -> (Vec<wgpu::Texture>, Vec<wgpu::TextureView>) {
+    let mut textures: Vec<wgpu::Texture> = layers
+        .iter()
+        .map(|l| upload_model_texture(ctx, l.image))
+        .collect();
+    let dummy = RgbaImage::new(1, 1);
+    while textures.len() < MAX_TEXTURES {
+        textures.push(upload_model_texture(ctx, &dummy));
+    }
+    let views: Vec<wgpu::TextureView> = textures
+        .iter()
+        .map(|t| t.create_view(&Default::default()))
+        .collect();
+    (textures, views)
+}
+
+/// The bind groups that never change: the draw's (`render`: uniforms, positions, triangles)
+/// and the second reduction pass's (`sum`: partial sums, result).
+fn fixed_bind_groups(
+    device: &wgpu::Device,
+    pipelines: &Pipelines,
+    render: [&wgpu::Buffer; 3],
+    sum: [&wgpu::Buffer; 2],
+) -> Result<(wgpu::BindGroup, wgpu::BindGroup)> {
+    let entries = [
+        wgpu::BindGroupEntry {
+            binding: 0,
+            resource: render[0].as_entire_binding(),
+        },
+        wgpu::BindGroupEntry {
+            binding: 1,
+            resource: render[1].as_entire_binding(),
+        },
+        wgpu::BindGroupEntry {
+            binding: 2,
+            resource: render[2].as_entire_binding(),
+        },
+    ];
+    readback::scoped(device, "bind groups", false, || {
+        let render_bg = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("render"),
+            layout: &pipelines.render_bgl,
+            entries: &entries,
+        });
+        let sum_bg = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("reduce_sum"),
+            layout: &pipelines.sum_bgl,
+            entries: &[
+                wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: sum[0].as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 1,
+                    resource: sum[1].as_entire_binding(),
+                },
+            ],
+        });
+        (render_bg, sum_bg)
+    })
 }
 
 /// A 2-D render target of `size` = (width, height, layers).
