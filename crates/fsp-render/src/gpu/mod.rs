@@ -160,43 +160,7 @@ impl GpuRenderer {
         triangles: &[[u32; 3]],
         layers: &[TextureLayer<'_>],
     ) -> Result<Self> {
-        if layers.is_empty() || layers.len() > MAX_TEXTURES {
-            return Err(RenderError::invalid(
-                "layers",
-                "1..=6 textures",
-                layers.len(),
-            ));
-        }
-        if num_vertices == 0 || triangles.is_empty() {
-            return Err(RenderError::invalid(
-                "mesh",
-                "at least one triangle",
-                triangles.len(),
-            ));
-        }
-        if let Some(t) = triangles
-            .iter()
-            .flatten()
-            .find(|&&v| v as usize >= num_vertices)
-        {
-            return Err(RenderError::invalid(
-                "triangles",
-                format!("indices < {num_vertices}"),
-                t,
-            ));
-        }
-        for l in layers {
-            if l.uvs.len() != num_vertices {
-                return Err(RenderError::invalid("uvs", num_vertices, l.uvs.len()));
-            }
-            if l.image.width() == 0 || l.image.height() == 0 {
-                return Err(RenderError::invalid(
-                    "texture",
-                    "non-empty image",
-                    "0 pixels",
-                ));
-            }
-        }
+        check_mesh(num_vertices, triangles, layers)?;
         let device = &ctx.device;
         let pipelines = Pipelines::new(device)?;
         let usage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST;
@@ -252,18 +216,7 @@ impl GpuRenderer {
             wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
         );
 
-        let mut textures: Vec<wgpu::Texture> = layers
-            .iter()
-            .map(|l| upload_model_texture(ctx, l.image))
-            .collect();
-        let dummy = RgbaImage::new(1, 1);
-        while textures.len() < MAX_TEXTURES {
-            textures.push(upload_model_texture(ctx, &dummy));
-        }
-        let views: Vec<wgpu::TextureView> = textures
-            .iter()
-            .map(|t| t.create_view(&Default::default()))
-            .collect();
+        let (textures, views) = model_textures(ctx, layers);
         // Bilinear, clamp to edge, no mipmaps: matches `cpu::sample_bilinear`.
         let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
             label: Some("bilinear clamp"),
@@ -273,42 +226,12 @@ impl GpuRenderer {
             min_filter: wgpu::FilterMode::Linear,
             ..Default::default()
         });
-        let entries = [
-            wgpu::BindGroupEntry {
-                binding: 0,
-                resource: draw_uniforms.as_entire_binding(),
-            },
-            wgpu::BindGroupEntry {
-                binding: 1,
-                resource: positions.as_entire_binding(),
-            },
-            wgpu::BindGroupEntry {
-                binding: 2,
-                resource: tri_buf.as_entire_binding(),
-            },
-        ];
-        let (render_bg, sum_bg) = readback::scoped(device, "bind groups", false, || {
-            let render_bg = device.create_bind_group(&wgpu::BindGroupDescriptor {
-                label: Some("render"),
-                layout: &pipelines.render_bgl,
-                entries: &entries,
-            });
-            let sum_bg = device.create_bind_group(&wgpu::BindGroupDescriptor {
-                label: Some("reduce_sum"),
-                layout: &pipelines.sum_bgl,
-                entries: &[
-                    wgpu::BindGroupEntry {
-                        binding: 0,
-                        resource: partials.as_entire_binding(),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 1,
-                        resource: result.as_entire_binding(),
-                    },
-                ],
-            });
-            (render_bg, sum_bg)
-        })?;
+        let (render_bg, sum_bg) = fixed_bind_groups(
+            device,
+            &pipelines,
+            [&draw_uniforms, &positions, &tri_buf],
+            [&partials, &result],
+        )?;
         Ok(Self {
             num_vertices,
             num_triangles: triangles.len(),
@@ -400,32 +323,18 @@ impl GpuRenderer {
             }
         }
         let device = &ctx.device;
-        let make = |label, format, layers, usage| {
-            device.create_texture(&wgpu::TextureDescriptor {
-                label: Some(label),
-                size: wgpu::Extent3d {
-                    width: w,
-                    height: h,
-                    depth_or_array_layers: layers,
-                },
-                mip_level_count: 1,
-                sample_count: 1,
-                dimension: wgpu::TextureDimension::D2,
-                format,
-                usage,
-                view_formats: &[],
-            })
-        };
-        let ids = make(
+        let ids = target_texture(
+            device,
             "ids",
             ID_FORMAT,
-            FD_RENDERS as u32,
+            (w, h, FD_RENDERS as u32),
             wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING,
         );
-        let depth = make(
+        let depth = target_texture(
+            device,
             "depth",
             DEPTH_FORMAT,
-            1,
+            (w, h, 1),
             wgpu::TextureUsages::RENDER_ATTACHMENT,
         );
         let id_layer_views = (0..FD_RENDERS as u32)
@@ -443,16 +352,30 @@ impl GpuRenderer {
             ..Default::default()
         });
         let pixels = w as u64 * h as u64;
-        let buffer = |label, size| {
-            device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some(label),
-                size,
-                usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
-                mapped_at_creation: false,
-            })
-        };
-        let shaded = buffer("shaded", FD_RENDERS as u64 * pixels * 16);
-        let bary = buffer("bary", pixels * 16);
+        let shaded = target_buffer(device, "shaded", FD_RENDERS as u64 * pixels * 16);
+        let bary = target_buffer(device, "bary", pixels * 16);
+        let resolve_bg = self.resolve_bind_group(device, &ids_array_view, &shaded, &bary);
+        self.targets = Some(Targets {
+            width: w,
+            height: h,
+            id_layer_views,
+            depth_view: depth.create_view(&Default::default()),
+            shaded,
+            bary,
+            resolve_bg,
+        });
+        self.reduce_bgs = None;
+    }
+
+    /// The bind group of resolve.wgsl: the mesh, its textures, the id layers and the targets
+    /// `shaded` and `bary` it writes.
+    fn resolve_bind_group(
+        &self,
+        device: &wgpu::Device,
+        ids_array_view: &wgpu::TextureView,
+        shaded: &wgpu::Buffer,
+        bary: &wgpu::Buffer,
+    ) -> wgpu::BindGroup {
         let mut entries = vec![
             wgpu::BindGroupEntry {
                 binding: 0,
@@ -484,7 +407,7 @@ impl GpuRenderer {
         entries.extend([
             wgpu::BindGroupEntry {
                 binding: 11,
-                resource: wgpu::BindingResource::TextureView(&ids_array_view),
+                resource: wgpu::BindingResource::TextureView(ids_array_view),
             },
             wgpu::BindGroupEntry {
                 binding: 12,
@@ -495,22 +418,159 @@ impl GpuRenderer {
                 resource: bary.as_entire_binding(),
             },
         ]);
-        let resolve_bg = device.create_bind_group(&wgpu::BindGroupDescriptor {
+        device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("resolve"),
             layout: &self.pipelines.resolve_bgl,
             entries: &entries,
-        });
-        self.targets = Some(Targets {
-            width: w,
-            height: h,
-            id_layer_views,
-            depth_view: depth.create_view(&Default::default()),
-            shaded,
-            bary,
-            resolve_bg,
-        });
-        self.reduce_bgs = None;
+        })
     }
+}
+
+/// Checks a mesh for [`GpuRenderer::new`]: 1..=6 layers of non-empty textures with one uv per
+/// vertex, at least one triangle, and every index below `num_vertices`.
+fn check_mesh(
+    num_vertices: usize,
+    triangles: &[[u32; 3]],
+    layers: &[TextureLayer<'_>],
+) -> Result<()> {
+    if layers.is_empty() || layers.len() > MAX_TEXTURES {
+        return Err(RenderError::invalid(
+            "layers",
+            "1..=6 textures",
+            layers.len(),
+        ));
+    }
+    if num_vertices == 0 || triangles.is_empty() {
+        return Err(RenderError::invalid(
+            "mesh",
+            "at least one triangle",
+            triangles.len(),
+        ));
+    }
+    if let Some(t) = triangles
+        .iter()
+        .flatten()
+        .find(|&&v| v as usize >= num_vertices)
+    {
+        return Err(RenderError::invalid(
+            "triangles",
+            format!("indices < {num_vertices}"),
+            t,
+        ));
+    }
+    for l in layers {
+        if l.uvs.len() != num_vertices {
+            return Err(RenderError::invalid("uvs", num_vertices, l.uvs.len()));
+        }
+        if l.image.width() == 0 || l.image.height() == 0 {
+            return Err(RenderError::invalid(
+                "texture",
+                "non-empty image",
+                "0 pixels",
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// The layers' textures uploaded, padded to [`MAX_TEXTURES`] with a 1×1 one, and their views.
+fn model_textures(
+    ctx: &GpuContext,
+    layers: &[TextureLayer<'_>],
+) -> (Vec<wgpu::Texture>, Vec<wgpu::TextureView>) {
+    let mut textures: Vec<wgpu::Texture> = layers
+        .iter()
+        .map(|l| upload_model_texture(ctx, l.image))
+        .collect();
+    let dummy = RgbaImage::new(1, 1);
+    while textures.len() < MAX_TEXTURES {
+        textures.push(upload_model_texture(ctx, &dummy));
+    }
+    let views: Vec<wgpu::TextureView> = textures
+        .iter()
+        .map(|t| t.create_view(&Default::default()))
+        .collect();
+    (textures, views)
+}
+
+/// The bind groups that never change: the draw's (`render`: uniforms, positions, triangles)
+/// and the second reduction pass's (`sum`: partial sums, result).
+fn fixed_bind_groups(
+    device: &wgpu::Device,
+    pipelines: &Pipelines,
+    render: [&wgpu::Buffer; 3],
+    sum: [&wgpu::Buffer; 2],
+) -> Result<(wgpu::BindGroup, wgpu::BindGroup)> {
+    let entries = [
+        wgpu::BindGroupEntry {
+            binding: 0,
+            resource: render[0].as_entire_binding(),
+        },
+        wgpu::BindGroupEntry {
+            binding: 1,
+            resource: render[1].as_entire_binding(),
+        },
+        wgpu::BindGroupEntry {
+            binding: 2,
+            resource: render[2].as_entire_binding(),
+        },
+    ];
+    readback::scoped(device, "bind groups", false, || {
+        let render_bg = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("render"),
+            layout: &pipelines.render_bgl,
+            entries: &entries,
+        });
+        let sum_bg = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("reduce_sum"),
+            layout: &pipelines.sum_bgl,
+            entries: &[
+                wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: sum[0].as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 1,
+                    resource: sum[1].as_entire_binding(),
+                },
+            ],
+        });
+        (render_bg, sum_bg)
+    })
+}
+
+/// A 2-D render target of `size` = (width, height, layers).
+fn target_texture(
+    device: &wgpu::Device,
+    label: &str,
+    format: wgpu::TextureFormat,
+    (width, height, layers): (u32, u32, u32),
+    usage: wgpu::TextureUsages,
+) -> wgpu::Texture {
+    device.create_texture(&wgpu::TextureDescriptor {
+        label: Some(label),
+        size: wgpu::Extent3d {
+            width,
+            height,
+            depth_or_array_layers: layers,
+        },
+        mip_level_count: 1,
+        sample_count: 1,
+        dimension: wgpu::TextureDimension::D2,
+        format,
+        usage,
+        view_formats: &[],
+    })
+}
+
+/// A storage buffer of `size` bytes the shaders write and the readback copies from.
+fn target_buffer(device: &wgpu::Device, label: &str, size: u64) -> wgpu::Buffer {
+    device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some(label),
+        size,
+        usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
+        mapped_at_creation: false,
+    })
 }
 
 #[cfg(test)]
