@@ -44,13 +44,8 @@ const MAX_SAMPLES: f64 = 4000.0;
 /// Ridge on the normal terms, relative to the summed weight of the fit: enough to make the
 /// system definite when n = n₀ everywhere, too little to hide a change of normal on a small
 /// part of the face. On a head that holds still under a fixed light, only the deforming lips
-/// and chin tell `s` from `s₀`; the earlier 1e-3 outweighed them and left the lips' shading
-/// change to the FSP. There, with the generator's Lambert shading (`synth_eval lambert=1
-/// light=0 head=0 insub=1 prior=0`, ICT identities 0, 5, 11, analytic and finite
-/// differences), 1e-6 lowered the worst FSP RMSE from 0.70 to 0.25 σ (lip raising); on the
-/// full synthetic sequences (3 identities, analytic) the mean lip-raising RMSE from 0.65 to
-/// 0.46 σ and lip closure's from 0.33 to 0.25 σ; GRID's word AUCs moved by at most 0.013
-/// (docs/benchmarks.md).
+/// and chin tell `s` from `s₀`, and a larger ridge would leave the lips' shading change to the
+/// FSP (`docs/design-notes.md`, the shading terms, has the measurements behind the value).
 const NORMAL_RIDGE: f64 = 1e-6;
 
 /// The fitted gain field.

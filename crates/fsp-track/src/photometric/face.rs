@@ -116,9 +116,7 @@ impl TexturedFace {
 /// Vertices per parallel task of an evaluation's per-vertex work (shape, projection,
 /// Jacobians). Called from outside rayon's pool, those loops cost more to hand to the workers
 /// than they saved and ran on one thread; within [`crate::tracker::Tracker::step`], which runs
-/// on a worker, a fork is cheap: in chunks of 2048 the synthetic sequence at 360×288 took
-/// 11.7–12.8 ms a frame against 12.5–13.2 ms for the loops on one thread (six alternating runs,
-/// 2 cores).
+/// on a worker, a fork is cheap (`docs/design-notes.md`, tracking speed).
 pub const VERTEX_CHUNK: usize = 2048;
 
 pub(super) fn screen(camera: &Camera, pose: &Pose, shape: &[[f32; 3]]) -> Option<Vec<[f32; 3]>> {

@@ -48,15 +48,11 @@ pub use crate::texture::{pad_texture, MOUTH_INTERIOR_RGB, TEETH_RGB};
 pub use crate::N_FSP;
 
 /// Finite-difference steps (the paper perturbs "by a small δ" and gives no value): 6e-5 rad,
-/// 0.015 mm, 0.0015 σ, a few thousandths of a pixel at GRID's size. Steps 33× larger (0.002
-/// rad, 0.5 mm, 0.05 σ, ~0.1–0.3 px), used before, gave much worse synthetic tracking in this
-/// mode (`synth_eval jac=fd`, 60 frames: rotation RMSE 2–4° on 3 ICT identities at 360×288
-/// against 0.2–0.7° now, and 32 of 60 frames lost at 640×480 against none). Over a larger
-/// step more pixels change triangle between the renders (the lips over the teeth and the mouth
+/// 0.015 mm, 0.0015 σ, a few thousandths of a pixel at GRID's size. Over a larger step more
+/// pixels change triangle between the renders (the lips over the teeth and the mouth
 /// interior), and there the difference is a colour jump / h, not the shading's derivative. The
 /// renders are f32 colour (CPU and GPU), so these steps still change the image far above
-/// rounding (on the GPU too: `synth_eval jac=fd backend=gpu`, 20 frames, gave the CPU's
-/// errors within 0.02 σ).
+/// rounding. `docs/design-notes.md` (the Jacobian) has the measurements behind the values.
 pub const FD_STEPS: [f32; N_PARAMS] = [
     6e-5, 6e-5, 6e-5, 0.015, 0.015, 0.015, 0.0015, 0.0015, 0.0015, 0.0015,
 ];
