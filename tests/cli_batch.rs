@@ -1,20 +1,9 @@
 //! `fsp batch`: several videos, one broken; the summary; resuming after an interruption.
 mod common;
-use common::fsp;
+use common::{fsp, run_ok as ok};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::{Duration, Instant};
-
-fn ok(c: &mut Command) -> std::process::Output {
-    let o = c.output().unwrap();
-    assert!(
-        o.status.success(),
-        "stdout: {}\nstderr: {}",
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    );
-    o
-}
 
 /// `n` synthetic clips of 8 frames in `dir`/clipK, with a manifest line each.
 fn clips(dir: &Path, n: usize) -> Vec<String> {

@@ -4,23 +4,13 @@
 mod common;
 use std::path::Path;
 
-use common::{fixture, fsp, shared};
+use common::{fixture, fsp, run_ok as ok, shared};
 use fsp_core::landmarks::Landmarks;
 use fsp_io::track_file::read_csv;
 use std::process::Command;
 
 fn run(c: &mut Command) -> std::process::Output {
     c.output().unwrap()
-}
-
-fn ok(c: &mut Command) {
-    let o = run(c);
-    assert!(
-        o.status.success(),
-        "stdout: {}\nstderr: {}",
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    );
 }
 
 /// Mean and worst per-frame mean distance between `ours` and `reference` (frames in both with
@@ -253,13 +243,12 @@ fn face_picks_the_largest_first_then_the_next() {
     );
     // There is no third face.
     let out = dir.path().join("face2.json");
-    let o = run(fsp()
+    let mut third = fsp();
+    third
         .arg("landmarks")
         .arg(&png)
-        .args(["--face", "2", "--out"])
-        .arg(&out));
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(1), "{err}");
+        .args(["--face", "2", "--out"]);
+    let err = common::run_err(third.arg(&out), 1);
     assert!(
         err.contains("no face found") && err.contains("face 2"),
         "{err}"

@@ -1,17 +1,12 @@
 //! End-to-end: the real `fsp` binary's model commands.
 mod common;
 
-use common::{fsp, root};
+use common::{fsp, root, run_err, run_ok};
 use std::path::Path;
 
 #[test]
 fn model_info_json_has_the_documented_fields() {
-    let out = fsp().args(["model", "info", "--json"]).output().unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let out = run_ok(fsp().args(["model", "info", "--json"]));
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let names: Vec<&str> = v["modes"]
         .as_array()
@@ -65,8 +60,7 @@ fn model_info_json_has_the_documented_fields() {
 
 #[test]
 fn model_info_table_prints_modes_and_worst_visemes() {
-    let out = fsp().args(["model", "info"]).output().unwrap();
-    assert!(out.status.success());
+    let out = run_ok(fsp().args(["model", "info"]));
     let s = String::from_utf8(out.stdout).unwrap();
     assert!(
         s.contains("jaw_opening") && s.contains("cumulative: 4 modes") && s.contains("worst:"),
@@ -79,46 +73,26 @@ fn bad_model_file_is_a_clear_error_with_exit_1() {
     let dir = tempfile::tempdir().unwrap();
     let p = dir.path().join("bad.bin");
     std::fs::write(&p, b"FSPMODEL\x07\x00\x00\x00").unwrap();
-    let out = fsp()
-        .args(["model", "info", "--model"])
-        .arg(&p)
-        .output()
-        .unwrap();
-    assert_eq!(out.status.code(), Some(1));
-    let e = String::from_utf8_lossy(&out.stderr);
+    let e = run_err(fsp().args(["model", "info", "--model"]).arg(&p), 1);
     assert!(
         e.contains("bad.bin") && e.contains("fsp model build"),
         "{e}"
     );
-    let out = fsp()
-        .args(["model", "info", "--model"])
-        .arg(dir.path().join("none.bin"))
-        .output()
-        .unwrap();
-    assert_eq!(out.status.code(), Some(1));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("none.bin"));
+    let none = dir.path().join("none.bin");
+    let e = run_err(fsp().args(["model", "info", "--model"]).arg(none), 1);
+    assert!(e.contains("none.bin"), "{e}");
 }
 
 #[test]
 fn usage_errors_exit_2() {
-    let out = fsp().args(["model", "frobnicate"]).output().unwrap();
-    assert_eq!(out.status.code(), Some(2));
+    run_err(fsp().args(["model", "frobnicate"]), 2);
 }
 
 #[test]
 fn model_figure_writes_a_png_and_refuses_unwritable_paths() {
     let dir = tempfile::tempdir().unwrap();
     let p = dir.path().join("fig1.png");
-    let out = fsp()
-        .args(["model", "figure", "--out"])
-        .arg(&p)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    run_ok(fsp().args(["model", "figure", "--out"]).arg(&p));
     let img = image::open(&p).unwrap();
     assert_eq!((img.width(), img.height()), (960, 1120));
     // The golden is the figure the README shows.
@@ -131,11 +105,6 @@ fn model_figure_writes_a_png_and_refuses_unwritable_paths() {
         panic!("{e}");
     }
     let bad = dir.path().join("no/such/dir/fig.png");
-    let out = fsp()
-        .args(["model", "figure", "--out"])
-        .arg(&bad)
-        .output()
-        .unwrap();
-    assert_eq!(out.status.code(), Some(1));
+    run_err(fsp().args(["model", "figure", "--out"]).arg(&bad), 1);
     assert!(!bad.exists());
 }

@@ -5,39 +5,13 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::OnceLock;
 
-use common::{fsp, root};
+use common::{fsp, grid, root, run_ok};
 use fsp_io::track_file::{to_csv_string, FrameRecord};
 use image::RgbImage;
 
-fn grid(clip: &str) -> PathBuf {
-    let p = root().join(format!("../shared/data/grid-s1/video/{clip}.mpg"));
-    assert!(
-        p.exists(),
-        "{} is missing: the tests need ../shared/data next to the clone",
-        p.display()
-    );
-    p
-}
-
-fn run_ok(c: &mut Command) -> std::process::Output {
-    let out = c.output().unwrap();
-    assert!(
-        out.status.success(),
-        "exit {:?}\nstdout: {}\nstderr: {}",
-        out.status.code(),
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    out
-}
-
 /// Runs `c`, expects exit 1, and returns stderr.
 fn run_err(c: &mut Command) -> String {
-    let out = c.output().unwrap();
-    let err = String::from_utf8_lossy(&out.stderr).to_string();
-    assert_eq!(out.status.code(), Some(1), "stderr: {err}");
-    assert!(!err.contains("panicked"), "{err}");
-    err
+    common::run_err(c, 1)
 }
 
 /// GRID bbaf2n, frames 0..20, tracked once for all tests: (dir, csv, json).

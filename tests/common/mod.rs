@@ -51,3 +51,12 @@ pub fn run_ok(c: &mut Command) -> std::process::Output {
     );
     out
 }
+
+/// Runs `c`, expects exit `code` and no panic, and returns stderr.
+pub fn run_err(c: &mut Command, code: i32) -> String {
+    let out = c.output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr).to_string();
+    assert_eq!(out.status.code(), Some(code), "stderr: {err}");
+    assert!(!err.contains("panicked"), "{err}");
+    err
+}

@@ -120,13 +120,7 @@ fn json_schema_and_round_trip() {
     assert_eq!(doc["meta"]["model_id"], "abc123");
     assert_eq!(doc["meta"]["camera"]["cx"], 180.0);
     assert_eq!(doc["meta"]["options"]["pyramid_levels"], 3);
-    let columns: Vec<&str> = doc["columns"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|c| c.as_str().unwrap())
-        .collect();
-    assert_eq!(columns, CSV_COLUMNS);
+    assert_eq!(doc["columns"], serde_json::json!(CSV_COLUMNS));
     let frames = doc["frames"].as_array().unwrap();
     assert_eq!(frames.len(), 4);
     let keys: Vec<&String> = frames[0].as_object().unwrap().keys().collect();

@@ -235,26 +235,18 @@ pub(super) fn warp(
 mod tests {
     use super::*;
 
-    fn iv(a: f64, b: f64, l: &str) -> Interval {
-        Interval {
-            start_s: a,
-            end_s: b,
-            label: l.into(),
-        }
-    }
-
     #[test]
     fn warp_maps_word_boundaries_onto_the_reference() {
         let reference = vec![
-            iv(0.0, 0.5, "sil"),
-            iv(0.5, 1.0, "bin"),
-            iv(1.0, 2.0, "blue"),
+            Interval::new(0.0, 0.5, "sil"),
+            Interval::new(0.5, 1.0, "bin"),
+            Interval::new(1.0, 2.0, "blue"),
         ];
         let other = vec![
-            iv(0.0, 0.2, "sil"),
-            iv(0.2, 0.4, "bin"),
-            iv(0.4, 0.6, "blue"),
-            iv(0.6, 1.0, "sp"),
+            Interval::new(0.0, 0.2, "sil"),
+            Interval::new(0.2, 0.4, "bin"),
+            Interval::new(0.4, 0.6, "blue"),
+            Interval::new(0.6, 1.0, "sp"),
         ];
         let (p, q) = (Path::new("b.align"), Path::new("a.align"));
         let m = warp(&other, p, &reference, q, false).unwrap();
@@ -274,7 +266,10 @@ mod tests {
             );
         }
         assert!(m.apply(f64::NAN).is_nan());
-        let mismatch = vec![iv(0.2, 0.4, "bin"), iv(0.4, 0.6, "red")];
+        let mismatch = vec![
+            Interval::new(0.2, 0.4, "bin"),
+            Interval::new(0.4, 0.6, "red"),
+        ];
         let e = warp(&mismatch, p, &reference, q, false)
             .unwrap_err()
             .to_string();
@@ -283,7 +278,7 @@ mod tests {
             "{e}"
         );
         assert!(warp(&mismatch, p, &reference, q, true).is_ok());
-        let short = vec![iv(0.2, 0.4, "bin")];
+        let short = vec![Interval::new(0.2, 0.4, "bin")];
         let e = warp(&short, p, &reference, q, false)
             .unwrap_err()
             .to_string();

@@ -52,21 +52,13 @@ fn grid_expected(line: &str) -> String {
 mod tests {
     use super::*;
 
-    fn iv(a: f64, b: f64, l: &str) -> Interval {
-        Interval {
-            start_s: a,
-            end_s: b,
-            label: l.into(),
-        }
-    }
-
     #[test]
     fn grid_align_reads_real_format() {
         let text =
             "0 23750 sil\n23750 29500 bin\n29500 34000 blue\n\n34000 35500 at\n53000 74500 sil\n";
         let a = parse_grid_align(text).unwrap();
         assert_eq!(a.len(), 5);
-        assert_eq!(a[1], iv(0.95, 1.18, "bin"));
+        assert_eq!(a[1], Interval::new(0.95, 1.18, "bin"));
         assert_eq!(a[4].end_s, 2.98);
         assert!(a[0].is_silence() && !a[1].is_silence());
         assert_eq!(parse_grid_align("").unwrap(), vec![]);

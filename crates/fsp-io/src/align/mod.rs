@@ -32,6 +32,15 @@ pub struct Interval {
 }
 
 impl Interval {
+    /// The stretch from `start_s` to `end_s` (seconds) labelled `label`.
+    pub fn new(start_s: f64, end_s: f64, label: impl Into<String>) -> Self {
+        Interval {
+            start_s,
+            end_s,
+            label: label.into(),
+        }
+    }
+
     /// True for a label that marks no speech: empty, `sil` or `sp` (any case, spaces ignored).
     pub fn is_silence(&self) -> bool {
         is_silence(&self.label)

@@ -366,27 +366,22 @@ Object class = "TextGrid"
 "aɪ"
 "#;
 
-    fn iv(a: f64, b: f64, l: &str) -> Interval {
-        Interval {
-            start_s: a,
-            end_s: b,
-            label: l.into(),
-        }
-    }
-
     fn expected() -> Vec<Tier> {
         vec![
             Tier {
                 name: "words".into(),
                 intervals: vec![
-                    iv(0.0, 0.4, ""),
-                    iv(0.4, 1.1, "say \"hi\""),
-                    iv(1.1, 1.5, "sil"),
+                    Interval::new(0.0, 0.4, ""),
+                    Interval::new(0.4, 1.1, "say \"hi\""),
+                    Interval::new(1.1, 1.5, "sil"),
                 ],
             },
             Tier {
                 name: "phones".into(),
-                intervals: vec![iv(0.0, 0.75, "h"), iv(0.75, 1.5, "aɪ")],
+                intervals: vec![
+                    Interval::new(0.0, 0.75, "h"),
+                    Interval::new(0.75, 1.5, "aɪ"),
+                ],
             },
         ]
     }
