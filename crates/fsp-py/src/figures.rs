@@ -1,5 +1,5 @@
-//! `fsp.plot`, `fsp.render_video` and `fsp.animate`: the figures and overlay videos of
-//! `fsp plot`, `fsp render` and `fsp animate`, through the same `fsp_app` functions with typed
+//! `fsp.plot`, `fsp.model_figure`, `fsp.render_video` and `fsp.animate`: the figures and overlay
+//! videos of `fsp plot`, `fsp model figure`, `fsp render` and `fsp animate`, through the same `fsp_app` functions with typed
 //! options. Warnings of `fsp.plot` go to Python's `warnings`; errors map onto `fsp.FspError`'s
 //! subclasses (bad arguments are `ValueError`s).
 
@@ -90,6 +90,22 @@ pub fn plot(
         PyErr::warn(py, category.as_any(), &msg, 1)?;
     }
     result.map_err(figure_error)
+}
+
+/// Draws the paper's Fig. 1 for ``model`` (the built-in one by default) into ``out``, a PNG, as
+/// ``fsp model figure`` does: each of the four speech modes at −3σ and +3σ, frontal and turned.
+///
+/// >>> fsp.model_figure("fig1.png")        # doctest: +SKIP
+#[pyfunction]
+#[pyo3(signature = (out, model=None))]
+pub fn model_figure(
+    py: Python<'_>,
+    out: PathBuf,
+    model: Option<PyRef<'_, crate::model::PySpeechModel>>,
+) -> PyResult<()> {
+    let model = crate::model::or_default(model);
+    py.detach(|| figures::write_model_figure(&model, &out))
+        .map_err(figure_error)
 }
 
 fn panels(layout: Vec<String>) -> PyResult<Vec<Panel>> {

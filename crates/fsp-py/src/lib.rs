@@ -46,6 +46,7 @@ fn _fsp(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(media::synth, m)?)?;
     m.add_function(wrap_pyfunction!(media::main, m)?)?;
     m.add_function(wrap_pyfunction!(figures::plot, m)?)?;
+    m.add_function(wrap_pyfunction!(figures::model_figure, m)?)?;
     m.add_function(wrap_pyfunction!(figures::render_video, m)?)?;
     m.add_function(wrap_pyfunction!(figures::animate, m)?)?;
     m.add(

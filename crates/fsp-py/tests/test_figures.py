@@ -1,5 +1,5 @@
-"""fsp.plot, fsp.render_video and fsp.animate write the same bytes as `fsp plot`, `fsp render`
-and `fsp animate` on the same input, and refuse bad input with a clear exception."""
+"""fsp.plot, fsp.model_figure, fsp.render_video and fsp.animate write the same bytes as
+`fsp plot`, `fsp model figure`, `fsp render` and `fsp animate` on the same input, and refuse bad input with a clear exception."""
 
 from pathlib import Path
 
@@ -91,3 +91,13 @@ def test_render_refuses_bad_input(tracked, tmp_path):
     with pytest.raises(ValueError, match="--supersample"):
         fsp.animate(csv, PHOTO, out, supersample=9)
     assert not out.exists()
+
+
+def test_model_figure_same_bytes_as_cli(tmp_path):
+    cli, py = tmp_path / "cli.png", tmp_path / "py.png"
+    run_fsp("model", "figure", "--out", cli)
+    fsp.model_figure(py)
+    assert py.read_bytes() == cli.read_bytes()
+    assert len(cli.read_bytes()) > 10000
+    with pytest.raises(fsp.OutputError, match="no-such-folder"):
+        fsp.model_figure(tmp_path / "no-such-folder" / "fig.png")

@@ -2,7 +2,8 @@
 //! stacked panels that share the time axis (paper Fig. 5), with the words or phones of an
 //! alignment drawn under them; or several tracks time-aligned on the same words (paper Fig. 6):
 //! each track's time is warped, piecewise linearly between word boundaries, onto the first
-//! track's alignment.
+//! track's alignment. And the model's own figure (paper Fig. 1, `fsp model figure`,
+//! [`model_figure`]).
 //!
 //! PNG or SVG (by the extension of [`PlotOptions::out`]), drawn with plotters. Text uses the
 //! font embedded in the binary (assets/DejaVuSans.ttf), never the system's, so figures look the
@@ -12,7 +13,7 @@
 //! # Layout
 //! This file holds the options, the warnings, the errors and [`plot`]; `inputs.rs` reads the
 //! tracks and alignments; `series.rs` makes the figure's data (the curves, the time warp, the
-//! time range, the title); `draw.rs` draws it.
+//! time range, the title); `draw.rs` draws it; `model.rs` renders the model's modes (Fig. 1).
 //!
 //! ```
 //! use fsp_app::figures::{plot, FigureError, PlotOptions};
@@ -25,6 +26,7 @@
 
 mod draw;
 mod inputs;
+mod model;
 mod series;
 
 use std::ops::RangeInclusive;
@@ -34,6 +36,7 @@ use fsp_io::align::AlignError;
 use fsp_io::OutputError;
 
 pub use inputs::{read_alignment, read_track};
+pub use model::{model_figure, write_model_figure};
 
 /// The widths a figure may have, in pixels.
 pub const WIDTHS: RangeInclusive<u32> = 400..=8000;

@@ -289,6 +289,10 @@ def synth(
 ) -> Synth: ...
 def main(args: Optional[Sequence[str]] = None) -> int: ...
 
+def model_figure(out: PathLike, model: Optional[SpeechModel] = None) -> None:
+    """``fsp model figure``: the paper's Fig. 1 (the four modes at ±3σ, frontal and turned) as a
+    PNG."""
+
 def plot(
     tracks: Sequence[PathLike],
     out: PathLike,
