@@ -24,8 +24,8 @@ def rows(text):
             continue
         c = [x.strip() for x in line.strip().strip("|").split("|")]
         size = c[0] or size
-        if "/" in c[2] and "analytic" in c[2] and c[3] == "":
-            continue  # the FD / analytic ratio row
+        if c[2] == "FD / analytic":
+            continue  # the ratio row
         try:
             out[(size, c[2])] = (float(c[3]), float(c[4]), tuple(c[5:]))
         except ValueError:
