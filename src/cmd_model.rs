@@ -88,8 +88,7 @@ pub fn run(c: ModelCommand) -> Result<()> {
         ModelCommand::Figure { out, model } => {
             let m = load_model(model.as_deref())?;
             let m: &SpeechModel = &m;
-            let img = fsp_app::figures::model_figure(m)?;
-            crate::save_png_atomic(&img, &out)?;
+            fsp_app::figures::write_model_figure(m, &out)?;
             eprintln!("wrote {}", out.display());
             Ok(())
         }

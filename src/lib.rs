@@ -112,20 +112,6 @@ pub fn error_text(e: &anyhow::Error) -> String {
     text
 }
 
-/// Writes a PNG atomically (through `fsp_io::track_file::write_atomic`).
-pub(crate) fn save_png_atomic(
-    img: &image::RgbaImage,
-    path: &std::path::Path,
-) -> anyhow::Result<()> {
-    let mut bytes = Vec::new();
-    img.write_to(
-        &mut std::io::Cursor::new(&mut bytes),
-        image::ImageFormat::Png,
-    )?;
-    fsp_io::track_file::write_atomic(path, &bytes)?;
-    Ok(())
-}
-
 /// A progress bar on stderr (frames, fps, ETA); hidden when `quiet` or stderr is no terminal.
 pub(crate) fn progress_bar(quiet: bool, what: &str) -> indicatif::ProgressBar {
     let bar = if quiet {

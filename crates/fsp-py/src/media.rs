@@ -124,13 +124,7 @@ pub fn synth(
     let t = &seq.truth;
     let lm = seq.landmarks0.frames[0].1.clone().unwrap_or_default();
     let c = seq.camera;
-    let camera = PyDict::new(py);
-    camera.set_item("fx", c.fx)?;
-    camera.set_item("fy", c.fy)?;
-    camera.set_item("cx", c.cx)?;
-    camera.set_item("cy", c.cy)?;
-    camera.set_item("width", c.width)?;
-    camera.set_item("height", c.height)?;
+    let camera = crate::subject::camera_dict(py, &c)?;
     let times: Vec<f64> = t.iter().map(|x| x.time_s).collect();
     let fsp: Vec<[f64; 4]> = t.iter().map(|x| x.fsp).collect();
     let rot: Vec<[f64; 3]> = t.iter().map(|x| x.rotation_deg()).collect();

@@ -181,15 +181,7 @@ impl PySubject {
     /// The pinhole camera: ``{"fx", "fy", "cx", "cy", "width", "height"}`` (pixels).
     #[getter]
     fn camera<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let c = &self.file.subject.camera;
-        let d = PyDict::new(py);
-        d.set_item("fx", c.fx)?;
-        d.set_item("fy", c.fy)?;
-        d.set_item("cx", c.cx)?;
-        d.set_item("cy", c.cy)?;
-        d.set_item("width", c.width)?;
-        d.set_item("height", c.height)?;
-        Ok(d)
+        camera_dict(py, &self.file.subject.camera)
     }
 
     /// Where it was adapted: ``{"source", "frame", "landmarks"}``.
@@ -577,4 +569,19 @@ pub fn render<'py>(
         py,
         image::DynamicImage::ImageRgba8(img).to_rgb8(),
     ))
+}
+
+/// A camera as Python sees it: ``{"fx", "fy", "cx", "cy", "width", "height"}`` (pixels).
+pub(crate) fn camera_dict<'py>(
+    py: Python<'py>,
+    c: &fsp_core::Camera,
+) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("fx", c.fx)?;
+    d.set_item("fy", c.fy)?;
+    d.set_item("cx", c.cx)?;
+    d.set_item("cy", c.cy)?;
+    d.set_item("width", c.width)?;
+    d.set_item("height", c.height)?;
+    Ok(d)
 }

@@ -501,39 +501,26 @@ fn fixed_bind_groups(
     render: [&wgpu::Buffer; 3],
     sum: [&wgpu::Buffer; 2],
 ) -> Result<(wgpu::BindGroup, wgpu::BindGroup)> {
-    let entries = [
-        wgpu::BindGroupEntry {
-            binding: 0,
-            resource: render[0].as_entire_binding(),
-        },
-        wgpu::BindGroupEntry {
-            binding: 1,
-            resource: render[1].as_entire_binding(),
-        },
-        wgpu::BindGroupEntry {
-            binding: 2,
-            resource: render[2].as_entire_binding(),
-        },
-    ];
+    /// Buffer k at binding k.
+    fn entries<'a>(buffers: &[&'a wgpu::Buffer]) -> Vec<wgpu::BindGroupEntry<'a>> {
+        (0u32..)
+            .zip(buffers)
+            .map(|(binding, b)| wgpu::BindGroupEntry {
+                binding,
+                resource: b.as_entire_binding(),
+            })
+            .collect()
+    }
     readback::scoped(device, "bind groups", false, || {
         let render_bg = device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("render"),
             layout: &pipelines.render_bgl,
-            entries: &entries,
+            entries: &entries(&render),
         });
         let sum_bg = device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("reduce_sum"),
             layout: &pipelines.sum_bgl,
-            entries: &[
-                wgpu::BindGroupEntry {
-                    binding: 0,
-                    resource: sum[0].as_entire_binding(),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 1,
-                    resource: sum[1].as_entire_binding(),
-                },
-            ],
+            entries: &entries(&sum),
         });
         (render_bg, sum_bg)
     })
