@@ -385,3 +385,31 @@ fn a_remembered_frame_is_read_back_without_decoding() {
     assert_ne!(other.image.get_pixel(0, 0), &Rgb([1, 2, 3]));
     assert_eq!(source.remembered(4).map(|f| f.index), None);
 }
+
+/// A `.mov` whose time base (24 ticks a second) is coarser than its 25 fps: every frame decodes
+/// whole, but ffmpeg's rawvideo muxer logs "non monotonically increasing dts to muxer" at error
+/// level. That is not decode damage: all frames come, in order, without an error.
+#[test]
+fn a_mov_with_a_coarse_time_base_decodes_without_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("coarse.mov");
+    let out = std::process::Command::new("ffmpeg")
+        .args(["-v", "error", "-nostdin", "-i"])
+        .arg(grid_clip("bbaf2n.mpg"))
+        .args(["-an", "-c:v", "libx264", "-preset", "ultrafast", "-bf", "3"])
+        .args(["-video_track_timescale", "24"])
+        .arg(&path)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let source = VideoSource::open(&path).unwrap();
+    let frames = source
+        .frames(FrameRange::all())
+        .unwrap()
+        .collect::<Result<Vec<_>, _>>()
+        .expect("every frame of the coarse-time-base .mov decodes");
+    assert_eq!(frames.len(), 75);
+    for (i, f) in frames.iter().enumerate() {
+        assert_eq!(f.index, i);
+    }
+}

@@ -279,6 +279,14 @@ pub(super) fn read_log(stderr: impl Read, times: mpsc::Sender<Option<f64>>) -> V
     read_log_counted(stderr, times).0
 }
 
+/// Whether an ffmpeg log line is about writing the raw frames to the pipe rather than about
+/// decoding: the rawvideo muxer logs "non monotonically increasing dts to muxer" at error level
+/// when a container's timestamps are coarser than its frame rate (a .mov with a time base of 24
+/// at 25 fps), although every frame decoded whole.
+fn about_output(line: &str) -> bool {
+    line.contains(" to muxer")
+}
+
 /// [`read_log`], also returning how many frames `showinfo` had logged at the last error.
 fn read_log_counted(stderr: impl Read, times: mpsc::Sender<Option<f64>>) -> (Vec<String>, usize) {
     let mut errors: Vec<String> = Vec::new();
@@ -294,7 +302,7 @@ fn read_log_counted(stderr: impl Read, times: mpsc::Sender<Option<f64>>) -> (Vec
                 let _ = times.send(value.parse::<f64>().ok());
                 shown += 1;
             }
-        } else if text.contains("[error] ") || text.contains("[fatal] ") {
+        } else if (text.contains("[error] ") || text.contains("[fatal] ")) && !about_output(&text) {
             errors.push(text.replace("[error] ", "").replace("[fatal] ", ""));
             last_error_at = shown;
             if errors.len() > 4 {
