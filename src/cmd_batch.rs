@@ -10,7 +10,9 @@ use std::sync::Mutex;
 
 use anyhow::{bail, Context, Result};
 use clap::Args;
-use fsp_app::batch::{earlier_row, finished, read_manifest, track_item, write_summary, Row};
+use fsp_app::batch::{
+    adapt_speakers, earlier_row, finished, read_manifest, track_item, write_summary, Row,
+};
 use fsp_app::job::TrackJob;
 use fsp_track::multitex::Textures;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
@@ -20,8 +22,10 @@ use crate::cmd_track::{BackendArg, TuningArgs};
 /// `fsp batch`.
 #[derive(Debug, Args)]
 pub struct BatchArgs {
-    /// A CSV with a header and a `video` column (optional `landmarks` and `subject` columns;
-    /// relative paths are relative to the CSV's folder), or a folder of videos.
+    /// A CSV with a header and a `video` column (optional `landmarks`, `subject` and `speaker`
+    /// columns; relative paths are relative to the CSV's folder), or a folder of videos. The
+    /// videos of one `speaker` share one subject, adapted on the first of them and saved in
+    /// OUT/speakers/, so that their FSP are comparable.
     pub manifest: PathBuf,
     /// Output folder: NAME.csv and NAME.json per video (NAME: the video's file stem) and
     /// summary.csv.
@@ -56,7 +60,7 @@ pub struct BatchArgs {
 }
 
 pub fn run(a: BatchArgs) -> Result<()> {
-    let items = read_manifest(&a.manifest)?;
+    let mut items = read_manifest(&a.manifest)?;
     let job = TrackJob {
         repose: a.repose,
         backend: a.backend.into(),
@@ -79,6 +83,13 @@ pub fn run(a: BatchArgs) -> Result<()> {
         .with_context(|| format!("creating the output folder {}", a.out.display()))?;
     let summary = a.out.join("summary.csv");
     fsp_io::check_writable(&summary)?;
+    for s in adapt_speakers(&mut items, &a.out, a.overwrite)? {
+        if s.subject.is_none() {
+            eprintln!("warning: speaker {}: {}; its videos are adapted one by one", s.name, s.note);
+        } else if !a.quiet {
+            eprintln!("speaker {}: {}", s.name, s.note);
+        }
+    }
     let rows: Mutex<Vec<Option<Row>>> = Mutex::new(vec![None; items.len()]);
     let mut queue = VecDeque::new();
     for (i, it) in items.iter().enumerate() {

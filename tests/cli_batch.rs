@@ -305,3 +305,64 @@ fn batch_passes_the_fitting_options_to_each_video_and_checks_them_first() {
     assert_eq!(o["prior_rest_frames"], "inf", "{o}");
     assert_eq!(o["lip_contact"], 0.25, "{o}");
 }
+
+/// A manifest's `speaker` column: the clips of one speaker share one subject, adapted on the
+/// first of them (OUT/speakers/NAME.json) and re-posed on each, as `fsp adapt` + `fsp batch
+/// --subject --repose` would; another speaker gets its own; a second run keeps them.
+#[test]
+fn clips_of_one_speaker_share_one_subject() {
+    let d = tempfile::tempdir().unwrap();
+    let manifest = d.path().join("m.csv");
+    let [a, b, c] = ["bbaf2n", "bbas3a", "bbbm1s"].map(common::grid);
+    std::fs::write(
+        &manifest,
+        format!(
+            "video,speaker\n{},s1\n{},s1\n{},other one\n",
+            a.display(),
+            b.display(),
+            c.display()
+        ),
+    )
+    .unwrap();
+    let out = d.path().join("out");
+    let run = || {
+        let o = ok(fsp()
+            .arg("batch")
+            .arg(&manifest)
+            .args(["--backend", "cpu", "--out"])
+            .arg(&out));
+        String::from_utf8_lossy(&o.stderr).to_string()
+    };
+    let err = run();
+    let s1 = out.join("speakers/s1.json");
+    let other = out.join("speakers/other_one.json");
+    assert!(
+        err.contains(&format!("speaker s1: adapted on frame 0 of {}", a.display())),
+        "{err}"
+    );
+    assert!(s1.exists() && other.exists(), "{err}");
+    let meta = |name: &str| -> serde_json::Value {
+        let t = std::fs::read_to_string(out.join(format!("{name}.json"))).unwrap();
+        serde_json::from_str::<serde_json::Value>(&t).unwrap()["meta"]["subject"].clone()
+    };
+    let file = |m: &serde_json::Value| PathBuf::from(m["file"].as_str().unwrap_or(""));
+    let (ma, mb, mc) = (meta("bbaf2n"), meta("bbas3a"), meta("bbbm1s"));
+    assert_eq!(file(&ma), s1, "{ma}");
+    assert_eq!(file(&mb), s1, "{mb}");
+    assert_eq!(file(&mc), other, "{mc}");
+    // One shape for the speaker: the second clip's embedded subject has the first one's mean,
+    // re-posed on its own first frame; the other speaker's shape differs.
+    assert_eq!(ma["embedded"]["mean_f32le"], mb["embedded"]["mean_f32le"]);
+    assert_ne!(ma["embedded"]["mean_f32le"], mc["embedded"]["mean_f32le"]);
+    assert_eq!(mb["reposed_on"]["frame"], 0, "{mb}");
+    let adapted_on = mb["adapted_on"]["source"].as_str().unwrap_or("");
+    assert!(adapted_on.contains("bbaf2n"), "{mb}");
+
+    // Resume: the speakers' subjects are kept, the tracks are not redone.
+    let before = mtime(&s1);
+    std::fs::remove_file(out.join("bbas3a.csv")).unwrap();
+    let err = run();
+    assert!(err.contains("speaker s1: kept"), "{err}");
+    assert_eq!(mtime(&s1), before);
+    assert_eq!(file(&meta("bbas3a")), s1);
+}

@@ -1,7 +1,9 @@
 //! Many videos, one summary: the pieces of `fsp batch` (the command line runs them N at a time,
 //! `fsp.ray` on a cluster). Each video is tracked exactly as `fsp track` would; a failure (or
 //! panic) becomes a `failed` row of `summary.csv` and never stops the others; a video whose
-//! CSV and JSON exist is read back instead (resume).
+//! CSV and JSON exist is read back instead (resume). A manifest's `speaker` column gives each
+//! speaker one subject ([`adapt_speakers`]), so that the speaker's clips share one shape and
+//! their FSP are comparable.
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -10,6 +12,7 @@ use std::time::Instant;
 use fsp_core::SpeechModel;
 use fsp_io::csv_text::write_rows;
 use fsp_io::manifest::{parse_manifest, ManifestError};
+use fsp_io::video::VideoSource;
 use fsp_io::{write_atomic, OutputError};
 
 use crate::job::TrackJob;
@@ -30,6 +33,10 @@ pub struct Item {
     pub subject: Option<PathBuf>,
     /// Output name (file stem, made unique).
     pub name: String,
+    /// The manifest's `speaker` cell.
+    pub speaker: Option<String>,
+    /// Re-pose `subject` on this video whatever the batch's `repose` says (a speaker's subject).
+    pub repose: bool,
 }
 
 /// One row of summary.csv.
@@ -87,6 +94,8 @@ pub fn read_manifest(path: &Path) -> Result<Vec<Item>, BatchError> {
                 landmarks: None,
                 subject: None,
                 name: String::new(),
+                speaker: None,
+                repose: false,
             })
             .collect::<Vec<_>>()
     } else {
@@ -119,6 +128,8 @@ pub fn read_manifest(path: &Path) -> Result<Vec<Item>, BatchError> {
                 landmarks: r.landmarks.as_deref().map(resolve),
                 subject: r.subject.as_deref().map(resolve),
                 name: String::new(),
+                speaker: r.speaker.clone(),
+                repose: false,
             })
             .collect();
         out
@@ -164,7 +175,7 @@ pub fn track_item(item: &Item, out: &Path, subject: Option<&Path>, job: &TrackJo
     let job = TrackJob {
         video: item.video.clone(),
         landmarks: item.landmarks.clone(),
-        repose: job.repose && subject.is_some(),
+        repose: (job.repose || item.repose) && subject.is_some(),
         subject,
         ..job.clone()
     };
@@ -197,6 +208,145 @@ pub fn track_item(item: &Item, out: &Path, subject: Option<&Path>, job: &TrackJo
         Err(p) => row.error = format!("internal error (please report): {}", panic_text(&*p)),
     }
     row
+}
+
+/// One speaker of a manifest's `speaker` column and the subject its clips share.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Speaker {
+    /// The `speaker` cell.
+    pub name: String,
+    /// OUT/speakers/NAME.json; None when no clip of the speaker showed a face.
+    pub subject: Option<PathBuf>,
+    /// The video and frame it was adapted on, or what went wrong.
+    pub note: String,
+    /// Whether the subject was adapted in this run (false: an earlier run's was kept).
+    pub adapted: bool,
+}
+
+/// The file name a speaker's subject is saved under: the name with every character other than
+/// letters, digits, `-`, `_` and `.` replaced by `_`, and `-2`, `-3`, ... where two names map to
+/// one file.
+fn speaker_file_names(names: &[String]) -> Vec<String> {
+    let mut seen: HashMap<String, usize> = HashMap::new();
+    names
+        .iter()
+        .map(|n| {
+            let clean: String = n
+                .chars()
+                .map(|c| {
+                    if c.is_alphanumeric() || "-_.".contains(c) {
+                        c
+                    } else {
+                        '_'
+                    }
+                })
+                .collect();
+            let clean = if clean.trim_matches('.').is_empty() {
+                "speaker".to_string()
+            } else {
+                clean
+            };
+            let k = seen.entry(clean.clone()).or_insert(0);
+            *k += 1;
+            if *k == 1 {
+                clean
+            } else {
+                format!("{clean}-{k}")
+            }
+        })
+        .collect()
+}
+
+/// Gives the items of each speaker (the manifest's `speaker` column) one subject: adapted on
+/// the first face of the speaker's first video without landmarks or a subject of its own (the
+/// next video when that one shows no face), saved as `out`/speakers/NAME.json, and re-posed
+/// and re-textured on each of the speaker's videos (its shape kept), as `fsp batch --subject S
+/// --repose` does for one speaker. A subject file already there is kept (resume; delete it, or
+/// `overwrite`, to adapt again). Items with a subject or landmarks of their own keep them.
+/// Returns the speakers in the order they first appear.
+pub fn adapt_speakers(
+    items: &mut [Item],
+    out: &Path,
+    overwrite: bool,
+) -> Result<Vec<Speaker>, BatchError> {
+    let mut names: Vec<String> = Vec::new();
+    for it in items.iter() {
+        if let Some(s) = &it.speaker {
+            if !names.contains(s) {
+                names.push(s.clone());
+            }
+        }
+    }
+    if names.is_empty() {
+        return Ok(Vec::new());
+    }
+    let dir = out.join("speakers");
+    std::fs::create_dir_all(&dir)
+        .map_err(|e| BatchError(format!("creating the folder {}: {e}", dir.display())))?;
+    let model = SpeechModel::builtin();
+    let mut finder = None;
+    let mut speakers = Vec::with_capacity(names.len());
+    for (name, file) in names.iter().zip(speaker_file_names(&names)) {
+        let path = dir.join(format!("{file}.json"));
+        let own = |it: &Item| it.speaker.as_ref() == Some(name);
+        let mut speaker = Speaker {
+            name: name.clone(),
+            subject: None,
+            note: String::new(),
+            adapted: false,
+        };
+        if path.exists() && !overwrite {
+            speaker.subject = Some(path.clone());
+            speaker.note = format!("kept {} from an earlier run", path.display());
+        } else {
+            let finder = match &mut finder {
+                Some(f) => f,
+                None => finder.insert(
+                    crate::faces::load_finder().map_err(|e| BatchError(e.to_string()))?,
+                ),
+            };
+            let candidates = items
+                .iter()
+                .filter(|it| own(it) && it.subject.is_none() && it.landmarks.is_none());
+            let mut errors = Vec::new();
+            for it in candidates {
+                let adapted = VideoSource::open(&it.video)
+                    .map_err(|e| e.to_string())
+                    .and_then(|source| {
+                        crate::job::adapt_on_first_face(model, finder, &source, 0, None, 0, None)
+                            .map_err(|e| e.to_string())
+                    });
+                match adapted {
+                    Ok((subject, frame)) => {
+                        subject.save(&path).map_err(|e| BatchError(e.to_string()))?;
+                        speaker.subject = Some(path.clone());
+                        speaker.adapted = true;
+                        speaker.note =
+                            format!("adapted on frame {frame} of {}", it.video.display());
+                        break;
+                    }
+                    Err(e) => errors.push(format!("{}: {e}", it.video.display())),
+                }
+            }
+            if speaker.subject.is_none() {
+                speaker.note = if errors.is_empty() {
+                    "every video of this speaker has its own subject or landmarks".into()
+                } else {
+                    format!("no video of this speaker could be adapted ({})", errors.join("; "))
+                };
+            }
+        }
+        if let Some(p) = &speaker.subject {
+            for it in items.iter_mut().filter(|it| own(it)) {
+                if it.subject.is_none() && it.landmarks.is_none() {
+                    it.subject = Some(p.clone());
+                    it.repose = true;
+                }
+            }
+        }
+        speakers.push(speaker);
+    }
+    Ok(speakers)
 }
 
 /// Whether an earlier run finished NAME: both its CSV and its JSON exist (each is written
@@ -283,6 +433,17 @@ mod tests {
             "\"a,b.mp4\",ab.csv,failed,,,,1.00,\"bad \"\"x\"\" second line\""
         );
         assert_eq!(text.lines().count(), 2);
+    }
+
+    #[test]
+    fn speaker_names_become_distinct_file_names() {
+        let names: Vec<String> = ["s1", "Ann Lee", "a/b", "a?b", "..", "s1.x"]
+            .map(String::from)
+            .to_vec();
+        assert_eq!(
+            speaker_file_names(&names),
+            ["s1", "Ann_Lee", "a_b", "a_b-2", "speaker", "s1.x"]
+        );
     }
 
     #[test]

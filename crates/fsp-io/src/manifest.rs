@@ -1,13 +1,17 @@
-//! Batch manifests: a CSV listing videos (and optionally their landmarks and subjects).
+//! Batch manifests: a CSV listing videos (and optionally their landmarks, subjects and
+//! speakers).
 
-/// One video line of a batch manifest (`fsp batch`): its `video` cell and optional `landmarks`
-/// and `subject` cells, as written (paths are resolved by the caller); `line` is 1-based.
+/// One video line of a batch manifest (`fsp batch`): its `video` cell and optional `landmarks`,
+/// `subject` and `speaker` cells, as written (paths are resolved by the caller); `line` is
+/// 1-based.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct ManifestRow {
     pub line: usize,
     pub video: String,
     pub landmarks: Option<String>,
     pub subject: Option<String>,
+    /// Who speaks in the video: clips with the same speaker share one subject.
+    pub speaker: Option<String>,
 }
 
 /// What is wrong with a manifest's text.
@@ -29,8 +33,8 @@ pub enum ManifestError {
 }
 
 /// Parses a batch manifest: a CSV with a header naming a `video` column (any case, optional
-/// byte-order mark) and optional `landmarks` and `subject` columns; blank lines are skipped and
-/// empty cells are absent.
+/// byte-order mark) and optional `landmarks`, `subject` and `speaker` columns; blank lines are
+/// skipped and empty cells (or cells of spaces) are absent.
 pub fn parse_manifest(text: &str) -> Result<Vec<ManifestRow>, ManifestError> {
     let rows = crate::csv_text::read_rows(text.trim_start_matches('\u{feff}'))
         .map_err(|(line, message)| ManifestError::Csv(line, message))?;
@@ -42,10 +46,14 @@ pub fn parse_manifest(text: &str) -> Result<Vec<ManifestRow>, ManifestError> {
     let Some(vc) = col("video") else {
         return Err(ManifestError::NoVideoColumn(cols.join(",")));
     };
-    let (lc, sc) = (col("landmarks"), col("subject"));
+    let (lc, sc, spc) = (col("landmarks"), col("subject"), col("speaker"));
     let mut out = Vec::new();
     for (line, f) in rows {
-        let get = |c: Option<usize>| c.and_then(|c| f.get(c)).filter(|s| !s.is_empty()).cloned();
+        let get = |c: Option<usize>| {
+            c.and_then(|c| f.get(c))
+                .filter(|s| !s.trim().is_empty())
+                .cloned()
+        };
         let Some(video) = get(Some(vc)) else {
             return Err(ManifestError::NoVideo(line));
         };
@@ -54,6 +62,7 @@ pub fn parse_manifest(text: &str) -> Result<Vec<ManifestRow>, ManifestError> {
             video,
             landmarks: get(lc),
             subject: get(sc),
+            speaker: get(spc).map(|s| s.trim().to_string()),
         });
     }
     if out.is_empty() {

@@ -242,4 +242,8 @@ fn manifests_parse_with_quotes_bom_and_optional_columns() {
         parse_manifest("video,landmarks\n"),
         Err(ManifestError::NoRows)
     );
+    // The speaker column: trimmed, blank cells absent.
+    let rows = parse_manifest("video,Speaker\na.mp4, s1 \nb.mp4,\nc.mp4,  \n").unwrap();
+    let speakers: Vec<_> = rows.iter().map(|r| r.speaker.as_deref()).collect();
+    assert_eq!(speakers, [Some("s1"), None, None]);
 }

@@ -5,7 +5,8 @@
 use std::path::{Path, PathBuf};
 
 use fsp_app::batch::{
-    earlier_row, finished, name_items, read_manifest, track_item, write_summary, Item, Row,
+    adapt_speakers, earlier_row, finished, name_items, read_manifest, track_item, write_summary,
+    Item, Row,
 };
 use fsp_app::job::TrackJob;
 use pyo3::prelude::*;
@@ -13,19 +14,33 @@ use pyo3::types::PyDict;
 
 use crate::errors::{self, value};
 
-type ItemTuple = (PathBuf, Option<PathBuf>, Option<PathBuf>, String);
+type ItemTuple = (PathBuf, Option<PathBuf>, Option<PathBuf>, String, bool);
 
 fn to_tuple(i: Item) -> ItemTuple {
-    (i.video, i.landmarks, i.subject, i.name)
+    (i.video, i.landmarks, i.subject, i.name, i.repose)
 }
 
 /// The videos of a manifest (CSV or folder, as ``fsp batch`` reads it) as
-/// (video, landmarks, subject, name) tuples.
+/// (video, landmarks, subject, name, repose) tuples. With ``out``, the speakers of its
+/// ``speaker`` column get their subjects as ``fsp batch`` gives them (OUT/speakers/NAME.json,
+/// adapted unless there; ``overwrite`` adapts again), which their videos' tuples then carry with
+/// ``repose`` True.
 #[pyfunction]
-pub fn batch_manifest(py: Python<'_>, manifest: PathBuf) -> PyResult<Vec<ItemTuple>> {
-    let items = py
-        .detach(|| read_manifest(&manifest))
-        .map_err(|e| errors::FspError::new_err(e.to_string()))?;
+#[pyo3(signature = (manifest, out=None, overwrite=false))]
+pub fn batch_manifest(
+    py: Python<'_>,
+    manifest: PathBuf,
+    out: Option<PathBuf>,
+    overwrite: bool,
+) -> PyResult<Vec<ItemTuple>> {
+    let items = py.detach(|| {
+        let mut items = read_manifest(&manifest)?;
+        if let Some(out) = &out {
+            adapt_speakers(&mut items, out, overwrite)?;
+        }
+        Ok::<_, fsp_app::batch::BatchError>(items)
+    });
+    let items = items.map_err(|e| errors::FspError::new_err(e.to_string()))?;
     Ok(items.into_iter().map(to_tuple).collect())
 }
 
@@ -57,6 +72,8 @@ pub fn batch_items(
             landmarks: landmarks.as_ref().and_then(|l| l[k].clone()),
             subject: subjects.as_ref().and_then(|s| s[k].clone()),
             name: String::new(),
+            speaker: None,
+            repose: false,
         })
         .collect();
     name_items(&mut items);
@@ -87,6 +104,8 @@ fn item(
         landmarks,
         subject,
         name,
+        speaker: None,
+        repose: false,
     }
 }
 

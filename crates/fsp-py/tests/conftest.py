@@ -25,6 +25,17 @@ def fsp_command() -> str:
     return found
 
 
+SHARED = Path(__file__).resolve().parents[3].parent / "shared" / "data"
+
+
+def grid_clip(name):
+    """GRID speaker s1's clip NAME (../shared/data/grid-s1/video/NAME.mpg); fails naming it when
+    it is missing."""
+    p = SHARED / "grid-s1" / "video" / f"{name}.mpg"
+    assert p.is_file(), f"{p} is missing: these tests need ../shared/data beside the clone"
+    return p
+
+
 def run_fsp(*args, check=True):
     p = subprocess.run([fsp_command(), *map(str, args)], capture_output=True, text=True)
     if check:

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from conftest import run_fsp
+from conftest import grid_clip, run_fsp
 
 try:
     import ray
@@ -87,3 +87,19 @@ def test_ray_blends_textures_as_fsp_batch_does(manifest, local_ray, tmp_path):
     assert fsp.Track.load(str(ray_out / "video.json")).fsp.shape == (6, 4)
     with pytest.raises(ValueError, match="single.*auto"):
         fsp.ray.track_paths(str(m), tmp_path / "x", textures="0:rest,3:a", progress=False)
+
+
+def test_ray_gives_one_subject_per_speaker_as_fsp_batch_does(local_ray, tmp_path):
+    a, b = grid_clip("bbaf2n"), grid_clip("bbas3a")
+    m = tmp_path / "m.csv"
+    m.write_text(f"video,speaker\n{a},s1\n{b},s1\n")
+    cli_out, ray_out = tmp_path / "cli", tmp_path / "ray"
+    run_fsp("batch", m, "--backend", "cpu", "--out", cli_out)
+    rows = fsp.ray.track_paths(str(m), ray_out, backend="cpu", progress=False)
+    assert [r["status"] for r in rows] == ["done", "done"]
+    for out in (cli_out, ray_out):
+        assert (out / "speakers" / "s1.json").exists()
+    # The same subject (adapted on the first clip), re-posed on the second: the same tracks.
+    assert (cli_out / "speakers/s1.json").read_bytes() == (ray_out / "speakers/s1.json").read_bytes()
+    for name in ("bbaf2n.csv", "bbas3a.csv"):
+        assert (cli_out / name).read_bytes() == (ray_out / name).read_bytes(), name

@@ -39,8 +39,9 @@ def track_paths(paths, out, *, landmarks=None, subjects=None, subject=None, back
     columns of summary.csv), in input order.
 
     ``paths``: a list of video paths, or the path of a manifest (a CSV with a ``video`` column
-    and optional ``landmarks``/``subject`` columns, or a folder of videos) as ``fsp batch``
-    reads it. ``landmarks`` / ``subjects``: per-video lists (None for none) for a list of
+    and optional ``landmarks``/``subject``/``speaker`` columns, or a folder of videos) as
+    ``fsp batch`` reads it; the videos of one ``speaker`` share one subject (adapted here, before
+    the tasks, into ``OUT/speakers/``), as with ``fsp batch``. ``landmarks`` / ``subjects``: per-video lists (None for none) for a list of
     paths. ``subject``: a subject file for every video without its own. ``repose``: re-pose
     and re-texture each video's subject on its first frame with a face, keeping the shape
     (``fsp batch --repose``). ``textures``: ``"single"`` or ``"auto"`` (``fsp batch
@@ -50,13 +51,14 @@ def track_paths(paths, out, *, landmarks=None, subjects=None, subject=None, back
     """
     import ray
 
+    out = os.fspath(out)
     if isinstance(paths, (str, os.PathLike)):
         if landmarks is not None or subjects is not None:
             raise ValueError("landmarks and subjects come from the manifest when paths is one")
-        items = _fsp.batch_manifest(os.fspath(paths))
+        os.makedirs(out, exist_ok=True)
+        items = _fsp.batch_manifest(os.fspath(paths), out, overwrite)
     else:
         items = _fsp.batch_items([os.fspath(p) for p in paths], landmarks, subjects)
-    out = os.fspath(out)
     os.makedirs(out, exist_ok=True)
     if textures not in ("single", "auto"):
         raise ValueError(f'textures must be "single" or "auto" for a batch, got {textures!r}')
@@ -66,13 +68,13 @@ def track_paths(paths, out, *, landmarks=None, subjects=None, subject=None, back
     subject = os.fspath(subject) if subject is not None else None
     rows = [None] * len(items)
     pending = {}
-    for i, (video, lm, subj, name) in enumerate(items):
+    for i, (video, lm, subj, name, own_repose) in enumerate(items):
         earlier = None if overwrite else _fsp.batch_earlier(video, name, out)
         if earlier is not None:
             rows[i] = earlier
             continue
         ref = task.remote(video, name, out, lm, subj if subj is not None else subject, backend,
-                          repose, textures)
+                          repose or own_repose, textures)
         pending[ref] = i
     _fsp.batch_write_summary(out, [r for r in rows if r is not None])
     t0, total, finished = time.time(), len(pending), 0
