@@ -9,10 +9,13 @@ Usage (eval/run.sh sets up both Pythons and calls this):
                 [--work DIR] [--out docs/benchmarks.md] [--jobs N] [--speed-clips N]
 
 --grid DIR: a folder of GRID clips of one speaker (``video/*.mpg`` + ``align/*.align``, or the
-clips and .align files side by side); repeat it for more speakers. Each speaker's clips are
-tracked with one subject, adapted on frame 0 of its first clip (sorted by name) and re-posed on
-each clip's first frame (``fsp batch --subject S --repose``). --video FILE: a video without
-alignments (fidelity, agreement and speed only), tracked on its own.
+clips and .align files side by side); repeat it for more speakers. fsp runs in two paths:
+  - default: every clip as a user runs fsp, ``fsp batch FOLDER --out OUT`` and nothing else (each
+    clip adapted on its own);
+  - speaker: each speaker's clips with one subject, from a manifest's ``speaker`` column: `fsp
+    batch` adapts it on the first face of the speaker's first clip (sorted by name) and re-poses
+    it on each clip's first face.
+--video FILE: a video without alignments (fidelity, agreement and speed only), tracked on its own.
 
 With --out docs/benchmarks.md (the full run of eval/run.sh; not with --ci) the README's accuracy
 and speed tables, between its `<!-- eval:accuracy -->` and `<!-- eval:speed -->` markers and
@@ -58,8 +61,22 @@ TESTS = {
     "rounding": (ROUNDED, SPREAD, "middle", "lip_rounding"),
     "jaw": (OPEN, CLOSE, "middle", "jaw_opening"),
 }
-TARGETS = {"closure": 0.90, "labiodental": 0.80, "rounding": 0.85, "jaw": 0.85}
-FSP = ["jaw_opening", "lip_rounding", "lip_closure", "lip_raising"]
+# fsp's signals for each test: (CSV column, sign); the first is the test's FSP.
+FSP_SIGNALS = {
+    "closure": [("lip_closure", 1), ("lip_aperture_mm", -1)],
+    "labiodental": [("lip_raising", 1)],
+    "rounding": [("lip_rounding", 1)],
+    "jaw": [("jaw_opening", 1)],
+}
+# The targets of issue #29, by (test, fsp signal).
+TARGETS = {("closure", "lip_closure"): 0.90, ("closure", "lip_aperture_mm"): 0.88,
+           ("labiodental", "lip_raising"): 0.88, ("rounding", "lip_rounding"): 0.87,
+           ("jaw", "jaw_opening"): 0.87}
+# The two ways fsp is run (see the docstring).
+PATHS = ("default", "speaker")
+# MediaPipe's landmark sets: npz key, label.
+MP_MESHES = (("mesh", "FaceMesh"), ("refined", "refined FaceMesh"),
+             ("lmk_mesh", "FaceLandmarker"))
 SKIP_WORDS = {"sil", "sp"}
 
 # MediaPipe FaceMesh indices.
@@ -152,41 +169,55 @@ def auc(pos, neg):
 
 
 # --- running the two systems ------------------------------------------------------------------
-def run_fsp_batch(fsp_bin, speakers, videos, work, jobs, textures="single", options=()):
-    """Tracks every clip with `fsp batch` (plus `options`, fitting options of `fsp track`);
-    returns {name: csv path}."""
-    out = os.path.join(work, "fsp")
-    os.makedirs(out, exist_ok=True)
-    rows = []
-    for k, clips in enumerate(speakers):
-        subject = os.path.join(work, f"speaker{k}.json")
-        if not os.path.exists(subject):
-            log(f"adapting speaker {k} on frame 0 of {clips[0][1]}")
-            subprocess.run([fsp_bin, "adapt", clips[0][1], "--out", subject], check=True,
-                           stdout=subprocess.DEVNULL)
-        rows += [(v, subject) for _, v, _ in clips]
-    rows += [(v, "") for v in videos]
-    manifest = os.path.join(work, "manifest.csv")
-    with open(manifest, "w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(["video", "subject"])
-        w.writerows([os.path.abspath(v), os.path.abspath(s) if s else ""] for v, s in rows)
-    cmd = [fsp_bin, "batch", manifest, "--out", out, "--repose", "--jobs", str(jobs),
-           "--textures", textures] + list(options)
-    log(f"tracking {len(rows)} videos: {' '.join(cmd)}")
-    r = subprocess.run(cmd)
+def batch_options(jobs, textures, options):
+    """The fsp batch options the evaluation was asked for (none by default)."""
+    extra = [] if jobs is None else ["--jobs", str(jobs)]
+    return extra + ([] if textures == "single" else ["--textures", textures]) + list(options)
+
+
+def read_summary(out, returncode):
+    if returncode not in (0, 1):
+        sys.exit(f"error: fsp batch exited with {returncode}")
     summary = {}
     with open(os.path.join(out, "summary.csv")) as f:
         for row in csv.DictReader(f):
             summary[os.path.splitext(os.path.basename(row["video"]))[0]] = row
-    if r.returncode not in (0, 1):
-        sys.exit(f"error: fsp batch exited with {r.returncode}")
-    return out, summary
+    return summary
+
+
+def run_fsp_default(fsp_bin, speakers, videos, work, extra):
+    """The default path: every clip in one folder (links), `fsp batch FOLDER --out OUT`."""
+    folder = os.path.join(work, "clips")
+    os.makedirs(folder, exist_ok=True)
+    for v in [v for clips in speakers for _, v, _ in clips] + list(videos):
+        link = os.path.join(folder, os.path.basename(v))
+        if not os.path.lexists(link):
+            os.symlink(os.path.abspath(v), link)
+    out = os.path.join(work, "fsp-default")
+    cmd = [fsp_bin, "batch", folder, "--out", out] + extra
+    log(f"default path: {' '.join(cmd)}")
+    return out, read_summary(out, subprocess.run(cmd).returncode)
+
+
+def run_fsp_speaker(fsp_bin, speakers, work, extra):
+    """The speaker path: one subject per speaker, from a manifest's `speaker` column (`fsp
+    batch` adapts each speaker on the first face of its first clip and re-poses it on each)."""
+    out = os.path.join(work, "fsp-speaker")
+    os.makedirs(out, exist_ok=True)
+    rows = [(v, f"speaker{k}") for k, clips in enumerate(speakers) for _, v, _ in clips]
+    manifest = os.path.join(work, "manifest.csv")
+    with open(manifest, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["video", "speaker"])
+        w.writerows([os.path.abspath(v), s] for v, s in rows)
+    cmd = [fsp_bin, "batch", manifest, "--out", out] + extra
+    log(f"speaker path, {len(rows)} videos: {' '.join(cmd)}")
+    return out, read_summary(out, subprocess.run(cmd).returncode)
 
 
 def run_mediapipe(mp_python, task, video, cache):
     if not os.path.exists(cache):
-        cmd = [mp_python, os.path.join(HERE, "mp_worker.py"), video, "--facemesh",
+        cmd = [mp_python, os.path.join(HERE, "mp_worker.py"), video, "--facemesh", "--refined",
                "--landmarker", task, "--out", cache + ".tmp.npz"]
         r = subprocess.run(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         if r.returncode != 0:
@@ -196,17 +227,30 @@ def run_mediapipe(mp_python, task, video, cache):
     return {k: d[k] for k in d.files}
 
 
+# Runs argv[1:], passes its stdout through, and prints its wall seconds and peak RSS (KiB) as one
+# JSON line on stderr. A child's ru_maxrss starts from what its parent held when it forked (the
+# exec takes the old address space's high-water mark), so the timed process is started from this
+# small launcher rather than from the evaluation, which holds every clip's landmarks.
+LAUNCHER = """
+import json, os, subprocess, sys, time
+t0 = time.perf_counter()
+p = subprocess.Popen(sys.argv[1:], stderr=subprocess.DEVNULL)
+_, status, ru = os.wait4(p.pid, 0)
+json.dump({"wall": time.perf_counter() - t0, "maxrss_kib": ru.ru_maxrss,
+           "code": os.waitstatus_to_exitcode(status)}, sys.stderr)
+"""
+
+
 def timed(cmd):
     """Runs cmd; (wall seconds, peak RSS MiB of the process, stdout)."""
-    t0 = time.perf_counter()
-    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
-    out = p.stdout.read()
-    _, status, ru = os.wait4(p.pid, 0)
-    wall = time.perf_counter() - t0
-    p.returncode = os.waitstatus_to_exitcode(status)
-    if p.returncode != 0:
-        sys.exit(f"error: {' '.join(cmd)} exited with {p.returncode}")
-    return wall, ru.ru_maxrss / 1024.0, out
+    r = subprocess.run([sys.executable, "-c", LAUNCHER] + cmd, capture_output=True, text=True)
+    try:
+        info = json.loads(r.stderr.strip().splitlines()[-1])
+    except (ValueError, IndexError):
+        sys.exit(f"error: timing {' '.join(cmd)} failed: {r.stderr[-2000:]}")
+    if info["code"] != 0:
+        sys.exit(f"error: {' '.join(cmd)} exited with {info['code']}")
+    return info["wall"], info["maxrss_kib"] / 1024.0, r.stdout
 
 
 def speed_runs(fsp_bin, mp_python, task, clips, work):
@@ -230,13 +274,19 @@ def speed_runs(fsp_bin, mp_python, task, clips, work):
 
 
 # --- signals ----------------------------------------------------------------------------------
+def gap_label(mesh_label):
+    return f"inner-lip gap 13-14 ({mesh_label})"
+
+
 def mp_signals(mp):
-    m = mp["mesh"][:, :, :2].astype(float)
-    eye = np.linalg.norm(m[:, EYES[0]] - m[:, EYES[1]], axis=1)
-    sig = {
-        "inner-lip gap 13-14": np.linalg.norm(m[:, 13] - m[:, 14], axis=1) / eye,
-        "mouth width 61-291": np.linalg.norm(m[:, 61] - m[:, 291], axis=1) / eye,
-    }
+    """MediaPipe's signals: each landmark set's inner-lip gap and mouth width (divided by the
+    outer-eye-corner distance) and the mouth, jaw and cheek blendshapes."""
+    sig = {}
+    for key, label in MP_MESHES:
+        m = mp[key][:, :, :2].astype(float)
+        eye = np.linalg.norm(m[:, EYES[0]] - m[:, EYES[1]], axis=1)
+        sig[gap_label(label)] = np.linalg.norm(m[:, 13] - m[:, 14], axis=1) / eye
+        sig[f"mouth width 61-291 ({label})"] = np.linalg.norm(m[:, 61] - m[:, 291], axis=1) / eye
     for j, name in enumerate(mp["blend_names"]):
         name = str(name)
         if name.startswith(("mouth", "jaw", "cheekPuff")):
@@ -245,6 +295,8 @@ def mp_signals(mp):
 
 
 def word_scores(signal, t, words, test):
+    """The test's positive and negative words' scores: the signal's maximum in each word's
+    window."""
     pos, neg, kind, _ = TESTS[test]
     p, n = [], []
     for s, e, w in words:
@@ -307,6 +359,26 @@ def fidelity(mesh, mu, phi):
     return float(1.0 - (resid[:, LIPS] ** 2).sum() / total), int(len(L))
 
 
+def real_video_row(track, dist, refined, size):
+    """The real-video agreement figures of one clip: `track` its columns, `dist` the per-frame
+    lip distance over the eye-corner distance (NaN where fsp or FaceMesh has no face), `refined`
+    refined FaceMesh's points (F, 478, 3) on the same frames, `size` the frame's (w, h)."""
+    seen = ~np.isnan(refined[:, :, :2]).any((1, 2))
+    lost = seen & np.isnan(track["jaw_opening"][: len(seen)])
+    ok = seen & ~lost & ~np.isnan(dist)
+    lips = refined[:, LIPS, :2]
+    with np.errstate(invalid="ignore"):
+        inside = seen & ((lips >= 0) & (lips <= np.asarray(size, float))).all((1, 2))
+    fsp_vals = np.stack([track[c][: len(seen)] for c in
+                         ("jaw_opening", "lip_rounding", "lip_closure", "lip_raising")], 1)
+    scored = inside & ~lost
+    return {"frames": int(seen.sum()), "mean": float(np.mean(dist[ok])) if ok.any() else np.nan,
+            "over5": float(np.mean(dist[ok] > 0.05)) if ok.any() else np.nan,
+            "lost": int(lost.sum()), "lost_share": float(lost.sum() / max(seen.sum(), 1)),
+            "beyond": float(np.mean((np.abs(fsp_vals[scored]) > 2.7).any(1)))
+            if scored.any() else np.nan}
+
+
 # --- the report ---------------------------------------------------------------------------------
 def machine():
     cpu = platform.processor() or "?"
@@ -367,16 +439,22 @@ def check_readme_markers(text, path=README):
 def readme_tables(disc, speed, n_words, n_clips, n_speakers, machine_text):
     """{name: Markdown} of the README's accuracy table (word-level AUCs) and speed table."""
     acc = [f"Word-level ROC AUC over the {n_words} aligned words of {n_clips} GRID clips of "
-           f"{n_speakers} speaker{'s' if n_speakers != 1 else ''}. MediaPipe's column is its best "
-           "signal for each test over both signs, chosen on these words (which favours it).",
+           f"{n_speakers} speaker{'s' if n_speakers != 1 else ''}; fsp as a user runs it "
+           "(`fsp batch DIR`: each clip adapted on its own) and with one subject per speaker (a "
+           "manifest's `speaker` column). "
+           "MediaPipe's column is its best signal for each test over both signs, refined "
+           "landmarks included, chosen on these words (which favours it).",
            "",
-           "| test | words (+/−) | fsp (signal) | MediaPipe's best signal |",
-           "|---|---|---|---|"]
+           "| test | words (+/−) | fsp signal | fsp, `fsp batch DIR` | fsp, `speaker` column "
+           "| MediaPipe's best signal |",
+           "|---|---|---|---|---|---|"]
     for test, d in disc.items():
         sname, val, sign = d["best"]
         peer = "—" if sname is None else f"{fmt(val)} ({'' if sign == '+' else sign}{sname})"
-        acc.append(f"| {TEST_LABELS.get(test, test)} | {d['n_pos']}/{d['n_neg']} | "
-                   f"{fmt(d['fsp'])} (`{TESTS[test][3]}`) | {peer} |")
+        for col, sgn in FSP_SIGNALS[test]:
+            acc.append(f"| {TEST_LABELS.get(test, test)} | {d['n_pos']}/{d['n_neg']} | "
+                       f"`{'' if sgn > 0 else '-'}{col}` | {fmt(d['fsp']['default'][col])} | "
+                       f"{fmt(d['fsp']['speaker'][col])} | {peer} |")
     kinds = list(speed[0][2]) if speed else []
     spd = ["Milliseconds per frame and peak memory, whole process against whole process (decoding, "
            "model loading, face detection and, for fsp, adaptation included), the systems "
@@ -418,7 +496,7 @@ def main():
     ap.add_argument("--fsp", default=os.path.join(ROOT, "target", "debug", "fsp"))
     ap.add_argument("--work", default=os.path.join(ROOT, "target", "eval"))
     ap.add_argument("--out", help="write the report (Markdown) here")
-    ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
+    ap.add_argument("--jobs", type=int, help="fsp batch --jobs (default: fsp's, the number of cores)")
     ap.add_argument("--textures", default="single", choices=["single", "auto"],
                     help="fsp's appearance model (fsp track --textures)")
     ap.add_argument("--fsp-option", action="append", default=[], metavar="OPT",
@@ -426,7 +504,9 @@ def main():
                          "(repeatable; the timed runs keep the defaults; use a fresh --work, "
                          "as tracks already in it are kept)")
     ap.add_argument("--speed-clips", type=int, default=2,
-                    help="GRID clips (plus each --video) timed whole-process")
+                    help="GRID clips timed whole-process")
+    ap.add_argument("--speed-videos", type=int, default=1,
+                    help="the first N --video files timed whole-process")
     a = ap.parse_args()
     import fsp
 
@@ -464,9 +544,10 @@ def main():
     os.makedirs(a.work, exist_ok=True)
     t_start = time.time()
 
-    # 1. fsp tracks everything (cached: fsp batch resumes).
-    out_dir, summary = run_fsp_batch(a.fsp, speakers, a.video, a.work, a.jobs, a.textures,
-                                     a.fsp_option)
+    # 1. fsp tracks everything in both paths (cached: fsp batch resumes).
+    extra = batch_options(a.jobs, a.textures, a.fsp_option)
+    runs = {"default": run_fsp_default(a.fsp, speakers, a.video, a.work, extra),
+            "speaker": run_fsp_speaker(a.fsp, speakers, a.work, extra)}
 
     # 2. MediaPipe on every clip (cached).
     every = [(n, v, al) for clips in speakers for n, v, al in clips]
@@ -480,42 +561,55 @@ def main():
         mp[n] = run_mediapipe(a.mp_python, a.task, v, os.path.join(mp_dir, n + ".npz"))
 
     # 3. Word-level discrimination.
-    failed = [n for n, *_ in every if summary.get(n, {}).get("status", "failed") == "failed"]
-    scores = {t: {"fsp": ([], [])} for t in TESTS}
+    # A clip failed in either path is left out of both, so that they score the same words
+    # (a --video is tracked in the default path only: it has no speaker).
+    grid_names = {n for clips in speakers for n, *_ in clips}
+    failed = sorted({n for n, *_ in every for path, (_, summary) in runs.items()
+                     if (n in grid_names or path == "default")
+                     and summary.get(n, {}).get("status", "failed") == "failed"})
+    scores = {t: {} for t in TESTS}
+
+    def add_scores(test, key, signal, t, words):
+        d = scores[test].setdefault(key, ([], []))
+        p, q = word_scores(signal, t, words, test)
+        d[0].extend(p)
+        d[1].extend(q)
+
     n_words = 0
     for spk, clips in enumerate(speakers):
         for n, v, al in clips:
             if n in failed:
                 continue
-            tr = fsp.Track.load(os.path.join(out_dir, n + ".csv")).columns()
             words = aligns[al]
             n_words += len(words)
-            t = tr["time_s"]
-            sig = mp_signals(mp[n])
+            for path, (out_dir, _) in runs.items():
+                tr = fsp.Track.load(os.path.join(out_dir, n + ".csv")).columns()
+                for test in TESTS:
+                    for col, sgn in FSP_SIGNALS[test]:
+                        add_scores(test, ("fsp", path, col), sgn * tr[col], tr["time_s"], words)
             tm = np.arange(len(mp[n]["mesh"])) / float(mp[n]["fps"])
-            for test, (_, _, _, fname) in TESTS.items():
-                p, q = word_scores(tr[fname], t, words, test)
-                scores[test]["fsp"][0].extend(p)
-                scores[test]["fsp"][1].extend(q)
-                for sname, s in sig.items():
-                    d = scores[test].setdefault(sname, ([], []))
-                    p, q = word_scores(s, tm, words, test)
-                    d[0].extend(p)
-                    d[1].extend(q)
+            # Each sign scored as fsp's are: the window's maximum of the signed signal (the
+            # smallest gap of a closure's onset is the maximum of the negated gap).
+            for sname, sig in mp_signals(mp[n]).items():
+                for test in TESTS:
+                    for sign, k in (("+", 1), ("−", -1)):
+                        add_scores(test, (sname, sign), k * sig, tm, words)
     disc = {}
     for test in TESTS:
-        fs = auc(*scores[test]["fsp"])
         best = (None, -1.0, "+")
-        for sname, (p, q) in scores[test].items():
-            if sname == "fsp":
+        for key, (p, q) in scores[test].items():
+            if key[0] == "fsp":
                 continue
-            for sign, val in (("+", auc(p, q)), ("−", auc([-x for x in p], [-x for x in q]))):
-                if not np.isnan(val) and val > best[1]:
-                    best = (sname, val, sign)
-        gap = scores[test]["inner-lip gap 13-14"]
-        disc[test] = {"fsp": fs, "n_pos": len(scores[test]["fsp"][0]),
-                      "n_neg": len(scores[test]["fsp"][1]), "best": best,
-                      "gap": max(auc(*gap), auc([-x for x in gap[0]], [-x for x in gap[1]]))}
+            val = auc(p, q)
+            if not np.isnan(val) and val > best[1]:
+                best = (key[0], val, key[1])
+        first = scores[test][("fsp", "speaker", FSP_SIGNALS[test][0][0])]
+        disc[test] = {
+            "fsp": {path: {col: auc(*scores[test][("fsp", path, col)])
+                           for col, _ in FSP_SIGNALS[test]} for path in PATHS},
+            "n_pos": len(first[0]), "n_neg": len(first[1]), "best": best,
+            "gap": {label: max(auc(*scores[test][(gap_label(label), sign)]) for sign in "+−")
+                    for _, label in MP_MESHES}}
 
     # 4. Fidelity (MediaPipe landmarks fitted by the model, 4 and 6 modes) and agreement.
     model = fsp.SpeechModel.default()
@@ -527,37 +621,46 @@ def main():
         n = os.path.splitext(os.path.basename(v))[0]
         if n not in failed:
             groups[n] = [n]
-    fid, agree = {}, {}
+    fid, agree, real = {}, {}, {}
     subjects = {}
     for g, names in groups.items():
         num = {4: 0.0, 6: 0.0, "frames": 0}
-        dists = []
+        dists = {path: [] for path in PATHS}
         for n in names:
             mesh = mp[n]["mesh"]
             for k in (4, 6):
                 f, used = fidelity(mesh, mu, phi[:k])
                 num[k] += f * used
             num["frames"] += int((~np.isnan(mesh).any((1, 2))).sum())
-            meta = json.load(open(os.path.join(out_dir, n + ".json")))["meta"]
-            sfile = meta["subject"].get("file")
-            if sfile:
-                subj = subjects.setdefault(sfile, fsp.Subject.load(sfile))
-            else:  # tracked on its own: the subject it adapted, re-made from the same frame
-                subj = fsp.adapt(None, meta["video"], frame=meta["subject"]["adapted_on"]["frame"])
-            tr = fsp.Track.load(os.path.join(out_dir, n + ".csv"))
-            pl = tr.landmarks(subj, "mediapipe468")[:, LIPS]
-            m = mesh[: len(pl)].astype(float)
-            eye = np.linalg.norm(m[:, EYES[0], :2] - m[:, EYES[1], :2], axis=1)
-            d = np.linalg.norm(pl - m[:, LIPS, :2], axis=2).mean(1) / eye
-            dists.extend(d[~np.isnan(d)].tolist())
+            for path, (out_dir, _) in runs.items():
+                if n not in grid_names and path != "default":
+                    continue
+                meta = json.load(open(os.path.join(out_dir, n + ".json")))["meta"]
+                sfile = meta["subject"].get("file")
+                if sfile:
+                    subj = subjects.setdefault(sfile, fsp.Subject.load(sfile))
+                else:  # tracked on its own: the subject it adapted, re-made from the same frame
+                    subj = fsp.adapt(None, meta["video"],
+                                     frame=meta["subject"]["adapted_on"]["frame"])
+                tr = fsp.Track.load(os.path.join(out_dir, n + ".csv"))
+                pl = tr.landmarks(subj, "mediapipe468")[:, LIPS]
+                m = mp[n]["refined"][: len(pl)].astype(float)
+                eye = np.linalg.norm(m[:, EYES[0], :2] - m[:, EYES[1], :2], axis=1)
+                d = np.linalg.norm(pl - m[:, LIPS, :2], axis=2).mean(1) / eye
+                dists[path].extend(d[~np.isnan(d)].tolist())
+                if g != "GRID":
+                    real[n] = real_video_row(tr.columns(), d, mp[n]["refined"][: len(pl)],
+                                             mp[n]["size"])
         fid[g] = {k: num[k] / max(num["frames"], 1) for k in (4, 6)}
-        agree[g] = (float(np.mean(dists)) if dists else float("nan"),
-                    float(np.percentile(dists, 95)) if dists else float("nan"), len(dists))
+        agree[g] = {path: (float(np.mean(d)) if d else float("nan"),
+                           float(np.percentile(d, 95)) if d else float("nan"), len(d))
+                    for path, d in dists.items() if d}
 
     # 5. Speed and memory, whole process against whole process.
     speed_list = [(n, v, len(mp[n]["mesh"])) for n, v, _ in speakers[0][: a.speed_clips]]
     speed_list += [(os.path.splitext(os.path.basename(v))[0], v,
-                    len(mp[os.path.splitext(os.path.basename(v))[0]]["mesh"])) for v in a.video]
+                    len(mp[os.path.splitext(os.path.basename(v))[0]]["mesh"]))
+                   for v in a.video[: a.speed_videos]]
     log(f"timing {len(speed_list)} clips, whole process")
     speed = speed_runs(a.fsp, a.mp_python, a.task, speed_list, a.work)
 
@@ -571,30 +674,45 @@ def main():
         f"{machine()}.  ")
     add("Versions: " + ", ".join(f"{k} {v}" for k, v in ver.items()) + ".  ")
     if a.fsp_option or a.textures != "single":
-        add(f"fsp batch options: `{' '.join(['--textures', a.textures] + a.fsp_option)}`.  ")
+        add(f"fsp batch options (both paths): "
+            f"`{' '.join(['--textures', a.textures] + a.fsp_option)}`.  ")
     n_clips = sum(len(c) for c in speakers)
     rel = lambda p: os.path.relpath(os.path.abspath(p), ROOT)  # noqa: E731
-    fresh = sum(1 for r in summary.values() if r["status"] == "done")
+    summaries = [r for _, summary in runs.values() for r in summary.values()]
+    fresh = sum(1 for r in summaries if r["status"] == "done")
     add(f"Data: {n_clips} GRID clips of {len(speakers)} speaker(s) "
         f"({', '.join(map(rel, a.grid))}), {n_words} aligned words" +
         (f"; {', '.join(map(rel, a.video))}" if a.video else "") +
         f". Failed to track: {', '.join(failed) if failed else 'none'}. "
-        f"This run: {time.time() - t_start:.0f} s, {fresh} of {len(summary)} videos tracked in it" +
-        (f" (the others' results reused from {rel(a.work)})." if fresh < len(summary) else "."))
+        f"This run: {time.time() - t_start:.0f} s, {fresh} of {len(summaries)} tracks (both "
+        "paths) made in it" +
+        (f" (the others reused from {rel(a.work)})." if fresh < len(summaries) else "."))
     add("")
     add("## Word-level phonetic discrimination (ROC AUC over words, ties count half)")
     add("")
-    add("fsp's signal has its sign fixed by the model's convention; MediaPipe's column is its best "
-        "signal for that test over both signs (chosen on these words, which favours it).")
+    add("fsp in two paths: **default**, as a user runs it (`fsp batch DIR --out OUT`, nothing "
+        "else: each clip adapted on its own), and **speaker**, one subject per speaker (a manifest "
+        "with a `speaker` column: adapted on the first face of its first clip, re-posed on each). "
+        "fsp's signal has its "
+        "sign fixed by the model's convention (`-lip_aperture_mm`: the inner-lip aperture, "
+        "negated). MediaPipe's column is its best signal for that test over both signs, among the "
+        "inner-lip gap and mouth width of FaceMesh (`refine_landmarks=False`, the network "
+        "fsp-detect embeds), refined FaceMesh (`refine_landmarks=True`) and FaceLandmarker, and "
+        "FaceLandmarker's blendshapes, chosen on these words (which favours it). The last three "
+        "columns are each landmark set's inner-lip gap (13–14, either sign). Targets: issue #29.")
     add("")
-    add("| test | words (+/−) | fsp | target | MediaPipe best signal | its AUC | MediaPipe lip gap |")
-    add("|---|---|---|---|---|---|---|")
+    add("| test | words (+/−) | fsp signal | fsp default | fsp speaker | target | MediaPipe best "
+        "signal | its AUC | gap FaceMesh | gap refined | gap FaceLandmarker |")
+    add("|---|---|---|---|---|---|---|---|---|---|---|")
     for test, d in disc.items():
         sname, val, sign = d["best"]
         if sname is None:
             sname, val, sign = "(no words)", float("nan"), ""
-        add(f"| {test} (`{TESTS[test][3]}`) | {d['n_pos']}/{d['n_neg']} | **{fmt(d['fsp'])}** | "
-            f"≥ {TARGETS[test]:.2f} | {sign}{sname} | {fmt(val)} | {fmt(d['gap'])} |")
+        gaps = " | ".join(fmt(d["gap"][label]) for _, label in MP_MESHES)
+        for col, sgn in FSP_SIGNALS[test]:
+            add(f"| {test} | {d['n_pos']}/{d['n_neg']} | `{'' if sgn > 0 else '-'}{col}` | "
+                f"**{fmt(d['fsp']['default'][col])}** | **{fmt(d['fsp']['speaker'][col])}** | "
+                f"≥ {TARGETS[(test, col)]:.2f} | {sign}{sname} | {fmt(val)} | {gaps} |")
     add("")
     add("## Model fidelity: lip-landmark variance explained (MediaPipe FaceMesh landmarks)")
     add("")
@@ -608,15 +726,35 @@ def main():
         nf = sum(int((~np.isnan(mp[n]["mesh"]).any((1, 2))).sum()) for n in groups[g])
         add(f"| {g} | {nf} | {fmt(fid[g][4])} | {fmt(fid[g][6])} |")
     add("")
-    add("## Agreement: fsp's projected lip landmarks against MediaPipe FaceMesh's")
+    add("## Agreement: fsp's projected lip landmarks against refined FaceMesh's")
     add("")
-    add("Mean distance over the 40 lip points, divided by the outer-eye-corner distance (33–263).")
+    add("Mean distance over the 40 lip points, divided by the outer-eye-corner distance (33–263), "
+        "against FaceMesh with `refine_landmarks=True`.")
     add("")
-    add("| data | frames | mean | 95th percentile |")
-    add("|---|---|---|---|")
-    for g, (m, p95, nf) in agree.items():
-        add(f"| {g} | {nf} | {fmt(100 * m, 2)} % | {fmt(100 * p95, 2)} % |")
+    add("| data | path | frames | mean | 95th percentile |")
+    add("|---|---|---|---|---|")
+    for g, by_path in agree.items():
+        for path, (m, p95, nf) in by_path.items():
+            add(f"| {g} | {path} | {nf} | {fmt(100 * m, 2)} % | {fmt(100 * p95, 2)} % |")
     add("")
+    if real:
+        add("## Real video: fsp's lips against refined FaceMesh's, clip by clip")
+        add("")
+        add("Each --video as a user runs it (`fsp batch FOLDER`). Over the frames where refined "
+            "FaceMesh finds a face: the mean distance of fsp's 40 projected lip landmarks from "
+            "FaceMesh's, divided by the outer-eye-corner distance (frames fsp marks lost left "
+            "out), the share of those frames beyond 5 %, the frames fsp lost, and the share of "
+            "the frames where FaceMesh has all 40 lip points inside the image on which an FSP "
+            "lies beyond ±2.7σ. Targets (issue #32): mean ≤ 2.5 %, ≤ 5 % of frames beyond 5 %, "
+            "lost ≤ 2 %, FSP beyond ±2.7σ on ≤ 1 %.")
+        add("")
+        add("| video | FaceMesh frames | mean | frames > 5 % | fsp lost | FSP beyond ±2.7σ |")
+        add("|---|---|---|---|---|---|")
+        for n, r in real.items():
+            add(f"| {n} | {r['frames']} | {fmt(100 * r['mean'], 2)} % | "
+                f"{fmt(100 * r['over5'], 1)} % | {r['lost']} ({fmt(100 * r['lost_share'], 1)} %) | "
+                f"{fmt(100 * r['beyond'], 1)} % |")
+        add("")
     add("## Speed and memory, whole process against whole process")
     add("")
     add("Each run is one process from start to exit on one clip (decoding, model loading, face "
@@ -642,11 +780,13 @@ def main():
         write_readme_tables(readme_tables(disc, speed, n_words, n_clips, len(speakers), machine()))
     with open(os.path.join(a.work, "results.json"), "w") as f:
         json.dump({"auc": {t: d["fsp"] for t, d in disc.items()},
+                   "mediapipe_gap": {t: d["gap"] for t, d in disc.items()},
                    "mediapipe_best": {t: d["best"] for t, d in disc.items()},
                    "fidelity": fid, "agreement": agree}, f, indent=1)
     if floors:
-        low = [f"{t}: AUC {disc[t]['fsp']:.3f} < floor {fl}" for t, fl in floors.items()
-               if not disc[t]["fsp"] >= fl]
+        low = [f"{path} path, {t}: AUC {disc[t]['fsp'][path][FSP_SIGNALS[t][0][0]]:.3f} < "
+               f"floor {fl}" for path in PATHS for t, fl in floors[path].items()
+               if not disc[t]["fsp"][path][FSP_SIGNALS[t][0][0]] >= fl]
         if low:
             sys.exit("error: the evaluation fell below its floors (eval/ci.json): " + "; ".join(low))
         log("all AUCs at or above their floors in " + a.ci)

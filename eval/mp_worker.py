@@ -2,16 +2,20 @@
 """MediaPipe on one video, for fsp's evaluation (run by eval/evaluate.py in the MediaPipe venv).
 
 Usage:
-    mp_worker.py VIDEO --facemesh [--landmarker TASK] [--out OUT.npz]
+    mp_worker.py VIDEO [--facemesh] [--refined] [--landmarker TASK] [--out OUT.npz]
 
 Frames are decoded by an ffmpeg pipe (as fsp decodes them), one at a time, and given to
   - FaceMesh (``--facemesh``): mediapipe.solutions.face_mesh.FaceMesh(static_image_mode=False,
-    max_num_faces=1, refine_landmarks=False), 468 landmarks;
+    max_num_faces=1, refine_landmarks=False), 468 landmarks (the network fsp-detect embeds);
+  - refined FaceMesh (``--refined``): the same with refine_landmarks=True (the attention mesh,
+    whose lips and eyes are refined), 478 landmarks;
   - FaceLandmarker (``--landmarker TASK``): the Tasks API in VIDEO mode with blendshapes, from
     ``face_landmarker.task`` (the model file users download from Google; see eval/README.md).
-``--out`` writes an npz: ``mesh`` (F, 468, 3) float32 pixels (x, y, z·width; NaN where no
-face), ``blend`` (F, 52) float32 and ``blend_names``, ``fps``, ``size``. It always prints one
-JSON line: frames, and the seconds spent in each model's calls (decoding excluded).
+``--out`` writes an npz: ``mesh`` (F, 468, 3), ``refined`` (F, 478, 3) and ``lmk_mesh``
+(F, 478, 3, FaceLandmarker's landmarks) float32 pixels (x, y, z·width; NaN where no face; each
+only when its model ran), ``blend`` (F, 52) float32 and ``blend_names``, ``fps``, ``size``. It
+always prints one JSON line: frames, and the seconds spent in each model's calls (decoding
+excluded).
 Needs mediapipe==0.10.21 (its wheel ships FaceMesh, so it runs offline) and ffmpeg.
 """
 
@@ -52,10 +56,16 @@ def frames(video, w, h):
     p.wait()
 
 
+def points(landmarks, k, w, h):
+    """The first k landmarks in pixels (x, y, z·width)."""
+    return [(p.x * w, p.y * h, p.z * w) for p in landmarks[:k]]
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("video")
     ap.add_argument("--facemesh", action="store_true")
+    ap.add_argument("--refined", action="store_true")
     ap.add_argument("--landmarker", metavar="TASK")
     ap.add_argument("--out", metavar="OUT.npz")
     a = ap.parse_args()
@@ -66,6 +76,10 @@ def main():
     if a.facemesh:
         mesh_model = mp.solutions.face_mesh.FaceMesh(
             static_image_mode=False, max_num_faces=1, refine_landmarks=False)
+    refined_model = None
+    if a.refined:
+        refined_model = mp.solutions.face_mesh.FaceMesh(
+            static_image_mode=False, max_num_faces=1, refine_landmarks=True)
     lmk = None
     if a.landmarker:
         from mediapipe.tasks import python as mp_tasks
@@ -75,18 +89,23 @@ def main():
             running_mode=vision.RunningMode.VIDEO, num_faces=1,
             output_face_blendshapes=True)
         lmk = vision.FaceLandmarker.create_from_options(opts)
-    mesh, blend, names = [], [], None
-    t_mesh = t_lmk = 0.0
+    mesh, refined, lmk_mesh, blend, names = [], [], [], [], None
+    t_mesh = t_refined = t_lmk = 0.0
     for i, f in enumerate(frames(a.video, w, h)):
         if mesh_model is not None:
             t0 = time.perf_counter()
             r = mesh_model.process(f)
             t_mesh += time.perf_counter() - t0
             if r.multi_face_landmarks:
-                pts = r.multi_face_landmarks[0].landmark
-                mesh.append([(p.x * w, p.y * h, p.z * w) for p in pts[:468]])
+                mesh.append(points(r.multi_face_landmarks[0].landmark, 468, w, h))
             else:
                 mesh.append(np.full((468, 3), np.nan))
+        if refined_model is not None:
+            t0 = time.perf_counter()
+            r = refined_model.process(f)
+            t_refined += time.perf_counter() - t0
+            refined.append(points(r.multi_face_landmarks[0].landmark, 478, w, h)
+                           if r.multi_face_landmarks else np.full((478, 3), np.nan))
         if lmk is not None:
             img = mp.Image(image_format=mp.ImageFormat.SRGB, data=np.ascontiguousarray(f))
             t0 = time.perf_counter()
@@ -98,16 +117,23 @@ def main():
                 blend.append([c.score for c in cats])
             else:
                 blend.append(None)
-    n = max(len(mesh), len(blend))
+            lmk_mesh.append(points(r.face_landmarks[0], 478, w, h)
+                            if r.face_landmarks else np.full((478, 3), np.nan))
+    n = max(len(mesh), len(refined), len(blend))
     if n == 0:
         sys.exit(f"error: {a.video}: no frame decoded")
     if a.out:
         nb = len(names) if names else 52
         b = np.array([x if x is not None else [np.nan] * nb for x in blend], np.float32)
-        np.savez_compressed(
-            a.out, mesh=np.array(mesh, np.float32).reshape(-1, 468, 3), blend=b.reshape(-1, nb),
-            blend_names=np.array(names or []), fps=fps, size=np.array([w, h]))
-    print(json.dumps({"frames": n, "facemesh_s": t_mesh, "landmarker_s": t_lmk}))
+        arrays = {"blend": b.reshape(-1, nb), "blend_names": np.array(names or []), "fps": fps,
+                  "size": np.array([w, h])}
+        for key, pts, k in (("mesh", mesh, 468), ("refined", refined, 478),
+                            ("lmk_mesh", lmk_mesh, 478)):
+            if pts:
+                arrays[key] = np.array(pts, np.float32).reshape(-1, k, 3)
+        np.savez_compressed(a.out, **arrays)
+    print(json.dumps({"frames": n, "facemesh_s": t_mesh, "refined_s": t_refined,
+                      "landmarker_s": t_lmk}))
 
 
 if __name__ == "__main__":

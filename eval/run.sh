@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The evaluation of fsp on real speech beside MediaPipe (eval/README.md), in one command:
-#   bash eval/run.sh                 # the 100 GRID s1 clips + latentsync; writes docs/benchmarks.md
+#   bash eval/run.sh                 # the 100 GRID s1 clips, latentsync and liveportrait; writes docs/benchmarks.md
 #   bash eval/run.sh --ci            # the CI subset (eval/ci.json); fails below its AUC floors
 #   bash eval/run.sh --grid DIR ...  # other GRID speakers (any evaluate.py options)
 # Sets up what it needs: tools/setup.sh (.venv with fsp's build tools), the fsp CLI and the fsp
@@ -40,8 +40,10 @@ if [ "${1:-}" = "--ci" ]; then
   exec .venv/bin/python eval/evaluate.py "${common[@]}" --grid "$shared/grid-s1" --ci eval/ci.json \
     --work target/eval-ci --speed-clips 1 --out target/eval-ci/benchmarks.md "$@"
 elif [ $# -eq 0 ]; then
+  videos=(--video "$shared/latentsync/demo1_video.mp4")
+  for v in "$shared"/liveportrait/*.mp4; do videos+=(--video "$v"); done
   exec .venv/bin/python eval/evaluate.py "${common[@]}" --grid "$shared/grid-s1" \
-    --video "$shared/latentsync/demo1_video.mp4" --out docs/benchmarks.md
+    "${videos[@]}" --out docs/benchmarks.md
 else
   exec .venv/bin/python eval/evaluate.py "${common[@]}" "$@"
 fi
