@@ -7,7 +7,8 @@ Usage:
 
 Both see the same decoded frames (RGB numpy arrays, decoded once beforehand, so decoding is not
 timed) and are timed alternately, round after round; the table gives the median over rounds of
-the mean time per frame, and its ratio to the MediaPipe row of the same mode:
+the mean time per frame, and its ratio to the MediaPipe row of the same mode (the median of
+the rounds' ratios):
   - "follow": a face found once, then followed with the region from the previous frame's
     landmarks: MediaPipe FaceMesh(static_image_mode=False), fsp.Landmarker();
   - "detect": detection + landmarks on every frame: FaceMesh(static_image_mode=True),
@@ -204,15 +205,20 @@ def main():
                     ms, n, total = cli_ms(exe, path)
                     cli_times[name].append(ms)
                     cli_found[name] = (n, total)
-        ref = {}
-        for i, (name, mode, _) in enumerate(methods):
-            if name.startswith("MediaPipe"):
-                ref[mode] = statistics.median(times[i])
+        # The ratio is the median over rounds of each round's ratio to the MediaPipe row of the
+        # same mode in that round (the two timed a few seconds apart), steadier than the ratio
+        # of the medians when the machine's load changes between rounds.
+        ref = {mode: times[i] for i, (name, mode, _) in enumerate(methods)
+               if name.startswith("MediaPipe")}
+
+        def ratio(ts, rs):
+            return statistics.median(t / r for t, r in zip(ts, rs))
+
         base_name = os.path.basename(path)
         for i, (name, mode, _) in enumerate(methods):
             t = statistics.median(times[i])
             print(f"| {base_name} | {w}x{h} | {len(frames)} | {name} | {mode} | {t:.2f} | "
-                  f"{t / ref[mode]:.2f} | {found[i]}/{len(frames)} |")
+                  f"{ratio(times[i], ref[mode]):.2f} | {found[i]}/{len(frames)} |")
         if clis:
             t_mp = statistics.median(mp_all)
             n, total = cli_found["mp"]
@@ -222,7 +228,8 @@ def main():
                 t = statistics.median(cli_times[name])
                 n, total = cli_found[name]
                 print(f"| {base_name} | {w}x{h} | {total} | {name} (whole process) | "
-                      f"CLI, all frames | {t:.2f} | {t / t_mp:.2f} | {n}/{total} |")
+                      f"CLI, all frames | {t:.2f} | {ratio(cli_times[name], mp_all):.2f} | "
+                      f"{n}/{total} |")
         sys.stdout.flush()
 
 
