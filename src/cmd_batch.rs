@@ -85,7 +85,10 @@ pub fn run(a: BatchArgs) -> Result<()> {
     fsp_io::check_writable(&summary)?;
     for s in adapt_speakers(&mut items, &a.out, a.overwrite)? {
         if s.subject.is_none() {
-            eprintln!("warning: speaker {}: {}; its videos are adapted one by one", s.name, s.note);
+            eprintln!(
+                "warning: speaker {}: {}; its videos are adapted one by one",
+                s.name, s.note
+            );
         } else if !a.quiet {
             eprintln!("speaker {}: {}", s.name, s.note);
         }

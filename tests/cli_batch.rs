@@ -337,7 +337,10 @@ fn clips_of_one_speaker_share_one_subject() {
     let s1 = out.join("speakers/s1.json");
     let other = out.join("speakers/other_one.json");
     assert!(
-        err.contains(&format!("speaker s1: adapted on frame 0 of {}", a.display())),
+        err.contains(&format!(
+            "speaker s1: adapted on frame 0 of {}",
+            a.display()
+        )),
         "{err}"
     );
     assert!(s1.exists() && other.exists(), "{err}");

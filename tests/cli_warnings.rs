@@ -3,7 +3,13 @@ mod common;
 use common::{fsp, grid, run_ok};
 
 fn track_stderr(video: &std::path::Path, dir: &std::path::Path) -> String {
-    let out = run_ok(fsp().arg("track").arg(video).arg("--out").arg(dir.join("t.csv")));
+    let out = run_ok(
+        fsp()
+            .arg("track")
+            .arg(video)
+            .arg("--out")
+            .arg(dir.join("t.csv")),
+    );
     String::from_utf8_lossy(&out.stderr).to_string()
 }
 
@@ -25,7 +31,10 @@ fn only_real_decode_damage_warns() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let clean = track_stderr(&mov, dir.path());
     assert!(!clean.contains("warning"), "a clean .mov warned: {clean}");
-    let rows = std::fs::read_to_string(dir.path().join("t.csv")).unwrap().lines().count();
+    let rows = std::fs::read_to_string(dir.path().join("t.csv"))
+        .unwrap()
+        .lines()
+        .count();
     assert_eq!(rows, 76, "75 frames and a header");
 
     let damaged = track_stderr(&grid("sgib8n"), dir.path());

@@ -301,9 +301,8 @@ pub fn adapt_speakers(
         } else {
             let finder = match &mut finder {
                 Some(f) => f,
-                None => finder.insert(
-                    crate::faces::load_finder().map_err(|e| BatchError(e.to_string()))?,
-                ),
+                None => finder
+                    .insert(crate::faces::load_finder().map_err(|e| BatchError(e.to_string()))?),
             };
             let candidates = items
                 .iter()
@@ -332,7 +331,10 @@ pub fn adapt_speakers(
                 speaker.note = if errors.is_empty() {
                     "every video of this speaker has its own subject or landmarks".into()
                 } else {
-                    format!("no video of this speaker could be adapted ({})", errors.join("; "))
+                    format!(
+                        "no video of this speaker could be adapted ({})",
+                        errors.join("; ")
+                    )
                 };
             }
         }

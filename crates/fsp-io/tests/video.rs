@@ -401,7 +401,11 @@ fn a_mov_with_a_coarse_time_base_decodes_without_error() {
         .arg(&path)
         .output()
         .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let source = VideoSource::open(&path).unwrap();
     let frames = source
         .frames(FrameRange::all())
