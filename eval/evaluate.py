@@ -253,6 +253,26 @@ def timed(cmd):
     return info["wall"], info["maxrss_kib"] / 1024.0, r.stdout
 
 
+def long_input(clips, work):
+    """The clips concatenated into one video (ffmpeg's concat filter, H.264 at CRF 12) for the
+    speed table: (name, path, frames)."""
+    path = os.path.join(work, "long", f"first{len(clips)}.mp4")
+    if not os.path.exists(path):
+        os.makedirs(os.path.dirname(path), exist_ok=True)
+        cmd = ["ffmpeg", "-v", "error", "-nostdin", "-y"]
+        for _, v, _ in clips:
+            cmd += ["-i", v]
+        cmd += ["-filter_complex", "".join(f"[{i}:v:0]" for i in range(len(clips))) +
+                f"concat=n={len(clips)}:v=1:a=0[v]", "-map", "[v]", "-c:v", "libx264",
+                "-crf", "12", "-preset", "fast", path + ".tmp.mp4"]
+        subprocess.run(cmd, check=True)
+        os.replace(path + ".tmp.mp4", path)
+    out = subprocess.run(["ffprobe", "-v", "error", "-select_streams", "v:0", "-count_frames",
+                          "-show_entries", "stream=nb_read_frames", "-of", "csv=p=0", path],
+                         capture_output=True, text=True, check=True)
+    return f"{clips[0][0]}…{clips[-1][0]} ({len(clips)} clips)", path, int(out.stdout.strip())
+
+
 def speed_runs(fsp_bin, mp_python, task, clips, work):
     """Whole-process ms per frame and peak memory, the systems alternating clip by clip."""
     rows = []
@@ -507,6 +527,9 @@ def main():
                     help="GRID clips timed whole-process")
     ap.add_argument("--speed-videos", type=int, default=1,
                     help="the first N --video files timed whole-process")
+    ap.add_argument("--long-clips", type=int, default=0,
+                    help="also time the first N clips of the first speaker concatenated into one "
+                         "video (long input: start-up no longer hides the per-frame cost)")
     a = ap.parse_args()
     import fsp
 
@@ -661,6 +684,8 @@ def main():
     speed_list += [(os.path.splitext(os.path.basename(v))[0], v,
                     len(mp[os.path.splitext(os.path.basename(v))[0]]["mesh"]))
                    for v in a.video[: a.speed_videos]]
+    if a.long_clips:
+        speed_list.append(long_input(speakers[0][: a.long_clips], a.work))
     log(f"timing {len(speed_list)} clips, whole process")
     speed = speed_runs(a.fsp, a.mp_python, a.task, speed_list, a.work)
 

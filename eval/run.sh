@@ -43,7 +43,7 @@ elif [ $# -eq 0 ]; then
   videos=(--video "$shared/latentsync/demo1_video.mp4")
   for v in "$shared"/liveportrait/*.mp4; do videos+=(--video "$v"); done
   exec .venv/bin/python eval/evaluate.py "${common[@]}" --grid "$shared/grid-s1" \
-    "${videos[@]}" --out docs/benchmarks.md
+    "${videos[@]}" --long-clips 10 --out docs/benchmarks.md
 else
   exec .venv/bin/python eval/evaluate.py "${common[@]}" "$@"
 fi
