@@ -35,25 +35,6 @@ import evaluate as ev  # noqa: E402
 ROOT = ev.ROOT
 
 
-def head_frame_fit(L, mu, phi, fit_idx):
-    """Per frame: a similarity pose from every landmark, then the modes' weights from the
-    landmarks `fit_idx`, alternating, with one constant shape offset per clip (the speaker's
-    identity), as eval/evaluate.py's fidelity does. L (F, n, 3) pixels; mu (n, 3), phi (k, n, 3)
-    mm. Returns (weights (F, k), the fitted shape in the head frame (F, n, 3))."""
-    k = phi.shape[0]
-    A = phi[:, fit_idx].reshape(k, -1).T
-    a = np.zeros((len(L), k))
-    c = np.zeros_like(mu)
-    for _ in range(15):
-        shape = mu + c + np.einsum("fk,knj->fnj", a, phi)
-        s, r, t = ev.procrustes(shape, L)
-        P = np.einsum("fji,fnj->fni", r, L - t[:, None, :]) / s[:, None, None]
-        c = (P - mu - np.einsum("fk,knj->fnj", a, phi)).mean(0)
-        y = (P - mu - c)[:, fit_idx].reshape(len(L), -1)
-        a = np.linalg.lstsq(A, y.T, rcond=None)[0].T
-    return a, mu + c + np.einsum("fk,knj->fnj", a, phi)
-
-
 def oracle_signals(mesh, mu, phi, names):
     """{signal name: per-frame values (NaN where no face)} of the oracle fits to `mesh`."""
     ok = ~np.isnan(mesh[:, :468]).any((1, 2))
@@ -62,9 +43,8 @@ def oracle_signals(mesh, mu, phi, names):
     if len(L) < 3:
         return out
     for label, idx in (("all landmarks", np.arange(468)), ("lips", np.array(ev.LIPS))):
-        a, X = head_frame_fit(L, mu, phi, idx)
-        eye = np.linalg.norm(X[:, ev.EYES[0]] - X[:, ev.EYES[1]], axis=1)
-        gap = np.linalg.norm(X[:, 13] - X[:, 14], axis=1) / eye
+        a, X, _ = ev.head_frame_fit(L, mu, phi, idx)
+        gap = ev.inner_gap(X, dims=3)
         for j, name in enumerate(names[: phi.shape[0]]):
             v = np.full(len(mesh), np.nan)
             v[ok] = a[:, j]
@@ -125,17 +105,16 @@ def oracle_auc(rows, label, k, weighting, signal):
     return float("nan")
 
 
-def plot_clips(names, work, runs, mp, out_png):
+def plot_clips(names, runs, mp, out_png):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(len(names), 1, figsize=(10, 2.6 * len(names)), squeeze=False)
     for ax, n in zip(axes[:, 0], names):
-        r = mp[n]["refined"][:, :, :2].astype(float)
-        eye = np.linalg.norm(r[:, ev.EYES[0]] - r[:, ev.EYES[1]], axis=1)
-        tm = np.arange(len(r)) / float(mp[n]["fps"])
-        ax.plot(tm, np.linalg.norm(r[:, 13] - r[:, 14], axis=1) / eye, "k",
+        gap = ev.inner_gap(mp[n]["refined"])
+        tm = np.arange(len(gap)) / float(mp[n]["fps"])
+        ax.plot(tm, gap, "k",
                 label="refined FaceMesh gap 13–14 / eye distance")
         ax.set_ylabel("gap / eye")
         ax2 = ax.twinx()
@@ -221,10 +200,7 @@ def main():
         elif sig in test_signal.values():
             test = [t for t, s in test_signal.items() if s == sig][0]
             oracle_rows.append((label, k, weighting, f"`{sig}` weight", {test: test_aucs(values, test)}))
-    mp_gap = {key: {n: np.linalg.norm(mp[n][key][:, 13, :2] - mp[n][key][:, 14, :2], axis=1) /
-                    np.linalg.norm(mp[n][key][:, ev.EYES[0], :2] - mp[n][key][:, ev.EYES[1], :2],
-                                   axis=1) for n, _, _ in clips}
-              for key, _ in ev.MP_MESHES}
+    mp_gap = {key: {n: ev.inner_gap(mp[n][key]) for n, _, _ in clips} for key, _ in ev.MP_MESHES}
 
     # 2. Negative words.
     neg = {
@@ -252,8 +228,7 @@ def main():
     plotted = [n for n in a.plot_clips.split(",") if n in mp]
     if a.figures and plotted:
         os.makedirs(a.figures, exist_ok=True)
-        plot_clips(plotted, a.work, {p: runs[p] for p in ev.PATHS}, mp,
-                   os.path.join(a.figures, "closure-gap.png"))
+        plot_clips(plotted, runs, mp, os.path.join(a.figures, "closure-gap.png"))
 
     # 4. The default path against the speaker path: per-clip offsets.
     cols = [test_signal[t] for t in ("jaw", "rounding", "closure", "labiodental")]

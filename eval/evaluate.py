@@ -305,7 +305,7 @@ def mp_signals(mp):
     for key, label in MP_MESHES:
         m = mp[key][:, :, :2].astype(float)
         eye = np.linalg.norm(m[:, EYES[0]] - m[:, EYES[1]], axis=1)
-        sig[gap_label(label)] = np.linalg.norm(m[:, 13] - m[:, 14], axis=1) / eye
+        sig[gap_label(label)] = inner_gap(m)
         sig[f"mouth width 61-291 ({label})"] = np.linalg.norm(m[:, 61] - m[:, 291], axis=1) / eye
     for j, name in enumerate(mp["blend_names"]):
         name = str(name)
@@ -348,6 +348,35 @@ def procrustes(src, dst):
     return s, r, t
 
 
+def head_frame_fit(L, mu, phi, fit_idx):
+    """Per frame a similarity pose from every landmark, then the modes' weights from the
+    landmarks `fit_idx`, alternating, with one constant shape offset per clip (the speaker's
+    identity, which the model's mean does not have). L (F, n, 3) pixels; mu (n, 3) and phi
+    (k, n, 3) mm. Returns the weights (F, k), the fitted shape and the landmarks, both in the
+    head's frame (F, n, 3)."""
+    k = phi.shape[0]
+    A = phi[:, fit_idx].reshape(k, -1).T
+    a = np.zeros((len(L), k))
+    c = np.zeros_like(mu)
+    for _ in range(15):
+        shape = mu + c + np.einsum("fk,knj->fnj", a, phi)
+        s, r, t = procrustes(shape, L)
+        P = np.einsum("fji,fnj->fni", r, L - t[:, None, :]) / s[:, None, None]  # head frame
+        c = (P - mu - np.einsum("fk,knj->fnj", a, phi)).mean(0)
+        y = (P - mu - c)[:, fit_idx].reshape(len(L), -1)
+        a = np.linalg.lstsq(A, y.T, rcond=None)[0].T
+    return a, mu + c + np.einsum("fk,knj->fnj", a, phi), P
+
+
+def inner_gap(points, dims=2):
+    """The inner-lip gap (landmarks 13–14) over the outer-eye-corner distance (33–263), per
+    frame, of MediaPipe points (F, n, ≥dims): in the image (x, y: dims=2) or in 3-D (dims=3,
+    e.g. a fitted shape in the head's frame)."""
+    m = points[:, :, :dims].astype(float)
+    eye = np.linalg.norm(m[:, EYES[0]] - m[:, EYES[1]], axis=1)
+    return np.linalg.norm(m[:, 13] - m[:, 14], axis=1) / eye
+
+
 def fidelity(mesh, mu, phi):
     """1 - residual / total variance of the 40 lip landmarks in the head's frame.
 
@@ -362,18 +391,8 @@ def fidelity(mesh, mu, phi):
     L = mesh[ok].astype(float)
     if len(L) < 3:
         return float("nan"), 0
-    k = phi.shape[0]
-    A = phi.reshape(k, -1).T  # (468*3, k)
-    a = np.zeros((len(L), k))
-    c = np.zeros_like(mu)
-    for _ in range(15):
-        shape = mu + c + np.einsum("fk,knj->fnj", a, phi)
-        s, r, t = procrustes(shape, L)
-        P = np.einsum("fji,fnj->fni", r, L - t[:, None, :]) / s[:, None, None]  # head frame
-        c = (P - mu - np.einsum("fk,knj->fnj", a, phi)).mean(0)
-        y = (P - mu - c).reshape(len(L), -1)
-        a = np.linalg.lstsq(A, y.T, rcond=None)[0].T
-    resid = P - (mu + c + np.einsum("fk,knj->fnj", a, phi))
+    _, X, P = head_frame_fit(L, mu, phi, np.arange(len(mu)))
+    resid = P - X
     lip = P[:, LIPS]
     total = ((lip - lip.mean(0)) ** 2).sum()
     return float(1.0 - (resid[:, LIPS] ** 2).sum() / total), int(len(L))

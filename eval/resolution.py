@@ -29,9 +29,8 @@ from closure_study import pearson  # noqa: E402
 
 
 def refined_gap(mp):
-    r = mp["refined"][:, :, :2].astype(float)
-    eye = np.linalg.norm(r[:, ev.EYES[0]] - r[:, ev.EYES[1]], axis=1)
-    return np.linalg.norm(r[:, 13] - r[:, 14], axis=1) / eye, r
+    """Refined FaceMesh's inner-lip gap over the eye-corner distance, and its points (x, y)."""
+    return ev.inner_gap(mp["refined"]), mp["refined"][:, :, :2].astype(float)
 
 
 def main():

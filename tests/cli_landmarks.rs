@@ -23,14 +23,7 @@ fn agreement(ours: &Landmarks, reference: &Landmarks) -> (f64, f64, usize) {
         let (Some(r), Some(o)) = (p.as_ref(), ours.frame(*f)) else {
             continue;
         };
-        let eye = (r[33][0] - r[263][0]).hypot(r[33][1] - r[263][1]);
-        let mean = r
-            .iter()
-            .zip(o)
-            .map(|(a, b)| (a[0] - b[0]).hypot(a[1] - b[1]))
-            .sum::<f64>()
-            / r.len() as f64
-            / eye;
+        let mean = common::mean_distance_over_eyes(r, o);
         sum += mean;
         worst = worst.max(mean);
         n += 1;

@@ -60,3 +60,15 @@ pub fn run_err(c: &mut Command, code: i32) -> String {
     assert!(!err.contains("panicked"), "{err}");
     err
 }
+
+/// The mean distance between two sets of the same landmarks (MediaPipe's order), as a fraction
+/// of `reference`'s outer-eye-corner distance (landmarks 33–263).
+pub fn mean_distance_over_eyes(reference: &[[f64; 2]], other: &[[f64; 2]]) -> f64 {
+    let eye = (reference[33][0] - reference[263][0]).hypot(reference[33][1] - reference[263][1]);
+    let sum: f64 = reference
+        .iter()
+        .zip(other)
+        .map(|(a, b)| (a[0] - b[0]).hypot(a[1] - b[1]))
+        .sum();
+    sum / reference.len() as f64 / eye
+}

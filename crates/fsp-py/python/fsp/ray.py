@@ -52,11 +52,10 @@ def track_paths(paths, out, *, landmarks=None, subjects=None, subject=None, back
     import ray
 
     out = os.fspath(out)
+    if isinstance(paths, (str, os.PathLike)) and (landmarks is not None or subjects is not None):
+        raise ValueError("landmarks and subjects come from the manifest when paths is one")
     if isinstance(paths, (str, os.PathLike)):
-        if landmarks is not None or subjects is not None:
-            raise ValueError("landmarks and subjects come from the manifest when paths is one")
-        os.makedirs(out, exist_ok=True)
-        items = _fsp.batch_manifest(os.fspath(paths), out, overwrite)
+        items = _fsp.batch_manifest(os.fspath(paths), out, overwrite)  # adapts its speakers
     else:
         items = _fsp.batch_items([os.fspath(p) for p in paths], landmarks, subjects)
     os.makedirs(out, exist_ok=True)
