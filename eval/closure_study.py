@@ -391,9 +391,10 @@ def main():
         f"further modes of the model (`jaw_advance`, `residual`) fitted to the lips it reaches "
         f"{best6:.3f}. The four speech modes cannot make every lip shape of speech, and what they "
         "cannot make is pushed into `lip_closure`: the closure FSP is then contaminated, whoever "
-        "tracks it. Tracking more modes than the four FSP (reported apart) is the lever this "
-        "points to; the photometric tracker's own `lip_closure` is at the four-mode oracle's level "
-        "or below.")
+        "tracks it. The photometric tracker's own `lip_closure` is at the four-mode oracle's level "
+        "or below, and tracking it with the six modes did not lift it (by less than 0.01, "
+        "`docs/design-notes.md`): what the oracle has and the tracker lacks is the refined lips' "
+        "landmark information itself.")
     add("- The negative words that pass for bilabials in fsp's `lip_closure` are those with lip "
         "rounding or protrusion towards closure ([w] of *white*, *one*, *with*, *y*; [r] of "
         "*red*, *green*); the refined gap keeps them apart.")
