@@ -1,7 +1,9 @@
 //! Face detection and MediaPipe's 468 face landmarks, in Rust: the BlazeFace short-range
 //! detector and the FaceMesh landmark network from the `mediapipe==0.10.21` wheel (Apache-2.0),
-//! converted once to ONNX (`tools/convert_face_models.sh`) and run by `tract-onnx`. No Python
-//! and no download at run time: the two networks are embedded.
+//! converted once to ONNX (`tools/convert_face_models.sh`), read with `tract-onnx`'s ONNX parser
+//! and run by a small channel-last interpreter of this crate written for these two graphs
+//! (about twice as fast as running them in tract; `docs/profile.md`). No Python and no
+//! download at run time: the two networks are embedded.
 //!
 //! 1. [`FaceFinder::detect`]: the frame letterboxed to 128×128 (RGB in [−1, 1]), 896 anchors
 //!    decoded (centre, size, six keypoints), scores through a sigmoid, weighted non-maximum
@@ -24,10 +26,11 @@
 //! assert!(finder.find(&grey, 0).unwrap().is_none());
 //! ```
 
-use std::io::Cursor;
-
 use image::RgbImage;
-use tract_onnx::prelude::*;
+
+#[doc(hidden)]
+pub mod net;
+use net::Net;
 
 /// The detector network (ONNX, converted from `face_detection_short_range.tflite`).
 pub const DETECTOR_ONNX: &[u8] = include_bytes!("../../../assets/face_detection_short_range.onnx");
@@ -53,9 +56,6 @@ pub enum DetectError {
     EmptyImage(u32, u32),
 }
 
-fn tract_err(e: impl std::fmt::Display) -> DetectError {
-    DetectError::Inference(e.to_string())
-}
 
 /// One detected face, in image pixels.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -96,24 +96,16 @@ impl FaceLandmarks {
     }
 }
 
-type Plan = std::sync::Arc<TypedSimplePlan>;
-
-/// The two networks, loaded and optimised once (about 60 ms).
+/// The two networks, loaded and compiled once.
 #[derive(Debug)]
 pub struct FaceFinder {
-    detector: Plan,
-    landmarker: Plan,
+    detector: Net,
+    landmarker: Net,
     anchors: Vec<[f32; 2]>,
 }
 
-fn load(bytes: &[u8], shape: [usize; 4]) -> Result<Plan, DetectError> {
-    let model = tract_onnx::onnx()
-        .model_for_read(&mut Cursor::new(bytes))
-        .and_then(|m| m.with_input_fact(0, f32::fact(shape).into()))
-        .and_then(|m| m.into_optimized())
-        .and_then(|m| m.into_runnable())
-        .map_err(|e| DetectError::Model(e.to_string()))?;
-    Ok(model)
+fn load(bytes: &[u8], side: usize) -> Result<Net, DetectError> {
+    Net::load(bytes, [side, side]).map_err(DetectError::Model)
 }
 
 /// BlazeFace short-range anchors: strides 8, 16, 16, 16 (2 anchors per 16×16 cell, 6 per 8×8
@@ -186,38 +178,54 @@ fn weighted_nms(mut dets: Vec<Detection>) -> Vec<Detection> {
     out
 }
 
+/// `v.floor()` without the call to libm's `floorf` that x86-64 makes without SSE4.1 (the same
+/// value for every |v| < 2⁶³).
+fn floor(v: f32) -> f32 {
+    let t = v as i64 as f32;
+    if t > v {
+        t - 1.0
+    } else {
+        t
+    }
+}
+
 /// Bilinear sample of `img` at (x, y) (pixel centres at i + 0.5), borders replicated.
 fn sample(img: &RgbImage, x: f32, y: f32) -> [f32; 3] {
     let (w, h) = (img.width() as i64, img.height() as i64);
+    let raw = img.as_raw();
     let fx = x - 0.5;
     let fy = y - 0.5;
-    let x0 = fx.floor();
-    let y0 = fy.floor();
+    let x0 = floor(fx);
+    let y0 = floor(fy);
     let (tx, ty) = (fx - x0, fy - y0);
-    let px = |xi: i64, yi: i64| {
-        let p = img
-            .get_pixel(xi.clamp(0, w - 1) as u32, yi.clamp(0, h - 1) as u32)
-            .0;
-        [f32::from(p[0]), f32::from(p[1]), f32::from(p[2])]
-    };
     let (xi, yi) = (x0 as i64, y0 as i64);
-    let (a, b, c, d) = (
-        px(xi, yi),
-        px(xi + 1, yi),
-        px(xi, yi + 1),
-        px(xi + 1, yi + 1),
-    );
-    std::array::from_fn(|k| {
+    let px = |p: &[u8]| [f32::from(p[0]), f32::from(p[1]), f32::from(p[2])];
+    let (a, b, c, d) = if xi >= 0 && yi >= 0 && xi + 1 < w && yi + 1 < h {
+        // All four inside (most samples): one slice, no clamping.
+        let stride = 3 * w as usize;
+        let o = 3 * (yi as usize * w as usize + xi as usize);
+        let p = &raw[o..o + stride + 6];
+        (px(&p[0..3]), px(&p[3..6]), px(&p[stride..stride + 3]), px(&p[stride + 3..stride + 6]))
+    } else {
+        // Byte offsets of the two columns and rows, clamped to the image.
+        let col = |xi: i64| 3 * xi.clamp(0, w - 1) as usize;
+        let row = |yi: i64| 3 * (w as usize) * yi.clamp(0, h - 1) as usize;
+        let (c0, c1, r0, r1) = (col(xi), col(xi + 1), row(yi), row(yi + 1));
+        let at = |o: usize| px(&raw[o..o + 3]);
+        (at(r0 + c0), at(r0 + c1), at(r1 + c0), at(r1 + c1))
+    };
+    let blend = |k: usize| {
         (a[k] * (1.0 - tx) + b[k] * tx) * (1.0 - ty) + (c[k] * (1.0 - tx) + d[k] * tx) * ty
-    })
+    };
+    [blend(0), blend(1), blend(2)]
 }
 
 impl FaceFinder {
     /// Loads the embedded networks.
     pub fn new() -> Result<FaceFinder, DetectError> {
         Ok(FaceFinder {
-            detector: load(DETECTOR_ONNX, [1, DET_SIZE, DET_SIZE, 3])?,
-            landmarker: load(LANDMARK_ONNX, [1, LMK_SIZE, LMK_SIZE, 3])?,
+            detector: load(DETECTOR_ONNX, DET_SIZE)?,
+            landmarker: load(LANDMARK_ONNX, LMK_SIZE)?,
             anchors: anchors(),
         })
     }
@@ -247,14 +255,16 @@ impl FaceFinder {
                 }
             }
         }
-        let input = Tensor::from_shape(&[1, DET_SIZE, DET_SIZE, 3], &data).map_err(tract_err)?;
-        let out = self.detector.run(tvec!(input.into())).map_err(tract_err)?;
+        let out = self
+            .detector
+            .run(data)
+            .map_err(DetectError::Inference)?;
+        let n = self.anchors.len();
         let (mut reg, mut cls) = (None, None);
-        for t in out.iter() {
-            let v = t.to_plain_array_view::<f32>().map_err(tract_err)?;
-            match v.shape().last() {
-                Some(16) => reg = Some(v.iter().copied().collect::<Vec<f32>>()),
-                Some(1) => cls = Some(v.iter().copied().collect::<Vec<f32>>()),
+        for v in out {
+            match v.len() {
+                l if l == 16 * n => reg = Some(v),
+                l if l == n => cls = Some(v),
                 _ => {}
             }
         }
@@ -263,15 +273,6 @@ impl FaceFinder {
                 "the detector's outputs are not [1,896,16] and [1,896,1]".into(),
             ));
         };
-        let n = self.anchors.len();
-        if reg.len() != 16 * n || cls.len() != n {
-            return Err(DetectError::Inference(format!(
-                "detector outputs {} and {} values, expected {} and {n}",
-                reg.len(),
-                cls.len(),
-                16 * n
-            )));
-        }
         let to_img = |u: f32, v: f32| [u * side - padx, v * side - pady];
         let mut dets = Vec::new();
         for (a, anchor) in self.anchors.iter().enumerate() {
@@ -340,18 +341,16 @@ impl FaceFinder {
                 }
             }
         }
-        let input = Tensor::from_shape(&[1, LMK_SIZE, LMK_SIZE, 3], &data).map_err(tract_err)?;
         let out = self
             .landmarker
-            .run(tvec!(input.into()))
-            .map_err(tract_err)?;
+            .run(data)
+            .map_err(DetectError::Inference)?;
         let mut pts = None;
         let mut presence = None;
-        for t in out.iter() {
-            let v = t.to_plain_array_view::<f32>().map_err(tract_err)?;
+        for v in out {
             match v.len() {
-                1404 => pts = Some(v.iter().copied().collect::<Vec<f32>>()),
-                1 => presence = Some(sigmoid(v.iter().copied().next().unwrap_or(-100.0))),
+                1404 => pts = Some(v),
+                1 => presence = Some(sigmoid(v[0])),
                 _ => {}
             }
         }
@@ -485,6 +484,13 @@ fn sample_area(img: &RgbImage, x: f32, y: f32, s: f32) -> [f32; 3] {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn floor_is_floor() {
+        for v in [-3.5f32, -3.0, -0.25, -0.0, 0.0, 0.25, 0.999, 1.0, 2.5, 191.75, 1e7, -1e7] {
+            assert_eq!(floor(v), v.floor(), "{v}");
+        }
+    }
 
     #[test]
     fn anchors_are_896_inside_the_unit_square() {
