@@ -190,6 +190,7 @@ fn floor(v: f32) -> f32 {
 }
 
 /// Bilinear sample of `img` at (x, y) (pixel centres at i + 0.5), borders replicated.
+#[inline]
 fn sample(img: &RgbImage, x: f32, y: f32) -> [f32; 3] {
     let (w, h) = (img.width() as i64, img.height() as i64);
     let raw = img.as_raw();
@@ -240,18 +241,39 @@ impl FaceFinder {
         let side = w.max(h) as f32;
         let (padx, pady) = ((side - w as f32) / 2.0, (side - h as f32) / 2.0);
         let s = side / DET_SIZE as f32;
-        let mut data = Vec::with_capacity(DET_SIZE * DET_SIZE * 3);
-        for j in 0..DET_SIZE {
-            for i in 0..DET_SIZE {
-                let x = (i as f32 + 0.5) * s - padx;
-                let y = (j as f32 + 0.5) * s - pady;
-                let c = if x < 0.0 || y < 0.0 || x >= w as f32 || y >= h as f32 {
-                    [0.0; 3]
-                } else {
-                    sample_area(img, x, y, s)
-                };
-                for v in c {
-                    data.push(v / 127.5 - 1.0);
+        // Written straight into the network's input, scaled to [−1, 1]. The box filter
+        // (sample_area's 2×2 bilinear samples) is separable: each output column's and row's
+        // four source indices and weights are computed once.
+        let cols: [AxisTaps; DET_SIZE] =
+            std::array::from_fn(|i| AxisTaps::new((i as f32 + 0.5) * s - padx, s, w));
+        let rows: [AxisTaps; DET_SIZE] =
+            std::array::from_fn(|j| AxisTaps::new((j as f32 + 0.5) * s - pady, s, h));
+        let raw = img.as_raw();
+        let mut data = vec![-1.0; DET_SIZE * DET_SIZE * 3];
+        for (row, ry) in data.chunks_exact_mut(DET_SIZE * 3).zip(&rows) {
+            if !ry.inside {
+                continue;
+            }
+            for (px, cx) in row.chunks_exact_mut(3).zip(&cols) {
+                if !cx.inside {
+                    continue;
+                }
+                let mut acc = [0.0f32; 3];
+                for (&iy, &wy) in ry.idx.iter().zip(&ry.w) {
+                    let line = &raw[iy * w as usize * 3..][..w as usize * 3];
+                    let mut r = [0.0f32; 3];
+                    for (&ix, &wx) in cx.idx.iter().zip(&cx.w) {
+                        let p = &line[ix * 3..ix * 3 + 3];
+                        for k in 0..3 {
+                            r[k] += wx * f32::from(p[k]);
+                        }
+                    }
+                    for k in 0..3 {
+                        acc[k] += wy * r[k];
+                    }
+                }
+                for (o, v) in px.iter_mut().zip(acc) {
+                    *o = v * (1.0 / 127.5) - 1.0;
                 }
             }
         }
@@ -329,15 +351,17 @@ impl FaceFinder {
             [centre[0] + dx * c - dy * s, centre[1] + dx * s + dy * c]
         };
         let step = side / LMK_SIZE as f32;
-        let mut data = Vec::with_capacity(LMK_SIZE * LMK_SIZE * 3);
-        for j in 0..LMK_SIZE {
-            for i in 0..LMK_SIZE {
-                let [x, y] = crop_to_img(i as f32 + 0.5, j as f32 + 0.5);
-                // Plain bilinear, as MediaPipe's crop (no anti-aliasing).
-                let p = sample(img, x, y);
-                let _ = step;
-                for v in p {
-                    data.push(v / 255.0);
+        // The crop written straight into the network's input: pixel centres' offsets from the
+        // region's centre (the same values as crop_to_img's), then one bilinear sample each
+        // (plain, as MediaPipe's crop: no anti-aliasing), scaled to [0, 1].
+        let d: [f32; LMK_SIZE] =
+            std::array::from_fn(|i| ((i as f32 + 0.5) / LMK_SIZE as f32 - 0.5) * side);
+        let mut data = vec![0.0; LMK_SIZE * LMK_SIZE * 3];
+        for (row, &dy) in data.chunks_exact_mut(LMK_SIZE * 3).zip(&d) {
+            for (px, &dx) in row.chunks_exact_mut(3).zip(&d) {
+                let p = sample(img, centre[0] + dx * c - dy * s, centre[1] + dx * s + dy * c);
+                for (o, v) in px.iter_mut().zip(p) {
+                    *o = v * (1.0 / 255.0);
                 }
             }
         }
@@ -464,8 +488,51 @@ fn roi_of_landmarks(p: &[[f32; 3]]) -> ([f32; 2], f32, f32) {
     )
 }
 
+/// Along one axis, the source pixels and weights of the detector's box filter at coordinate `v`
+/// (pixel centres at i + 0.5) for a scale `s` (source pixels per output pixel): for s > 1.5 the
+/// mean of two linear samples at v ± s/4, else one linear sample (weights 0 on the two unused
+/// taps); borders replicated, as [`sample_area`] in two dimensions.
+#[derive(Debug, Clone, Copy)]
+struct AxisTaps {
+    idx: [usize; 4],
+    w: [f32; 4],
+    /// Whether `v` falls inside the image (outside, the letterbox is black).
+    inside: bool,
+}
+
+impl AxisTaps {
+    fn new(v: f32, s: f32, len: u32) -> AxisTaps {
+        let n = len as i64;
+        let linear = |v: f32, weight: f32| {
+            let f = v - 0.5;
+            let f0 = floor(f);
+            let t = f - f0;
+            let i = f0 as i64;
+            (
+                [i.clamp(0, n - 1) as usize, (i + 1).clamp(0, n - 1) as usize],
+                [(1.0 - t) * weight, t * weight],
+            )
+        };
+        let (idx, w) = if s <= 1.5 {
+            let (i, w) = linear(v, 1.0);
+            ([i[0], i[1], i[0], i[1]], [w[0], w[1], 0.0, 0.0])
+        } else {
+            let q = s / 4.0;
+            let (i0, w0) = linear(v - q, 0.5);
+            let (i1, w1) = linear(v + q, 0.5);
+            ([i0[0], i0[1], i1[0], i1[1]], [w0[0], w0[1], w1[0], w1[1]])
+        };
+        AxisTaps {
+            idx,
+            w,
+            inside: v >= 0.0 && v < len as f32,
+        }
+    }
+}
+
 /// The mean of the pixels in the `s`×`s` square centred at (x, y) (a box filter for
 /// downscaling), by 2×2 bilinear samples.
+#[cfg(test)]
 fn sample_area(img: &RgbImage, x: f32, y: f32, s: f32) -> [f32; 3] {
     if s <= 1.5 {
         return sample(img, x, y);
@@ -484,6 +551,31 @@ fn sample_area(img: &RgbImage, x: f32, y: f32, s: f32) -> [f32; 3] {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn separable_box_filter_is_sample_area() {
+        let img = RgbImage::from_fn(37, 23, |x, y| {
+            image::Rgb([(x * 7 % 256) as u8, (y * 11 % 256) as u8, ((x * y) % 256) as u8])
+        });
+        for s in [0.8f32, 1.5, 2.8, 15.0] {
+            for (x, y) in [(0.3f32, 0.2f32), (5.5, 7.25), (36.9, 22.9), (18.0, 11.0)] {
+                let (cx, ry) = (AxisTaps::new(x, s, 37), AxisTaps::new(y, s, 23));
+                let mut acc = [0.0f32; 3];
+                for (&iy, &wy) in ry.idx.iter().zip(&ry.w) {
+                    for (&ix, &wx) in cx.idx.iter().zip(&cx.w) {
+                        let p = img.get_pixel(ix as u32, iy as u32).0;
+                        for k in 0..3 {
+                            acc[k] += wy * wx * f32::from(p[k]);
+                        }
+                    }
+                }
+                let want = sample_area(&img, x, y, s);
+                for k in 0..3 {
+                    assert!((acc[k] - want[k]).abs() < 1e-3, "s {s} at ({x}, {y}): {acc:?} {want:?}");
+                }
+            }
+        }
+    }
 
     #[test]
     fn floor_is_floor() {
