@@ -15,7 +15,8 @@ M="$WHEEL/x/mediapipe/modules"
   --output assets/face_detection_short_range.onnx --opset 13
 "$VENV/bin/python" -m tf2onnx.convert --tflite "$M/face_landmark/face_landmark.tflite" \
   --output assets/face_landmark.onnx --opset 13
-# PRelu as a·x + (1 − a)·relu(x): the same function, 1.8× faster under tract.
+# PRelu as a·x + (1 − a)·relu(x): the same function; fsp-detect's interpreter fuses the four
+# nodes back into one pass (tract, which ran the networks before, was 1.8× faster with them).
 "$VENV/bin/python" tools/onnx_prelu.py assets/face_landmark.onnx
 rm -rf "$WHEEL"
 sha256sum assets/face_detection_short_range.onnx assets/face_landmark.onnx

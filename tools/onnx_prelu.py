@@ -1,11 +1,11 @@
 #!/usr/bin/env python3
 """Rewrites every PRelu of an ONNX model as a·x + (1 − a)·relu(x), in place.
 
-The same function (PRelu(x) = x for x > 0, a·x otherwise, per channel), in ops that tract runs
-with its optimised kernels: tract lowers PRelu to a comparison and a select evaluated
-element by element, which took about 45 % of the landmark network's time; rewritten, one pass
-of face_landmark.onnx takes 22 ms instead of 40 ms on this project's 2-core machine, with the
-same outputs to within 1e-5. Called by tools/convert_face_models.sh.
+The same function (PRelu(x) = x for x > 0, a·x otherwise, per channel), in ops that tract ran
+with its optimised kernels when fsp-detect used tract: tract lowers PRelu to a comparison and
+a select evaluated element by element, and the rewrite made one pass of face_landmark.onnx 1.8×
+faster there, with the same outputs to within 1e-5. fsp-detect's own interpreter recognises the
+four nodes and runs them as one pass. Called by tools/convert_face_models.sh.
 
 Usage: onnx_prelu.py MODEL.onnx   (needs the `onnx` package)
 """

@@ -1,5 +1,5 @@
 //! `fsp.landmarks`, `fsp.detect_faces`, `fsp.Landmarker`: fsp's own face detector and 468-point
-//! landmarks (crate `fsp-detect`: MediaPipe's BlazeFace and FaceMesh networks run by tract).
+//! landmarks (crate `fsp-detect`: MediaPipe's BlazeFace and FaceMesh networks).
 
 use std::sync::OnceLock;
 
@@ -12,7 +12,7 @@ use pyo3::types::PyDict;
 use crate::convert::image_arg;
 use crate::errors::{self, NoFaceError};
 
-/// The networks, loaded on first use (about 60 ms) and shared by every call and thread.
+/// The networks, loaded on first use and shared by every call and thread.
 fn shared() -> Result<&'static FaceFinder, &'static String> {
     static FINDER: OnceLock<Result<FaceFinder, String>> = OnceLock::new();
     FINDER
