@@ -59,7 +59,10 @@ fn timed(n: usize, mut f: impl FnMut()) -> String {
 fn network(name: &str, bytes: &[u8], shape: [usize; 4], n: usize, nhwc: bool) {
     let t0 = Instant::now();
     let plan = load(bytes, shape, nhwc);
-    println!("## {name} {shape:?}, conv_nhwc {nhwc}: load + optimise {:.0} ms", ms(t0, 1));
+    println!(
+        "## {name} {shape:?}, conv_nhwc {nhwc}: load + optimise {:.0} ms",
+        ms(t0, 1)
+    );
     let input = Tensor::zero::<f32>(&shape).unwrap();
     for _ in 0..10 {
         plan.run(tvec!(input.clone().into())).unwrap();
@@ -94,12 +97,22 @@ fn network(name: &str, bytes: &[u8], shape: [usize; 4], n: usize, nhwc: bool) {
     println!("| op | nodes | ms/pass | share |\n|---|---:|---:|---:|");
     for (op, (t, c)) in rows {
         let t = t / passes as f64;
-        println!("| {op} | {} | {t:.2} | {:.0} % |", c / passes, 100.0 * t / total);
+        println!(
+            "| {op} | {} | {t:.2} | {:.0} % |",
+            c / passes,
+            100.0 * t / total
+        );
     }
     println!("| all nodes | | {total:.2} | |");
     if std::env::var_os("PROFILE_GRAPH").is_some() {
         for node in plan.model().nodes() {
-            println!("{} {} {:?} {:?}", node.id, node.op().name(), node.op(), node.outputs[0].fact);
+            println!(
+                "{} {} {:?} {:?}",
+                node.id,
+                node.op().name(),
+                node.op(),
+                node.outputs[0].fact
+            );
         }
     }
 }
@@ -113,7 +126,10 @@ fn interpreter(name: &str, bytes: &[u8], side: usize, n: usize) {
     for _ in 0..10 {
         net.run(input.clone()).unwrap();
     }
-    println!("network: {}", timed(n, || drop(net.run(input.clone()).unwrap())));
+    println!(
+        "network: {}",
+        timed(n, || drop(net.run(input.clone()).unwrap()))
+    );
     let mut per_op: BTreeMap<&'static str, (f64, usize)> = BTreeMap::new();
     let mut per_step: BTreeMap<usize, (&'static str, f64)> = BTreeMap::new();
     for _ in 0..n {
@@ -143,10 +159,9 @@ fn interpreter(name: &str, bytes: &[u8], side: usize, n: usize) {
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
-    let path = args
-        .get(1)
-        .cloned()
-        .unwrap_or_else(|| concat!(env!("CARGO_MANIFEST_DIR"), "/../../assets/astronaut.png").into());
+    let path = args.get(1).cloned().unwrap_or_else(|| {
+        concat!(env!("CARGO_MANIFEST_DIR"), "/../../assets/astronaut.png").into()
+    });
     let n: usize = args.get(2).map_or(200, |s| s.parse().expect("N"));
     let img = image::open(&path).expect("image").to_rgb8();
     println!("# {path} ({}x{}), {n} calls", img.width(), img.height());
@@ -160,7 +175,10 @@ fn main() {
         f.detect(&img).unwrap();
         f.track(&img, &lm).unwrap();
     }
-    println!("FaceFinder::detect: {}", timed(n, || drop(f.detect(&img).unwrap())));
+    println!(
+        "FaceFinder::detect: {}",
+        timed(n, || drop(f.detect(&img).unwrap()))
+    );
     println!(
         "FaceFinder::track (one FaceMesh pass): {}",
         timed(n, || drop(f.track(&img, &lm).unwrap()))
@@ -171,7 +189,19 @@ fn main() {
         return;
     }
     for nhwc in [false, true] {
-        network("BlazeFace", fsp_detect::DETECTOR_ONNX, [1, 128, 128, 3], n, nhwc);
-        network("FaceMesh", fsp_detect::LANDMARK_ONNX, [1, 192, 192, 3], n, nhwc);
+        network(
+            "BlazeFace",
+            fsp_detect::DETECTOR_ONNX,
+            [1, 128, 128, 3],
+            n,
+            nhwc,
+        );
+        network(
+            "FaceMesh",
+            fsp_detect::LANDMARK_ONNX,
+            [1, 192, 192, 3],
+            n,
+            nhwc,
+        );
     }
 }

@@ -56,7 +56,6 @@ pub enum DetectError {
     EmptyImage(u32, u32),
 }
 
-
 /// One detected face, in image pixels.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Detection {
@@ -206,7 +205,12 @@ fn sample(img: &RgbImage, x: f32, y: f32) -> [f32; 3] {
         let stride = 3 * w as usize;
         let o = 3 * (yi as usize * w as usize + xi as usize);
         let p = &raw[o..o + stride + 6];
-        (px(&p[0..3]), px(&p[3..6]), px(&p[stride..stride + 3]), px(&p[stride + 3..stride + 6]))
+        (
+            px(&p[0..3]),
+            px(&p[3..6]),
+            px(&p[stride..stride + 3]),
+            px(&p[stride + 3..stride + 6]),
+        )
     } else {
         // Byte offsets of the two columns and rows, clamped to the image.
         let col = |xi: i64| 3 * xi.clamp(0, w - 1) as usize;
@@ -277,10 +281,7 @@ impl FaceFinder {
                 }
             }
         }
-        let out = self
-            .detector
-            .run(data)
-            .map_err(DetectError::Inference)?;
+        let out = self.detector.run(data).map_err(DetectError::Inference)?;
         let n = self.anchors.len();
         let (mut reg, mut cls) = (None, None);
         for v in out {
@@ -359,16 +360,17 @@ impl FaceFinder {
         let mut data = vec![0.0; LMK_SIZE * LMK_SIZE * 3];
         for (row, &dy) in data.chunks_exact_mut(LMK_SIZE * 3).zip(&d) {
             for (px, &dx) in row.chunks_exact_mut(3).zip(&d) {
-                let p = sample(img, centre[0] + dx * c - dy * s, centre[1] + dx * s + dy * c);
+                let p = sample(
+                    img,
+                    centre[0] + dx * c - dy * s,
+                    centre[1] + dx * s + dy * c,
+                );
                 for (o, v) in px.iter_mut().zip(p) {
                     *o = v * (1.0 / 255.0);
                 }
             }
         }
-        let out = self
-            .landmarker
-            .run(data)
-            .map_err(DetectError::Inference)?;
+        let out = self.landmarker.run(data).map_err(DetectError::Inference)?;
         let mut pts = None;
         let mut presence = None;
         for v in out {
@@ -555,7 +557,11 @@ mod tests {
     #[test]
     fn separable_box_filter_is_sample_area() {
         let img = RgbImage::from_fn(37, 23, |x, y| {
-            image::Rgb([(x * 7 % 256) as u8, (y * 11 % 256) as u8, ((x * y) % 256) as u8])
+            image::Rgb([
+                (x * 7 % 256) as u8,
+                (y * 11 % 256) as u8,
+                ((x * y) % 256) as u8,
+            ])
         });
         for s in [0.8f32, 1.5, 2.8, 15.0] {
             for (x, y) in [(0.3f32, 0.2f32), (5.5, 7.25), (36.9, 22.9), (18.0, 11.0)] {
@@ -571,7 +577,10 @@ mod tests {
                 }
                 let want = sample_area(&img, x, y, s);
                 for k in 0..3 {
-                    assert!((acc[k] - want[k]).abs() < 1e-3, "s {s} at ({x}, {y}): {acc:?} {want:?}");
+                    assert!(
+                        (acc[k] - want[k]).abs() < 1e-3,
+                        "s {s} at ({x}, {y}): {acc:?} {want:?}"
+                    );
                 }
             }
         }
@@ -579,7 +588,9 @@ mod tests {
 
     #[test]
     fn floor_is_floor() {
-        for v in [-3.5f32, -3.0, -0.25, -0.0, 0.0, 0.25, 0.999, 1.0, 2.5, 191.75, 1e7, -1e7] {
+        for v in [
+            -3.5f32, -3.0, -0.25, -0.0, 0.0, 0.25, 0.999, 1.0, 2.5, 191.75, 1e7, -1e7,
+        ] {
             assert_eq!(floor(v), v.floor(), "{v}");
         }
     }

@@ -42,20 +42,48 @@ struct In {
 #[derive(Debug)]
 enum Op {
     /// (HW × Cin)·w + bias, `w` Cin × Cout row-major.
-    Conv1x1 { w: Vec<f32>, bias: Vec<f32>, cin: usize, cout: usize },
+    Conv1x1 {
+        w: Vec<f32>,
+        bias: Vec<f32>,
+        cin: usize,
+        cout: usize,
+    },
     /// im2col then a product; `w` (kh·kw·Cin) × Cout row-major, pads top, left, bottom, right.
-    ConvFull { w: Vec<f32>, bias: Vec<f32>, k: [usize; 2], stride: usize, pads: [usize; 4], cin: usize, cout: usize },
+    ConvFull {
+        w: Vec<f32>,
+        bias: Vec<f32>,
+        k: [usize; 2],
+        stride: usize,
+        pads: [usize; 4],
+        cin: usize,
+        cout: usize,
+    },
     /// `w` kh·kw × C row-major.
-    DepthWise { w: Vec<f32>, bias: Vec<f32>, k: [usize; 2], stride: usize, pads: [usize; 4] },
+    DepthWise {
+        w: Vec<f32>,
+        bias: Vec<f32>,
+        k: [usize; 2],
+        stride: usize,
+        pads: [usize; 4],
+    },
     /// a·x + b·relu(x) per channel.
-    PRelu { a: Vec<f32>, b: Vec<f32> },
+    PRelu {
+        a: Vec<f32>,
+        b: Vec<f32>,
+    },
     Relu,
     /// x · m per channel.
-    MulC { m: Vec<f32> },
-    Add { relu: bool },
+    MulC {
+        m: Vec<f32>,
+    },
+    Add {
+        relu: bool,
+    },
     MaxPool2,
     /// Zero channels appended.
-    PadC { extra: usize },
+    PadC {
+        extra: usize,
+    },
     Identity,
     Concat,
 }
@@ -100,7 +128,10 @@ pub struct Net {
 pub type Res<T> = Result<T, String>;
 
 fn ints(n: &pb::NodeProto, name: &str) -> Option<Vec<i64>> {
-    n.attribute.iter().find(|a| a.name == name).map(|a| a.ints.clone())
+    n.attribute
+        .iter()
+        .find(|a| a.name == name)
+        .map(|a| a.ints.clone())
 }
 
 fn int(n: &pb::NodeProto, name: &str) -> Option<i64> {
@@ -141,11 +172,16 @@ impl Net {
         }
         for n in &g.node {
             if n.op_type == "Constant" {
-                let t = n.attribute.iter().find_map(|a| a.t.as_ref()).ok_or("Constant without a tensor")?;
+                let t = n
+                    .attribute
+                    .iter()
+                    .find_map(|a| a.t.as_ref())
+                    .ok_or("Constant without a tensor")?;
                 consts.insert(&n.output[0], constant(t)?);
             }
         }
-        let nodes: Vec<&pb::NodeProto> = g.node.iter().filter(|n| n.op_type != "Constant").collect();
+        let nodes: Vec<&pb::NodeProto> =
+            g.node.iter().filter(|n| n.op_type != "Constant").collect();
         // Consumers of every value (by node index).
         let mut consumers: HashMap<&str, Vec<usize>> = HashMap::new();
         for (i, n) in nodes.iter().enumerate() {
@@ -167,11 +203,20 @@ impl Net {
             slots += 1;
             slots - 1
         };
-        let input_name = g.input.iter().map(|i| i.name.as_str()).find(|n| !consts.contains_key(n)).ok_or("no input")?;
+        let input_name = g
+            .input
+            .iter()
+            .map(|i| i.name.as_str())
+            .find(|n| !consts.contains_key(n))
+            .ok_or("no input")?;
         let input = new_slot(input_name, &mut slot_of);
         let mut steps: Vec<(Op, Vec<String>, String)> = Vec::new();
         let mut fused = vec![false; nodes.len()];
-        let konst = |name: &str| consts.get(name).ok_or_else(|| format!("{name} is not a constant"));
+        let konst = |name: &str| {
+            consts
+                .get(name)
+                .ok_or_else(|| format!("{name} is not a constant"))
+        };
         for (i, n) in nodes.iter().enumerate() {
             if fused[i] {
                 continue;
@@ -206,7 +251,12 @@ impl Net {
                                 wt[ci * cout + co] = w[co * cin_g + ci];
                             }
                         }
-                        Op::Conv1x1 { w: wt, bias, cin: cin_g, cout }
+                        Op::Conv1x1 {
+                            w: wt,
+                            bias,
+                            cin: cin_g,
+                            cout,
+                        }
                     } else if group == 1 {
                         let kk = kh * kw * cin_g;
                         let mut wt = vec![0.0; kk * cout];
@@ -220,7 +270,15 @@ impl Net {
                                 }
                             }
                         }
-                        Op::ConvFull { w: wt, bias, k: [kh, kw], stride, pads, cin: cin_g, cout }
+                        Op::ConvFull {
+                            w: wt,
+                            bias,
+                            k: [kh, kw],
+                            stride,
+                            pads,
+                            cin: cin_g,
+                            cout,
+                        }
                     } else if group == cout && cin_g == 1 {
                         let mut wt = vec![0.0; kh * kw * cout];
                         for c in 0..cout {
@@ -228,7 +286,13 @@ impl Net {
                                 wt[t * cout + c] = w[c * kh * kw + t];
                             }
                         }
-                        Op::DepthWise { w: wt, bias, k: [kh, kw], stride, pads }
+                        Op::DepthWise {
+                            w: wt,
+                            bias,
+                            k: [kh, kw],
+                            stride,
+                            pads,
+                        }
                     } else {
                         return Err(format!("{}: group {group}", name()));
                     }
@@ -239,9 +303,15 @@ impl Net {
                     // Add(ax, brelu), the intermediate values used once.
                     let prelu = (|| {
                         let add = only_use(&out)?;
-                        let relu = consumers.get(x.as_str())?.iter().copied().find(|&j| nodes[j].op_type == "Relu")?;
+                        let relu = consumers
+                            .get(x.as_str())?
+                            .iter()
+                            .copied()
+                            .find(|&j| nodes[j].op_type == "Relu")?;
                         let mul_b = only_use(&nodes[relu].output[0])?;
-                        if nodes[mul_b].op_type != "Mul" || only_use(&nodes[mul_b].output[0])? != add {
+                        if nodes[mul_b].op_type != "Mul"
+                            || only_use(&nodes[mul_b].output[0])? != add
+                        {
                             return None;
                         }
                         let b = consts.get(nodes[mul_b].input[1].as_str())?;
@@ -255,7 +325,11 @@ impl Net {
                             fused[relu] = true;
                             fused[mul_b] = true;
                             fused[add] = true;
-                            steps.push((Op::PRelu { a: m, b }, vec![x], nodes[add].output[0].clone()));
+                            steps.push((
+                                Op::PRelu { a: m, b },
+                                vec![x],
+                                nodes[add].output[0].clone(),
+                            ));
                             continue;
                         }
                         _ => Op::MulC { m },
@@ -269,7 +343,11 @@ impl Net {
                     match only_use(&out) {
                         Some(j) if nodes[j].op_type == "Relu" => {
                             fused[j] = true;
-                            steps.push((Op::Add { relu: true }, n.input.clone(), nodes[j].output[0].clone()));
+                            steps.push((
+                                Op::Add { relu: true },
+                                n.input.clone(),
+                                nodes[j].output[0].clone(),
+                            ));
                             continue;
                         }
                         _ => Op::Add { relu: false },
@@ -287,12 +365,23 @@ impl Net {
                 "Pad" => {
                     let p = &konst(&n.input[1])?.1;
                     // NCHW pads: begins n, c, h, w then ends; only channels at the end.
-                    let mode_ok = n.attribute.iter().all(|a| a.name != "mode" || a.s == b"constant");
-                    let value_ok = n.input.get(2).is_none_or(|v| v.is_empty() || konst(v).is_ok_and(|c| c.1.iter().all(|&x| x == 0.0)));
-                    if p.len() != 8 || p.iter().enumerate().any(|(k, &v)| k != 5 && v != 0.0) || !mode_ok || !value_ok {
+                    let mode_ok = n
+                        .attribute
+                        .iter()
+                        .all(|a| a.name != "mode" || a.s == b"constant");
+                    let value_ok = n.input.get(2).is_none_or(|v| {
+                        v.is_empty() || konst(v).is_ok_and(|c| c.1.iter().all(|&x| x == 0.0))
+                    });
+                    if p.len() != 8
+                        || p.iter().enumerate().any(|(k, &v)| k != 5 && v != 0.0)
+                        || !mode_ok
+                        || !value_ok
+                    {
                         return Err(format!("{}: pads {p:?}", name()));
                     }
-                    Op::PadC { extra: p[5] as usize }
+                    Op::PadC {
+                        extra: p[5] as usize,
+                    }
                 }
                 "Transpose" => {
                     let perm = ints(n, "perm").unwrap_or_default();
@@ -316,14 +405,24 @@ impl Net {
         for (op, ins, out) in steps {
             let inputs = ins
                 .iter()
-                .map(|v| slot_of.get(v).map(|&slot| In { slot, last: false }).ok_or_else(|| format!("{v} is used before it is computed")))
+                .map(|v| {
+                    slot_of
+                        .get(v)
+                        .map(|&slot| In { slot, last: false })
+                        .ok_or_else(|| format!("{v} is used before it is computed"))
+                })
                 .collect::<Res<Vec<In>>>()?;
             let out = new_slot(&out, &mut slot_of);
             compiled.push(Step { op, inputs, out });
         }
         let outputs = graph_outputs
             .iter()
-            .map(|o| slot_of.get(*o).copied().ok_or_else(|| format!("output {o} is not computed")))
+            .map(|o| {
+                slot_of
+                    .get(*o)
+                    .copied()
+                    .ok_or_else(|| format!("output {o} is not computed"))
+            })
             .collect::<Res<Vec<usize>>>()?;
         let mut seen = vec![false; slots];
         for &o in &outputs {
@@ -338,9 +437,14 @@ impl Net {
                 seen[slot] = true;
             }
         }
-        Ok(Net { steps: compiled, input, input_hw, outputs, slots })
+        Ok(Net {
+            steps: compiled,
+            input,
+            input_hw,
+            outputs,
+            slots,
+        })
     }
-
 
     /// Runs the network on `input` (H × W × 3, channel last); the outputs, flattened channel last,
     /// in the graph's order.
@@ -356,10 +460,19 @@ impl Net {
     ) -> Res<Vec<Vec<f32>>> {
         let [h, w] = self.input_hw;
         if input.len() != h * w * 3 {
-            return Err(format!("input has {} values, expected {}", input.len(), h * w * 3));
+            return Err(format!(
+                "input has {} values, expected {}",
+                input.len(),
+                h * w * 3
+            ));
         }
         let mut vals: Vec<Option<Act>> = vec![None; self.slots];
-        vals[self.input] = Some(Act { h, w, c: 3, data: input });
+        vals[self.input] = Some(Act {
+            h,
+            w,
+            c: 3,
+            data: input,
+        });
         for (k, s) in self.steps.iter().enumerate() {
             let t = std::time::Instant::now();
             let out = self.eval(s, &mut vals)?;
@@ -368,7 +481,12 @@ impl Net {
         }
         self.outputs
             .iter()
-            .map(|&o| vals[o].take().map(|a| a.data).ok_or_else(|| "an output is missing".to_string()))
+            .map(|&o| {
+                vals[o]
+                    .take()
+                    .map(|a| a.data)
+                    .ok_or_else(|| "an output is missing".to_string())
+            })
             .collect()
     }
 
@@ -377,26 +495,52 @@ impl Net {
             Op::Conv1x1 { w, bias, cin, cout } => {
                 let x = peek(vals, s.inputs[0])?;
                 if x.c != *cin {
-                    return Err(format!("1×1 convolution of {} channels, expected {cin}", x.c));
+                    return Err(format!(
+                        "1×1 convolution of {} channels, expected {cin}",
+                        x.c
+                    ));
                 }
                 let out = gemm(&x.data, x.h * x.w, *cin, w, bias, *cout);
                 let (h, w) = (x.h, x.w);
                 if s.inputs[0].last {
                     vals[s.inputs[0].slot] = None;
                 }
-                Act { h, w, c: *cout, data: out }
+                Act {
+                    h,
+                    w,
+                    c: *cout,
+                    data: out,
+                }
             }
-            Op::ConvFull { w, bias, k, stride, pads, cin, cout } => {
+            Op::ConvFull {
+                w,
+                bias,
+                k,
+                stride,
+                pads,
+                cin,
+                cout,
+            } => {
                 let x = peek(vals, s.inputs[0])?;
                 if x.c != *cin {
                     return Err(format!("convolution of {} channels, expected {cin}", x.c));
                 }
                 conv(x, w, bias, *k, *stride, *pads, *cout)
             }
-            Op::DepthWise { w, bias, k, stride, pads } => {
+            Op::DepthWise {
+                w,
+                bias,
+                k,
+                stride,
+                pads,
+            } => {
                 let x = peek(vals, s.inputs[0])?;
                 if x.c != bias.len() {
-                    return Err(format!("depthwise convolution of {} channels, expected {}", x.c, bias.len()));
+                    return Err(format!(
+                        "depthwise convolution of {} channels, expected {}",
+                        x.c,
+                        bias.len()
+                    ));
                 }
                 depthwise(x, w, bias, *k, *stride, *pads)
             }
@@ -466,7 +610,12 @@ impl Net {
                         }
                     }
                 }
-                Act { h: ho, w: wo, c, data }
+                Act {
+                    h: ho,
+                    w: wo,
+                    c,
+                    data,
+                }
             }
             Op::PadC { extra } => {
                 let x = peek(vals, s.inputs[0])?;
@@ -475,7 +624,12 @@ impl Net {
                 for (o, i) in data.chunks_exact_mut(c).zip(x.data.chunks_exact(x.c)) {
                     o[..x.c].copy_from_slice(i);
                 }
-                Act { h: x.h, w: x.w, c, data }
+                Act {
+                    h: x.h,
+                    w: x.w,
+                    c,
+                    data,
+                }
             }
             Op::Identity => get(vals, s.inputs[0])?,
             Op::Concat => {
@@ -484,7 +638,12 @@ impl Net {
                     data.extend_from_slice(&peek(vals, i)?.data);
                 }
                 let c = data.len();
-                Act { h: 1, w: 1, c, data }
+                Act {
+                    h: 1,
+                    w: 1,
+                    c,
+                    data,
+                }
             }
         })
     }
@@ -601,7 +760,15 @@ fn out_len(len: usize, k: usize, stride: usize, p0: usize, p1: usize) -> usize {
 
 /// A full convolution, one output row at a time: that row's patches ((ky, kx, c) order, zeros
 /// outside) gathered, then multiplied by `w` ((kh·kw·C) × Cout).
-fn conv(x: &Act, w: &[f32], bias: &[f32], k: [usize; 2], stride: usize, pads: [usize; 4], cout: usize) -> Act {
+fn conv(
+    x: &Act,
+    w: &[f32],
+    bias: &[f32],
+    k: [usize; 2],
+    stride: usize,
+    pads: [usize; 4],
+    cout: usize,
+) -> Act {
     let ho = out_len(x.h, k[0], stride, pads[0], pads[2]);
     let wo = out_len(x.w, k[1], stride, pads[1], pads[3]);
     let c = x.c;
@@ -635,14 +802,34 @@ fn conv(x: &Act, w: &[f32], bias: &[f32], k: [usize; 2], stride: usize, pads: [u
                 }
             }
         }
-        gemm_into(&cols, wo, row, w, bias, cout, &mut data[oy * wo * cout..][..wo * cout]);
+        gemm_into(
+            &cols,
+            wo,
+            row,
+            w,
+            bias,
+            cout,
+            &mut data[oy * wo * cout..][..wo * cout],
+        );
     }
-    Act { h: ho, w: wo, c: cout, data }
+    Act {
+        h: ho,
+        w: wo,
+        c: cout,
+        data,
+    }
 }
 
 /// Depthwise convolution, channel last: for each output row, each tap adds a contiguous run of
 /// channels times the tap's weights.
-fn depthwise(x: &Act, w: &[f32], bias: &[f32], k: [usize; 2], stride: usize, pads: [usize; 4]) -> Act {
+fn depthwise(
+    x: &Act,
+    w: &[f32],
+    bias: &[f32],
+    k: [usize; 2],
+    stride: usize,
+    pads: [usize; 4],
+) -> Act {
     let c = x.c;
     let ho = out_len(x.h, k[0], stride, pads[0], pads[2]);
     let wo = out_len(x.w, k[1], stride, pads[1], pads[3]);
@@ -662,7 +849,9 @@ fn depthwise(x: &Act, w: &[f32], bias: &[f32], k: [usize; 2], stride: usize, pad
                 let wk = &w[(ky * k[1] + kx) * c..][..c];
                 // Output columns whose input column ox·stride + kx − pad is inside.
                 let lo = pads[1].saturating_sub(kx).div_ceil(stride);
-                let hi = ((x.w + pads[1]).saturating_sub(kx)).div_ceil(stride).min(wo);
+                let hi = ((x.w + pads[1]).saturating_sub(kx))
+                    .div_ceil(stride)
+                    .min(wo);
                 for ox in lo..hi {
                     let ix = ox * stride + kx - pads[1];
                     let o = &mut orow[ox * c..][..c];
@@ -674,7 +863,12 @@ fn depthwise(x: &Act, w: &[f32], bias: &[f32], k: [usize; 2], stride: usize, pad
             }
         }
     }
-    Act { h: ho, w: wo, c, data }
+    Act {
+        h: ho,
+        w: wo,
+        c,
+        data,
+    }
 }
 
 #[cfg(test)]
@@ -706,8 +900,14 @@ mod tests {
             let t: Vec<f32> = t.iter().copied().collect();
             assert_eq!(o.len(), t.len());
             let scale = t.iter().fold(0f32, |m, v| m.max(v.abs())).max(1.0);
-            let worst = o.iter().zip(&t).fold(0f32, |m, (a, b)| m.max((a - b).abs()));
-            assert!(worst < 1e-4 * scale, "worst difference {worst} (largest value {scale})");
+            let worst = o
+                .iter()
+                .zip(&t)
+                .fold(0f32, |m, (a, b)| m.max((a - b).abs()));
+            assert!(
+                worst < 1e-4 * scale,
+                "worst difference {worst} (largest value {scale})"
+            );
         }
     }
 
