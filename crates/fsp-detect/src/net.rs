@@ -12,8 +12,10 @@
 //! - the channel padding of the residual branches a copy, the 2×2 max-pool a pass.
 //!
 //! Element-wise chains are fused when they are: the PReLU written by `tools/onnx_prelu.py`
-//! (a·x + (1 − a)·relu(x)) is one pass, as is an Add followed by a Relu. Only the operators and
-//! attribute values these two graphs use are accepted; anything else is an error at load time.
+//! (a·x + (1 − a)·relu(x)) is one pass, as are a residual Add and the Relu or PReLU after it,
+//! and a product of one row (FaceMesh's last layers) is computed once, not as a pair. Only the
+//! operators and attribute values these two graphs use are accepted; anything else is an error
+//! at load time.
 //! The graph's transposes are layout changes that channel-last storage makes identities: the
 //! input is NHWC, and the outputs are transposed to NHWC before being flattened.
 use std::collections::HashMap;
@@ -79,6 +81,11 @@ enum Op {
     Add {
         relu: bool,
     },
+    /// PReLU(x + y), a·s + b·relu(s) per channel.
+    AddPRelu {
+        a: Vec<f32>,
+        b: Vec<f32>,
+    },
     MaxPool2,
     /// Zero channels appended.
     PadC {
@@ -99,6 +106,7 @@ impl Op {
             Op::MulC { .. } => "MulC",
             Op::Add { relu: true } => "Add+Relu",
             Op::Add { relu: false } => "Add",
+            Op::AddPRelu { .. } => "Add+PRelu",
             Op::MaxPool2 => "MaxPool2",
             Op::PadC { .. } => "PadC",
             Op::Identity => "Identity",
@@ -325,6 +333,22 @@ impl Net {
                             fused[relu] = true;
                             fused[mul_b] = true;
                             fused[add] = true;
+                            // A residual Add just before, whose sum only this PReLU uses: one
+                            // pass for both.
+                            let sum_only_here =
+                                consumers.get(x.as_str()).is_some_and(|c| c.len() == 2)
+                                    && !graph_outputs.contains(&x.as_str());
+                            if let Some((Op::Add { relu: false }, _, o)) = steps.last() {
+                                if *o == x && sum_only_here {
+                                    let (_, ins, _) = steps.pop().expect("the Add");
+                                    steps.push((
+                                        Op::AddPRelu { a: m, b },
+                                        ins,
+                                        nodes[add].output[0].clone(),
+                                    ));
+                                    continue;
+                                }
+                            }
                             steps.push((
                                 Op::PRelu { a: m, b },
                                 vec![x],
@@ -395,7 +419,7 @@ impl Net {
                 _ => return Err(format!("{}: operator not supported", name())),
             };
             let ins: Vec<String> = match op {
-                Op::Add { .. } | Op::Concat => n.input.clone(),
+                Op::Add { .. } | Op::AddPRelu { .. } | Op::Concat => n.input.clone(),
                 _ => vec![x],
             };
             steps.push((op, ins, out));
@@ -569,7 +593,7 @@ impl Net {
                 }
                 x
             }
-            Op::Add { relu } => {
+            Op::Add { .. } | Op::AddPRelu { .. } => {
                 // In place on whichever input is moved.
                 let (i, j) = if s.inputs[1].last && !s.inputs[0].last {
                     (s.inputs[1], s.inputs[0])
@@ -581,7 +605,15 @@ impl Net {
                 if x.data.len() != y.data.len() {
                     return Err("adding tensors of different sizes".into());
                 }
-                if *relu {
+                if let Op::AddPRelu { a, b } = &s.op {
+                    let c = a.len();
+                    for (px, py) in x.data.chunks_exact_mut(c).zip(y.data.chunks_exact(c)) {
+                        for (((v, &u), &a), &b) in px.iter_mut().zip(py).zip(a).zip(b) {
+                            let t = *v + u;
+                            *v = a * t + b * t.max(0.0);
+                        }
+                    }
+                } else if matches!(s.op, Op::Add { relu: true }) {
                     for (v, &u) in x.data.iter_mut().zip(&y.data) {
                         *v = (*v + u).max(0.0);
                     }
@@ -695,10 +727,54 @@ fn gemm_into(x: &[f32], m: usize, k: usize, w: &[f32], bias: &[f32], n: usize, o
         r += 2;
     }
     if r < m {
-        let x0 = &x[r * k..][..k];
-        let mut scratch = vec![0.0; n];
-        rows(x0, x0, w, bias, &mut out[r * n..][..n], &mut scratch);
+        row(&x[r * k..][..k], w, bias, &mut out[r * n..][..n]);
     }
+}
+
+/// One output row `o` of `gemm_into` from input row `x0` (the last of an odd count; FaceMesh's
+/// last layers are one row).
+fn row(x0: &[f32], w: &[f32], bias: &[f32], o: &mut [f32]) {
+    let n = bias.len();
+    let mut nb = 0;
+    while nb + 16 <= n {
+        block_one::<16>(x0, w, n, nb, bias, o);
+        nb += 16;
+    }
+    if nb + 8 <= n {
+        block_one::<8>(x0, w, n, nb, bias, o);
+        nb += 8;
+    }
+    if nb + 4 <= n {
+        block_one::<4>(x0, w, n, nb, bias, o);
+        nb += 4;
+    }
+    for j in nb..n {
+        let mut s0 = bias[j];
+        for (&p, wr) in x0.iter().zip(w.chunks_exact(n)) {
+            s0 += p * wr[j];
+        }
+        o[j] = s0;
+    }
+}
+
+/// Columns `nb..nb + B` of one output row.
+#[inline(always)]
+fn block_one<const B: usize>(
+    x0: &[f32],
+    w: &[f32],
+    n: usize,
+    nb: usize,
+    bias: &[f32],
+    o: &mut [f32],
+) {
+    let mut a0: [f32; B] = bias[nb..nb + B].try_into().expect("B values");
+    for (&p, wr) in x0.iter().zip(w.chunks_exact(n)) {
+        let wv: &[f32; B] = wr[nb..nb + B].try_into().expect("B values");
+        for j in 0..B {
+            a0[j] += p * wv[j];
+        }
+    }
+    o[nb..nb + B].copy_from_slice(&a0);
 }
 
 /// Two output rows `o0`, `o1` of `gemm_into` from input rows `x0`, `x1`.
