@@ -94,6 +94,12 @@ pub struct TuningArgs {
     #[arg(long, value_name = "F", allow_negative_numbers = true,
         default_value_t = TrackerOptions::default().pose_prediction)]
     pub pose_prediction: f64,
+    /// Flag a frame `low_confidence` when more than this share of the mouth is outside the
+    /// image or unmatched by the model (robust-error outliers: a hand or a microphone over it,
+    /// a broad smile); 0..=1, 1 never flags.
+    #[arg(long, value_name = "SHARE", allow_negative_numbers = true,
+        default_value_t = TrackerOptions::default().max_mouth_outliers)]
+    pub max_mouth_outliers: f64,
     /// Leave the normal (shading) terms out of the gain fit: only g₀ + g₁u + g₂v absorbs
     /// lighting changes (how fsp tracked before they were added).
     #[arg(long)]
@@ -112,6 +118,7 @@ impl Default for TuningArgs {
             prior_rest_frames: t.prior_rest_frames,
             lip_contact: t.lip_contact,
             pose_prediction: t.pose_prediction,
+            max_mouth_outliers: t.max_mouth_outliers,
             no_shading: !t.shading,
         }
     }
@@ -140,6 +147,7 @@ impl TuningArgs {
             prior_rest_frames: self.prior_rest_frames,
             lip_contact: self.lip_contact,
             pose_prediction: self.pose_prediction,
+            max_mouth_outliers: self.max_mouth_outliers,
             textures: textures.clone(),
             shading: !self.no_shading,
             ..TrackerOptions::default()

@@ -145,7 +145,7 @@ fn csv_and_json_schemas() {
     let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
     assert_eq!(rows.len(), 6, "frames 3..9");
     for (k, row) in rows.iter().enumerate() {
-        assert_eq!(row.len(), 20);
+        assert_eq!(row.len(), 22);
         assert_eq!(row[0], (k + 3).to_string());
         let t: f64 = row[1].parse().unwrap();
         assert!(
@@ -159,6 +159,10 @@ fn csv_and_json_schemas() {
         // The measures are millimetres of a human mouth.
         let width: f64 = row[17].parse().unwrap();
         assert!((30.0..80.0).contains(&width), "lip width {width} mm");
+        // A clean synthetic clip: the mouth matches the model, nothing is flagged.
+        let outliers: f64 = row[20].parse().unwrap();
+        assert!((0.0..0.4).contains(&outliers), "mouth_outliers {outliers}");
+        assert_eq!(row[21], "0", "low_confidence on frame {}", k + 3);
     }
     let (meta, frames) = read_json(&json).unwrap();
     assert_eq!(frames.len(), 6);
@@ -176,7 +180,7 @@ fn csv_and_json_schemas() {
     assert_eq!(meta.subject["adapted_on"]["frame"], 0);
     let v: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
-    assert_eq!(v["columns"].as_array().unwrap().len(), 20);
+    assert_eq!(v["columns"].as_array().unwrap().len(), 22);
     assert!(v["meta"]["fsp_version"].is_string());
 }
 

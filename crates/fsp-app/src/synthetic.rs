@@ -9,6 +9,8 @@ use crate::pipeline::PipelineError;
 #[derive(Debug, Clone)]
 pub struct SyntheticRun {
     pub records: Vec<FrameRecord>,
+    /// The sequence's truth, frame by frame.
+    pub truth: Vec<fsp_synth::SynthTruth>,
     pub errors: TruthErrors,
     /// Milliseconds of each `Tracker::step` (of the blended pass, with multi-texture).
     pub step_ms: Vec<f64>,
@@ -39,6 +41,18 @@ pub fn track_synthetic(
     options: fsp_track::tracker::TrackerOptions,
     backend: fsp_track::tracker::BackendChoice,
 ) -> Result<SyntheticRun, PipelineError> {
+    track_synthetic_edited(opts, options, backend, |_, _| {})
+}
+
+/// [`track_synthetic`] with each frame passed through `edit` (given the sequence's camera)
+/// after it is rendered and before it is tracked: an occluder pasted over it, say. Frame 0,
+/// which the subject is adapted on, is edited too.
+pub fn track_synthetic_edited(
+    opts: &SynthOptions,
+    options: fsp_track::tracker::TrackerOptions,
+    backend: fsp_track::tracker::BackendChoice,
+    mut edit: impl FnMut(&mut fsp_synth::SynthFrame, &fsp_core::Camera),
+) -> Result<SyntheticRun, PipelineError> {
     let model = fsp_core::SpeechModel::builtin();
     let mut frames = Vec::new();
     let seq = fsp_synth::synthesize(opts, |f| {
@@ -46,6 +60,9 @@ pub fn track_synthetic(
         Ok(())
     })
     .map_err(|e| PipelineError::Synth(e.to_string()))?;
+    for f in &mut frames {
+        edit(f, &seq.camera);
+    }
     let lm = &seq.landmarks0;
     let points = crate::pipeline::landmarks_at(lm, 0)?;
     let subject = crate::pipeline::adapt_points(model, lm, points, &seq.camera)?;
@@ -100,6 +117,7 @@ pub fn track_synthetic(
     let errors = compare_with_truth(&seq.truth, &records);
     Ok(SyntheticRun {
         records,
+        truth: seq.truth,
         errors,
         step_ms,
         step_cpu_ms,

@@ -1,7 +1,9 @@
 //! Result writers: one [`FrameRecord`] per tracked frame, as CSV or JSON, written atomically.
 //!
 //! CSV: a header of exactly [`CSV_COLUMNS`], one row per frame; `converged` is `1`/`0`; a value
-//! that is NaN in memory (a lost frame's parameters) is an empty cell. JSON:
+//! that is NaN in memory (a lost frame's parameters) is an empty cell; `low_confidence` is `1`/`0`.
+//! Files written before the occlusion columns (the first [`CSV_COLUMNS_BEFORE_OCCLUSION`]) are
+//! read too, with `mouth_outliers` NaN and `low_confidence` false. JSON:
 //! `{"meta": TrackMeta, "columns": [...], "frames": [{column: value, ...}, ...]}` with NaN
 //! written as `null`.
 
@@ -12,7 +14,7 @@ use serde::{Deserialize, Deserializer, Serialize};
 pub use crate::atomic::write_atomic;
 
 /// The CSV columns, in order.
-pub const CSV_COLUMNS: [&str; 20] = [
+pub const CSV_COLUMNS: [&str; 22] = [
     "frame",
     "time_s",
     "jaw_opening",
@@ -33,7 +35,11 @@ pub const CSV_COLUMNS: [&str; 20] = [
     "lip_width_mm",
     "lip_protrusion_mm",
     "jaw_drop_mm",
+    "mouth_outliers",
+    "low_confidence",
 ];
+/// How many of [`CSV_COLUMNS`] a file written before `mouth_outliers` and `low_confidence` has.
+pub const CSV_COLUMNS_BEFORE_OCCLUSION: usize = 20;
 
 /// What was measured on one frame. NaN marks a value not measured (a lost frame).
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -78,6 +84,18 @@ pub struct FrameRecord {
     pub lip_protrusion_mm: f64,
     #[serde(deserialize_with = "nan_if_null")]
     pub jaw_drop_mm: f64,
+    /// Share of the mouth that was outside the image or whose pixels were outliers of the robust
+    /// error (0–1; NaN in a lost frame and in files written before it was measured).
+    #[serde(default = "nan", deserialize_with = "nan_if_null")]
+    pub mouth_outliers: f64,
+    /// The model did not match the mouth (hidden by a hand, a microphone or the frame's edge, or
+    /// a broad smile): the values of this frame are of low confidence.
+    #[serde(default)]
+    pub low_confidence: bool,
+}
+
+fn nan() -> f64 {
+    f64::NAN
 }
 
 fn nan_if_null<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
@@ -109,6 +127,8 @@ impl FrameRecord {
             lip_width_mm: nan,
             lip_protrusion_mm: nan,
             jaw_drop_mm: nan,
+            mouth_outliers: nan,
+            low_confidence: false,
         }
     }
 
@@ -147,7 +167,7 @@ impl FrameRecord {
 
     /// The f64 columns in CSV order, with the columns before them (`frame`) and the integer and
     /// bool columns left out.
-    fn floats(&self) -> [f64; 16] {
+    fn floats(&self) -> [f64; 17] {
         [
             self.time_s,
             self.jaw_opening,
@@ -165,6 +185,7 @@ impl FrameRecord {
             self.lip_width_mm,
             self.lip_protrusion_mm,
             self.jaw_drop_mm,
+            self.mouth_outliers,
         ]
     }
 
@@ -175,6 +196,7 @@ impl FrameRecord {
             && self.iterations == other.iterations
             && self.pixels == other.pixels
             && self.converged == other.converged
+            && self.low_confidence == other.low_confidence
             && self
                 .floats()
                 .iter()
@@ -250,6 +272,7 @@ pub fn to_csv_string(records: &[FrameRecord]) -> String {
         row.push(r.pixels.to_string());
         row.push(if r.converged { "1" } else { "0" }.to_string());
         row.extend(f[12..].iter().map(|&v| cell(v)));
+        row.push(if r.low_confidence { "1" } else { "0" }.to_string());
         row
     });
     crate::csv_text::write_rows(&CSV_COLUMNS, rows)
@@ -279,13 +302,14 @@ pub fn parse_csv(text: &str) -> Result<Vec<FrameRecord>, (usize, String)> {
     let rows = crate::csv_text::read_rows(text)?;
     let mut rows = rows.into_iter();
     let header = rows.next().map(|(_, h)| h).unwrap_or_default();
-    if header != CSV_COLUMNS {
+    let n = header.len();
+    if !(header == CSV_COLUMNS || header == CSV_COLUMNS[..CSV_COLUMNS_BEFORE_OCCLUSION]) {
         return Err((1, format!("unexpected header {:?}", header.join(","))));
     }
     let mut records = Vec::new();
     for (line_no, cells) in rows {
-        if cells.len() != CSV_COLUMNS.len() {
-            let msg = format!("{} cells, expected {}", cells.len(), CSV_COLUMNS.len());
+        if cells.len() != n {
+            let msg = format!("{} cells, expected {n}", cells.len());
             return Err((line_no, msg));
         }
         let bad = |col: usize| {
@@ -300,11 +324,12 @@ pub fn parse_csv(text: &str) -> Result<Vec<FrameRecord>, (usize, String)> {
                 s => s.parse().map_err(|_| bad(col)),
             }
         };
-        let converged = match cells[15].as_str() {
-            "1" => true,
-            "0" => false,
-            _ => return Err(bad(15)),
+        let flag = |col: usize| match cells[col].as_str() {
+            "1" => Ok(true),
+            "0" => Ok(false),
+            _ => Err(bad(col)),
         };
+        let converged = flag(15)?;
         records.push(FrameRecord {
             frame: cells[0].parse().map_err(|_| bad(0))?,
             time_s: float(1)?,
@@ -326,6 +351,8 @@ pub fn parse_csv(text: &str) -> Result<Vec<FrameRecord>, (usize, String)> {
             lip_width_mm: float(17)?,
             lip_protrusion_mm: float(18)?,
             jaw_drop_mm: float(19)?,
+            mouth_outliers: if n > 20 { float(20)? } else { f64::NAN },
+            low_confidence: n > 21 && flag(21)?,
         });
     }
     Ok(records)
@@ -334,7 +361,7 @@ pub fn parse_csv(text: &str) -> Result<Vec<FrameRecord>, (usize, String)> {
 #[derive(Serialize)]
 struct JsonOut<'a> {
     meta: &'a TrackMeta,
-    columns: [&'static str; 20],
+    columns: [&'static str; 22],
     frames: &'a [FrameRecord],
 }
 

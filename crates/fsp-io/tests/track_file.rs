@@ -28,6 +28,8 @@ fn record(frame: usize) -> FrameRecord {
         lip_width_mm: 51.0,
         lip_protrusion_mm: 1.1,
         jaw_drop_mm: 6.75,
+        mouth_outliers: 0.125,
+        low_confidence: frame == 3,
     }
 }
 
@@ -66,7 +68,7 @@ fn csv_header_is_exactly_the_schema() {
         header,
         "frame,time_s,jaw_opening,lip_rounding,lip_closure,lip_raising,rot_x_deg,rot_y_deg,\
          rot_z_deg,tx,ty,tz,cost,iterations,pixels,converged,lip_aperture_mm,lip_width_mm,\
-         lip_protrusion_mm,jaw_drop_mm"
+         lip_protrusion_mm,jaw_drop_mm,mouth_outliers,low_confidence"
     );
     // The schema constant is what the writer writes.
     assert_eq!(header.split(',').collect::<Vec<_>>(), CSV_COLUMNS);
@@ -81,10 +83,12 @@ fn csv_rows_bools_and_lost_frames() {
         .skip(1)
         .map(|l| l.split(',').collect())
         .collect();
-    assert!(rows.iter().all(|r| r.len() == 20));
+    assert!(rows.iter().all(|r| r.len() == 22));
     assert_eq!(rows[0][0], "0");
     assert_eq!(rows[0][15], "1");
     assert_eq!(rows[1][15], "0");
+    assert_eq!(rows[0][20], "0.125");
+    assert_eq!((rows[0][21], rows[3][21]), ("0", "1"));
     assert_eq!(rows[0][11], "600.123456789");
     assert_eq!(rows[0][13], "7");
     assert_eq!(rows[0][14], "18234");
@@ -93,7 +97,9 @@ fn csv_rows_bools_and_lost_frames() {
     assert_eq!(&lost[..2], &["2", "0.08"]);
     for (col, cell) in CSV_COLUMNS.iter().zip(lost).skip(2) {
         match *col {
-            "iterations" | "pixels" | "converged" => assert_eq!(*cell, "0", "{col}"),
+            "iterations" | "pixels" | "converged" | "low_confidence" => {
+                assert_eq!(*cell, "0", "{col}")
+            }
             _ => assert_eq!(*cell, "", "{col}"),
         }
     }
@@ -110,6 +116,27 @@ fn csv_round_trip_is_exact() {
     assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
 }
 
+/// A file written before the occlusion columns (20 columns) still reads: its frames have
+/// `mouth_outliers` NaN and are not flagged. A row of 21 cells under 22 columns does not.
+#[test]
+fn csv_without_the_occlusion_columns_still_reads() {
+    let text = to_csv_string(&records());
+    let old: String = text
+        .lines()
+        .map(|l| l.split(',').take(20).collect::<Vec<_>>().join(",") + "\n")
+        .collect();
+    let back = fsp_io::track_file::parse_csv(&old).unwrap();
+    assert_eq!(back.len(), 4);
+    assert!(back
+        .iter()
+        .all(|r| r.mouth_outliers.is_nan() && !r.low_confidence));
+    assert_eq!(back[0].jaw_drop_mm, 6.75);
+    let mut lines: Vec<String> = text.lines().map(str::to_string).collect();
+    lines[2] = lines[2].rsplit_once(',').unwrap().0.to_string();
+    let err = fsp_io::track_file::parse_csv(&(lines.join("\n") + "\n")).unwrap_err();
+    assert_eq!(err, (3, "21 cells, expected 22".to_string()));
+}
+
 #[test]
 fn json_schema_and_round_trip() {
     let dir = tempfile::tempdir().unwrap();
@@ -124,11 +151,12 @@ fn json_schema_and_round_trip() {
     let frames = doc["frames"].as_array().unwrap();
     assert_eq!(frames.len(), 4);
     let keys: Vec<&String> = frames[0].as_object().unwrap().keys().collect();
-    assert_eq!(keys.len(), 20);
+    assert_eq!(keys.len(), 22);
     for col in CSV_COLUMNS {
         assert!(frames[0].get(col).is_some(), "{col}");
     }
     assert_eq!(frames[0]["converged"], true);
+    assert_eq!(frames[3]["low_confidence"], true);
     assert!(frames[2]["jaw_opening"].is_null());
     assert!(frames[2]["jaw_drop_mm"].is_null());
     assert_eq!(frames[2]["frame"], 2);

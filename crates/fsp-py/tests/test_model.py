@@ -65,7 +65,7 @@ def test_version_and_columns():
     assert fsp.__version__.count(".") == 2
     assert fsp.CSV_COLUMNS[:6] == ("frame", "time_s", "jaw_opening", "lip_rounding",
                                    "lip_closure", "lip_raising")
-    assert len(fsp.CSV_COLUMNS) == 20
+    assert fsp.CSV_COLUMNS[-2:] == ("mouth_outliers", "low_confidence")
 
 
 def test_stubs_cover_the_api():

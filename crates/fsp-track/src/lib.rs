@@ -19,6 +19,7 @@ pub mod illumination;
 pub mod landmark_fit;
 pub mod lm;
 pub mod multitex;
+pub mod occlusion;
 pub mod options;
 pub mod photometric;
 pub mod texture;

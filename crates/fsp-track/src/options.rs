@@ -2,6 +2,7 @@
 //! ([`TrackerOptions::validate`]), which the command line and Python both call.
 
 use crate::multitex::Textures;
+pub use crate::occlusion::DEFAULT_MAX_MOUTH_OUTLIERS;
 use crate::photometric::JacobianMode;
 
 /// LM stops on a level when no parameter moves by more than this fraction of its scale
@@ -46,6 +47,10 @@ pub struct TrackerOptions {
     pub min_pixel_fraction: f64,
     /// Loss: more than this fraction of the vertices projected outside the image.
     pub max_outside_fraction: f64,
+    /// Occlusion: a frame is flagged `low_confidence` when more than this share of the mouth's pixels
+    /// are outliers of the robust error (0..=1; 1 never flags). See
+    /// [`crate::occlusion`] and [`DEFAULT_MAX_MOUTH_OUTLIERS`].
+    pub max_mouth_outliers: f64,
     /// Weight β of the FSP prior β Σ (a − c)² added to the cost (mean Geman–McClure ρ per pixel).
     pub fsp_prior: f64,
     /// The prior's centre c: `(w a_rest + Σ a_t) / (w + n)` over the n frames this tracker has
@@ -91,6 +96,7 @@ impl Default for TrackerOptions {
             max_cost: 0.6,
             min_pixel_fraction: 0.3,
             max_outside_fraction: 0.2,
+            max_mouth_outliers: DEFAULT_MAX_MOUTH_OUTLIERS,
             illumination: true,
             shading: true,
             downscale: 1,
@@ -109,7 +115,7 @@ impl Default for TrackerOptions {
 #[error("{name} {requirement}")]
 pub struct OptionError {
     /// `levels`, `iterations`, `downscale`, `fsp_prior`, `prior_rest_frames`, `lip_contact`,
-    /// `pose_prediction` or `robust_sigma`.
+    /// `pose_prediction`, `max_mouth_outliers` or `robust_sigma`.
     pub name: &'static str,
     /// "must be 1..=6, got 9".
     pub requirement: String,
@@ -168,6 +174,11 @@ impl TrackerOptions {
             let got = self.pose_prediction;
             let req = format!("must be a number from 0 to 1, got {got}");
             return Err(OptionError::new("pose_prediction", req));
+        }
+        if !(0.0..=1.0).contains(&self.max_mouth_outliers) {
+            let got = self.max_mouth_outliers;
+            let req = format!("must be a number from 0 to 1, got {got}");
+            return Err(OptionError::new("max_mouth_outliers", req));
         }
         if !(self.robust_sigma > 0.0 && self.robust_sigma.is_finite()) {
             let got = self.robust_sigma;

@@ -18,6 +18,11 @@
 //!
 //! The next frame then starts from the last good solution ([`Tracker::reinit`] sets it from a
 //! landmark fit).
+//!
+//! A frame whose mouth the model does not match (hidden by a hand, a microphone or the frame's
+//! edge, or in a broad smile) is not lost but flagged [`FrameResult::low_confidence`]
+//! ([`crate::occlusion`]): its values are kept, and the next frame starts from its head pose
+//! and the FSP of the last frame that was not flagged.
 
 use fsp_core::adapt::{adapt, AdaptError, Subject};
 use fsp_core::camera::{Camera, Pose, N_PARAMS};
@@ -28,6 +33,7 @@ use nalgebra::DVector;
 
 use crate::illumination::{fit_gain, Normals};
 use crate::lm::{minimize, Bounds, LmConfig, LmError};
+use crate::occlusion::{mouth_outlier_share, MouthRegion};
 use crate::photometric::{
     cpu_render, params_of, pose_of, Backend, LipContact, PhotometricProblem, Reference,
     ReferenceInfo, TexturedFace, N_FSP, PARAM_SCALES,
@@ -82,6 +88,13 @@ pub struct FrameResult {
     /// The LM met a convergence test at the last level.
     pub converged: bool,
     pub lost: bool,
+    /// Share of the mouth region that is outside the image or whose pixels are outliers of the
+    /// robust error, at the start of the last pyramid level ([`crate::occlusion`]); NaN when it
+    /// covers no pixel.
+    pub mouth_outliers: f64,
+    /// `mouth_outliers` above [`TrackerOptions::max_mouth_outliers`]: the mouth is hidden or in
+    /// a shape the model cannot make. The values are kept but are of low confidence.
+    pub low_confidence: bool,
 }
 
 impl FrameResult {
@@ -121,6 +134,8 @@ impl FrameResult {
             lip_width_mm: m.lip_width_mm,
             lip_protrusion_mm: m.lip_protrusion_mm,
             jaw_drop_mm: m.jaw_drop_mm,
+            mouth_outliers: self.mouth_outliers,
+            low_confidence: self.low_confidence,
         }
     }
 }
@@ -216,6 +231,8 @@ pub struct Tracker {
     reference_normals: Vec<Vec<[f32; 3]>>,
     /// The lips' non-penetration penalty ([`TrackerOptions::lip_contact`]), when on.
     lip_contact: Option<LipContact>,
+    /// The triangles whose pixels [`crate::occlusion::mouth_outlier_share`] counts.
+    mouth: MouthRegion,
 }
 
 impl Tracker {
@@ -258,6 +275,7 @@ impl Tracker {
         let lip_contact =
             (options.lip_contact > 0.0).then(|| LipContact::new(options.lip_contact, &model.lips));
         Ok(Tracker {
+            mouth: MouthRegion::new(model, subject),
             normals0,
             reference_normals: Vec::new(),
             lip_contact,
@@ -401,12 +419,14 @@ impl Tracker {
         let mut infeasible = false;
         let levels = self.options.levels;
         let centre = self.prior_centre();
+        let sigma = f64::from(self.options.robust_sigma);
+        let mut mouth_outliers = f64::NAN;
         for level in 0..levels {
             let k = self.options.downscale.max(1) << (levels - 1 - level);
             let mut img = downsample(frame, k);
             let cam = scaled_camera(&self.camera, k);
+            let last = level + 1 == levels;
             if self.options.illumination {
-                let sigma = f64::from(self.options.robust_sigma);
                 // The face at the current parameters (by the CPU renderer on either backend);
                 // on the CPU backend that render also serves the LM's first evaluation.
                 let positions = self.face.screen_positions(&cam, p.as_slice());
@@ -430,8 +450,21 @@ impl Tracker {
                     if let Some(g) = fit_gain(&out, &img, sigma, normals) {
                         img = g.apply_inverse(&img);
                     }
+                    if last {
+                        mouth_outliers =
+                            mouth_outlier_share(&out, &positions, &img, &self.mouth, sigma);
+                    }
                     self.backend
                         .prime(positions, weights, img.dimensions(), out);
+                }
+            }
+            if last && !self.options.illumination {
+                let positions = self.face.screen_positions(&cam, p.as_slice());
+                let weights = self.face.blend_weights(&p.as_slice()[6..]);
+                if let Some(pos) = positions {
+                    if let Ok(out) = cpu_render(&self.face, &pos, &weights, img.dimensions()) {
+                        mouth_outliers = mouth_outlier_share(&out, &pos, &img, &self.mouth, sigma);
+                    }
                 }
             }
             self.backend.set_frame(&img)?;
@@ -456,8 +489,16 @@ impl Tracker {
         }
         let ps: [f64; N_PARAMS] = std::array::from_fn(|i| p[i]);
         let lost = infeasible || !cost.is_finite() || self.is_lost(&ps, pixels, cost);
+        let low_confidence = !lost && mouth_outliers > self.options.max_mouth_outliers;
         if lost {
             self.current = self.good;
+            self.velocity = None;
+            self.tracked_last = false;
+        } else if low_confidence {
+            // The head pose of this frame (the rest of the face still shows), the FSP of the
+            // last frame whose mouth was seen; the prior's centre leaves this frame out.
+            self.current[..6].copy_from_slice(&ps[..6]);
+            self.current[6..].copy_from_slice(&self.good[6..]);
             self.velocity = None;
             self.tracked_last = false;
         } else {
@@ -482,6 +523,8 @@ impl Tracker {
             pixels,
             converged,
             lost,
+            mouth_outliers,
+            low_confidence,
         })
     }
 

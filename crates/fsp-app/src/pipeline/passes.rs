@@ -1,17 +1,26 @@
 //! Tracking a video: the frames streamed through the [`Tracker`] with re-initialisation after a
-//! lost frame ([`track_source`]), and the one- or two-pass schedule of blended textures
-//! ([`run_passes`]).
+//! lost frame, or after a `low_confidence` one whose fit the face finder's landmarks contradict
+//! ([`track_source`]), and the one- or two-pass schedule of blended textures ([`run_passes`]).
 
-use fsp_core::camera::Pose;
-use fsp_core::landmarks::Landmarks;
+use fsp_core::camera::{Camera, Pose};
+use fsp_core::landmarks::{Landmarks, Scheme};
 use fsp_core::SpeechModel;
 use fsp_io::video::{Frame, FrameRange, VideoSource};
 use fsp_io::{FrameRecord, SubjectFile};
 use fsp_track::tracker::{BackendChoice, Tracker, TrackerOptions};
 use image::RgbImage;
 
+use super::projection::{project_landmarks, MEDIAPIPE_LIPS, MEDIAPIPE_OUTER_EYE_CORNERS};
 use super::subject::fit_points;
 use super::{landmarks_at, PipelineError, Result};
+
+/// After a `low_confidence` frame, the head pose is re-initialised from the face finder's
+/// landmarks of the next frame when the tracker's lips (projected from where that frame's search
+/// would start) lie farther from the landmarks' than this, on average over MediaPipe's 40 lip
+/// points, as a fraction of the landmarks' outer-eye-corner distance. The FSP keep the
+/// tracker's start (those of the last frame not flagged): the landmarks' lips are themselves a
+/// guess when a hand hides the mouth.
+pub const REINIT_LIP_DISAGREEMENT: f64 = 0.05;
 
 /// Progress of [`track_source`]: frames done and the expected total.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -25,7 +34,8 @@ pub struct Progress {
 pub struct TrackSummary {
     pub frames: usize,
     pub lost: usize,
-    /// Frames re-initialised from landmarks after a loss.
+    /// Frames re-initialised from landmarks after a loss or a contradicted `low_confidence`
+    /// frame.
     pub reinitialised: usize,
     /// Multi-texture tracking: the references blended; empty with one texture.
     pub references: Vec<fsp_track::photometric::ReferenceInfo>,
@@ -200,9 +210,21 @@ fn track_pass(
     let mut records = Vec::new();
     let mut summary = TrackSummary::default();
     let mut previous_lost = false;
+    let mut previous_low_confidence = false;
     for frame in source.frames(range)? {
         let frame = frame?;
-        if previous_lost {
+        if previous_low_confidence {
+            if let Some(find) = relocate.as_mut() {
+                if let Some(l) = find(&frame) {
+                    if let Some(pose) = contradicted_pose(model, subject, tracker, &l, frame.index)
+                    {
+                        let p = tracker.params();
+                        tracker.reinit(pose, [p[6], p[7], p[8], p[9]]);
+                        summary.reinitialised += 1;
+                    }
+                }
+            }
+        } else if previous_lost {
             if let Some(find) = relocate.as_mut() {
                 if let Some(l) = find(&frame) {
                     let start = fsp_track::photometric::pose_of(&tracker.params());
@@ -225,6 +247,7 @@ fn track_pass(
         }
         let result = tracker.step(&frame.image)?;
         previous_lost = result.lost;
+        previous_low_confidence = result.low_confidence;
         summary.lost += usize::from(result.lost);
         summary.frames += 1;
         records.push(result.to_record(model, &subject.subject.mean, frame.index, frame.time_s));
@@ -234,4 +257,39 @@ fn track_pass(
         return Err(PipelineError::NoFrames);
     }
     Ok((records, summary))
+}
+
+/// The head pose of a landmark fit to `l` (MediaPipe landmarks of frame `index`) when the
+/// tracker's lips, projected from where its next search starts, disagree with the landmarks'
+/// by more than [`REINIT_LIP_DISAGREEMENT`]; `None` when they agree, the landmarks are of
+/// another scheme, or the fit fails.
+fn contradicted_pose(
+    model: &SpeechModel,
+    subject: &SubjectFile,
+    tracker: &Tracker,
+    l: &Landmarks,
+    index: usize,
+) -> Option<Pose> {
+    if !matches!(l.scheme, Scheme::MediaPipe468 | Scheme::MediaPipe478) {
+        return None;
+    }
+    let points = landmarks_at(l, index).ok()?;
+    let cam: Camera = subject.subject.camera;
+    let p = tracker.params();
+    let start = fsp_track::photometric::pose_of(&p);
+    let fsp = [p[6], p[7], p[8], p[9]];
+    let mean = &subject.subject.mean;
+    let ours = project_landmarks(model, mean, &fsp, &start, &cam, "mediapipe468")?;
+    let [a, b] = MEDIAPIPE_OUTER_EYE_CORNERS.map(|k| points[k]);
+    let eye = (a[0] - b[0]).hypot(a[1] - b[1]);
+    let d = MEDIAPIPE_LIPS
+        .iter()
+        .map(|&k| (ours[k][0] - points[k][0]).hypot(ours[k][1] - points[k][1]))
+        .sum::<f64>()
+        / MEDIAPIPE_LIPS.len() as f64;
+    if !(d > REINIT_LIP_DISAGREEMENT * eye) {
+        return None;
+    }
+    let fit = fit_points(model, Some(mean), l, points, &cam, Some(start)).ok()?;
+    Some(fit.pose)
 }

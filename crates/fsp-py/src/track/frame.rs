@@ -63,6 +63,21 @@ impl PyFrameResult {
         self.result.lost
     }
 
+    /// The model did not match the mouth on this frame (hidden by a hand, a microphone or the
+    /// frame's edge, or a broad smile): the values are kept but are of low confidence, and the
+    /// next frame starts from the FSP of the last frame that was not flagged.
+    #[getter]
+    fn low_confidence(&self) -> bool {
+        self.result.low_confidence
+    }
+
+    /// Share of the mouth that was outside the image or whose pixels were outliers of the robust
+    /// error (``low_confidence`` above the tracker's ``max_mouth_outliers``).
+    #[getter]
+    fn mouth_outliers(&self) -> f64 {
+        self.result.mouth_outliers
+    }
+
     /// 0-based count of the :meth:`Tracker.step` calls.
     #[getter]
     fn index(&self) -> usize {
@@ -72,8 +87,8 @@ impl PyFrameResult {
     fn __repr__(&self) -> String {
         let f = self.result.fsp;
         format!(
-            "FrameResult(fsp=[{:.3}, {:.3}, {:.3}, {:.3}], cost={:.4}, lost={})",
-            f[0], f[1], f[2], f[3], self.result.cost, self.result.lost
+            "FrameResult(fsp=[{:.3}, {:.3}, {:.3}, {:.3}], cost={:.4}, lost={}, low_confidence={})",
+            f[0], f[1], f[2], f[3], self.result.cost, self.result.lost, self.result.low_confidence
         )
     }
 }

@@ -44,7 +44,9 @@ use run::{Relocation, FROM_ARRAYS};
 /// ``fsp track --prior-rest-frames``), ``lip_contact`` the weight of the lips'
 /// non-penetration penalty (0: off; as ``fsp track --lip-contact``), ``pose_prediction`` the
 /// fraction (0 to 1) of the head pose's last frame-to-frame change added to where each frame's search starts (as
-/// ``fsp track --pose-prediction``); ``initial`` a :class:`Fit` to start from (default:
+/// ``fsp track --pose-prediction``), ``max_mouth_outliers`` the share of the mouth (0 to 1)
+/// outside the image or unmatched above which a frame is flagged ``low_confidence`` (as
+/// ``fsp track --max-mouth-outliers``); ``initial`` a :class:`Fit` to start from (default:
 /// the subject's adaptation pose and a_rest). The defaults are those of ``fsp track``.
 ///
 /// :meth:`track` tracks a whole clip from that start, as ``fsp track`` does; :meth:`step`
@@ -112,7 +114,7 @@ fn make_tracker(
 #[pymethods]
 impl PyTracker {
     #[new]
-    #[pyo3(signature = (subject, jacobian="analytic", backend="auto", *, levels=2, iterations=10, downscale=None, fsp_prior=TrackerOptions::default().fsp_prior, prior_rest_frames=TrackerOptions::default().prior_rest_frames, lip_contact=TrackerOptions::default().lip_contact, pose_prediction=TrackerOptions::default().pose_prediction, initial=None, textures="single"))]
+    #[pyo3(signature = (subject, jacobian="analytic", backend="auto", *, levels=2, iterations=10, downscale=None, fsp_prior=TrackerOptions::default().fsp_prior, prior_rest_frames=TrackerOptions::default().prior_rest_frames, lip_contact=TrackerOptions::default().lip_contact, pose_prediction=TrackerOptions::default().pose_prediction, max_mouth_outliers=TrackerOptions::default().max_mouth_outliers, initial=None, textures="single"))]
     fn py_new(
         py: Python<'_>,
         subject: PyRef<'_, PySubject>,
@@ -125,6 +127,7 @@ impl PyTracker {
         prior_rest_frames: f64,
         lip_contact: f64,
         pose_prediction: f64,
+        max_mouth_outliers: f64,
         initial: Option<PyRef<'_, PyFit>>,
         textures: &str,
     ) -> PyResult<Self> {
@@ -143,6 +146,7 @@ impl PyTracker {
             prior_rest_frames,
             lip_contact,
             pose_prediction,
+            max_mouth_outliers,
             downscale: downscale.unwrap_or(1),
             textures,
             ..TrackerOptions::default()
@@ -308,7 +312,7 @@ impl PyTracker {
     }
 
     /// The options in force: ``{"jacobian", "levels", "iterations", "downscale", "fsp_prior",
-    /// "prior_rest_frames", "lip_contact", "pose_prediction", "robust_sigma", "illumination",
+    /// "prior_rest_frames", "lip_contact", "pose_prediction", "max_mouth_outliers", "robust_sigma", "illumination",
     /// "shading", "textures"}``.
     #[getter]
     fn options<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {

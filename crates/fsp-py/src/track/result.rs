@@ -116,6 +116,21 @@ impl PyTrack {
         vector(py, &v)
     }
 
+    /// Frames whose mouth the model did not match (bool: hidden, or a broad smile): their values
+    /// are of low confidence.
+    #[getter]
+    fn low_confidence<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<bool>> {
+        let v: Vec<bool> = self.records.iter().map(|r| r.low_confidence).collect();
+        vector(py, &v)
+    }
+
+    /// Share of the mouth that was outside the image or whose pixels were outliers of the robust
+    /// error, per frame (NaN where lost).
+    #[getter]
+    fn mouth_outliers<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        vector(py, &self.col(|r| r.mouth_outliers))
+    }
+
     /// (n, 4) lip_aperture_mm, lip_width_mm, lip_protrusion_mm, jaw_drop_mm.
     #[getter]
     fn measures<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
@@ -159,6 +174,7 @@ impl PyTrack {
                     d.set_item(name, vector(py, &v))?
                 }
                 "converged" => d.set_item(name, self.converged(py))?,
+                "low_confidence" => d.set_item(name, self.low_confidence(py))?,
                 _ => {
                     let v: Vec<f64> = rs.iter().map(|r| float_column(r, name)).collect();
                     d.set_item(name, vector(py, &v))?
@@ -287,6 +303,7 @@ fn float_column(r: &FrameRecord, name: &str) -> f64 {
         "lip_width_mm" => r.lip_width_mm,
         "lip_protrusion_mm" => r.lip_protrusion_mm,
         "jaw_drop_mm" => r.jaw_drop_mm,
+        "mouth_outliers" => r.mouth_outliers,
         _ => f64::NAN,
     }
 }
