@@ -53,7 +53,7 @@ pub use head::{
     Expression, Part, SynthHead, ASTRONAUT_LANDMARKS_JSON, ASTRONAUT_PNG, DEFAULT_HEAD_BYTES,
     EXPRESSIONS, GUMS_RGB, MOUTH_SOCKET_RGB, REST_PRESS, TEETH_RGB,
 };
-pub use motion::{rest_weights, trajectory, LightState, SmoothNoise, Trajectory};
+pub use motion::{rest_weights, trajectory, HeadMotion, LightState, SmoothNoise, Trajectory};
 pub use plan::{FspProjector, SynthPlan, FSP_LIMIT, N_FSP};
 pub use render::{background, project, render_frame, FrameStyle, AMBIENT, DIFFUSE};
 
@@ -118,6 +118,11 @@ pub struct SynthOptions {
     pub lambert: bool,
     /// Scale of the head motion (1 = up to ±15° and a few cm, 0 = still at the frontal pose).
     pub head_motion: f64,
+    /// Amplitudes of the head's rotations about x, y and z (pitch, yaw, roll; degrees, before
+    /// `head_motion`'s scale; default 9, 13, 6).
+    pub rotation_amplitude_deg: [f64; 3],
+    /// Each head rotation is clamped to ± this (degrees; default 15).
+    pub rotation_limit_deg: [f64; 3],
 }
 
 impl Default for SynthOptions {
@@ -136,6 +141,8 @@ impl Default for SynthOptions {
             face_fraction: 0.4,
             motion: 1.0,
             head_motion: 1.0,
+            rotation_amplitude_deg: [9.0, 13.0, 6.0],
+            rotation_limit_deg: [15.0; 3],
             off_subspace: 1.0,
             in_subspace: false,
             lambert: true,
@@ -176,6 +183,26 @@ impl SynthOptions {
         }
         if !(self.motion >= 0.0 && self.head_motion >= 0.0 && self.off_subspace >= 0.0) {
             return bad("motion scales must be ≥ 0".into());
+        }
+        if !self
+            .rotation_limit_deg
+            .iter()
+            .all(|l| *l > 0.0 && *l <= 90.0)
+        {
+            return bad(format!(
+                "rotation limits must be in (0, 90] degrees, got {:?}",
+                self.rotation_limit_deg
+            ));
+        }
+        if !self
+            .rotation_amplitude_deg
+            .iter()
+            .all(|a| *a >= 0.0 && a.is_finite())
+        {
+            return bad(format!(
+                "rotation amplitudes must be finite and ≥ 0, got {:?}",
+                self.rotation_amplitude_deg
+            ));
         }
         Ok(())
     }

@@ -67,15 +67,25 @@ pub fn rest_weights() -> [f32; EXPRESSIONS.len()] {
     w
 }
 
+/// How the head moves: `scale` scales the pose motion (1 = a few cm of translation, the
+/// rotations' amplitudes `amplitude_deg` about x, y and z: pitch, yaw, roll; the defaults 9°,
+/// 13° and 6°), each rotation clamped to ±`limit_deg` (the defaults 15°).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HeadMotion {
+    pub scale: f64,
+    pub amplitude_deg: [f64; 3],
+    pub limit_deg: [f64; 3],
+}
+
 /// Generates a trajectory of `frames` frames at `fps`. `motion` scales the expression motion,
-/// `off_subspace` the smile and sideways motion, `head_motion` the pose motion (1 = the defaults: up to ±15° rotation, a few cm translation).
+/// `off_subspace` the smile and sideways motion, `head` the pose motion.
 /// Frame 0 is the rest shape at the frontal pose; motion fades in over the first half second.
 pub fn trajectory(
     seed: u64,
     frames: usize,
     fps: f64,
     motion: f64,
-    head_motion: f64,
+    head: HeadMotion,
     off_subspace: f64,
     lighting_change: bool,
 ) -> Trajectory {
@@ -135,10 +145,17 @@ pub fn trajectory(
         }
         out.weights.push(wf);
 
-        let henv = smoothstep(0.0, 1.0, t) * head_motion;
+        let henv = smoothstep(0.0, 1.0, t) * head.scale;
         let deg = std::f64::consts::PI / 180.0;
-        let r = [9.0 * rot[0].at(t), 13.0 * rot[1].at(t), 6.0 * rot[2].at(t)]
-            .map(|d| (d * henv).clamp(-15.0, 15.0) * deg);
+        let a = head.amplitude_deg;
+        let r = [
+            a[0] * rot[0].at(t),
+            a[1] * rot[1].at(t),
+            a[2] * rot[2].at(t),
+        ];
+        let r: [f64; 3] = std::array::from_fn(|i| {
+            (r[i] * henv).clamp(-head.limit_deg[i], head.limit_deg[i]) * deg
+        });
         let tr = [
             25.0 * trans[0].at(t),
             15.0 * trans[1].at(t),

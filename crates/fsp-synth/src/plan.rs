@@ -127,7 +127,11 @@ impl SynthPlan {
             opts.frames,
             opts.fps,
             opts.motion,
-            opts.head_motion,
+            crate::motion::HeadMotion {
+                scale: opts.head_motion,
+                amplitude_deg: opts.rotation_amplitude_deg,
+                limit_deg: opts.rotation_limit_deg,
+            },
             opts.off_subspace,
             opts.lighting_change,
         );

@@ -287,7 +287,7 @@ fn contradicted_pose(
         .map(|&k| (ours[k][0] - points[k][0]).hypot(ours[k][1] - points[k][1]))
         .sum::<f64>()
         / MEDIAPIPE_LIPS.len() as f64;
-    if !(d > REINIT_LIP_DISAGREEMENT * eye) {
+    if d.is_nan() || d <= REINIT_LIP_DISAGREEMENT * eye {
         return None;
     }
     let fit = fit_points(model, Some(mean), l, points, &cam, Some(start)).ok()?;
