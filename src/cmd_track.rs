@@ -314,12 +314,13 @@ pub fn run_track(a: TrackArgs) -> Result<()> {
     }
     if !quiet {
         eprintln!(
-            "tracked {} frames in {:.1} s ({:.1} frames/s, {}): {} lost, {} re-initialised; wrote {}{}",
+            "tracked {} frames in {:.1} s ({:.1} frames/s, {}): {} lost, {} low-confidence, {} re-initialised; wrote {}{}",
             out.summary.frames,
             out.seconds,
             out.summary.frames as f64 / out.seconds.max(1e-9),
             out.backend,
             out.summary.lost,
+            out.summary.low_confidence,
             out.summary.reinitialised,
             a.out.display(),
             a.json

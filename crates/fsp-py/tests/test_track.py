@@ -24,6 +24,9 @@ def test_track_arrays_follow_the_truth(seq, track):
     np.testing.assert_allclose(track.time_s, np.arange(n) / 25.0)
     assert not track.lost.any()
     assert track.summary["frames"] == n and track.summary["lost"] == 0
+    # A clean synthetic clip: the mouth is seen on every frame.
+    assert track.summary["low_confidence"] == 0 and not track.low_confidence.any()
+    assert (track.mouth_outliers < 0.4).all()
     rmse = np.sqrt(np.mean((track.fsp - seq.fsp) ** 2, axis=0))
     assert np.all(rmse < 0.6), rmse
     assert np.max(np.abs(track.rotation - seq.rotation)) < 2.0

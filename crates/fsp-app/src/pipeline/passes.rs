@@ -34,6 +34,8 @@ pub struct Progress {
 pub struct TrackSummary {
     pub frames: usize,
     pub lost: usize,
+    /// Frames flagged `low_confidence` (the mouth hidden or unmatched; not lost).
+    pub low_confidence: usize,
     /// Frames re-initialised from landmarks after a loss or a contradicted `low_confidence`
     /// frame.
     pub reinitialised: usize,
@@ -249,6 +251,7 @@ fn track_pass(
         previous_lost = result.lost;
         previous_low_confidence = result.low_confidence;
         summary.lost += usize::from(result.lost);
+        summary.low_confidence += usize::from(result.low_confidence);
         summary.frames += 1;
         records.push(result.to_record(model, &subject.subject.mean, frame.index, frame.time_s));
         progress(summary.frames);

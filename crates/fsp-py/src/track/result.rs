@@ -147,12 +147,13 @@ impl PyTrack {
         )
     }
 
-    /// ``{"frames", "lost", "reinitialised", "backend"}``.
+    /// ``{"frames", "lost", "low_confidence", "reinitialised", "backend"}``.
     #[getter]
     fn summary<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let d = PyDict::new(py);
         d.set_item("frames", self.summary.frames)?;
         d.set_item("lost", self.summary.lost)?;
+        d.set_item("low_confidence", self.summary.low_confidence)?;
         d.set_item("reinitialised", self.summary.reinitialised)?;
         d.set_item("backend", &self.backend)?;
         Ok(d)
@@ -204,6 +205,7 @@ impl PyTrack {
         let summary = TrackSummary {
             frames: records.len(),
             lost: records.iter().filter(|r| r.is_lost()).count(),
+            low_confidence: records.iter().filter(|r| r.low_confidence).count(),
             ..TrackSummary::default()
         };
         Ok(PyTrack {

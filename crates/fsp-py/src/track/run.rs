@@ -51,6 +51,7 @@ impl PyTracker {
                 let r = tracker.step(img)?;
                 summary.frames += 1;
                 summary.lost += usize::from(r.lost);
+                summary.low_confidence += usize::from(r.low_confidence);
                 records.push(r.to_record(model, mean, index, index as f64 / fps));
             }
             Ok((records, summary))
