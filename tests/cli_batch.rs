@@ -43,7 +43,7 @@ fn summary(out: &Path) -> Vec<(String, String, String, String)> {
     let mut lines = s.lines();
     assert_eq!(
         lines.next().unwrap(),
-        "video,output,status,frames,converged_fraction,lost,seconds,error"
+        "video,output,status,frames,converged_fraction,lost,low_confidence,seconds,error"
     );
     lines
         .map(|l| {

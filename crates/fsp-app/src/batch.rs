@@ -51,18 +51,21 @@ pub struct Row {
     /// Fraction of the frames where Levenberg–Marquardt converged.
     pub converged: Option<f64>,
     pub lost: Option<usize>,
+    /// Frames flagged `low_confidence` (the mouth hidden or unmatched).
+    pub low_confidence: Option<usize>,
     pub seconds: Option<f64>,
     pub error: String,
 }
 
 /// The summary's columns.
-pub const SUMMARY_COLUMNS: [&str; 8] = [
+pub const SUMMARY_COLUMNS: [&str; 9] = [
     "video",
     "output",
     "status",
     "frames",
     "converged_fraction",
     "lost",
+    "low_confidence",
     "seconds",
     "error",
 ];
@@ -192,6 +195,7 @@ pub fn track_item(item: &Item, out: &Path, subject: Option<&Path>, job: &TrackJo
         frames: None,
         converged: None,
         lost: None,
+        low_confidence: None,
         seconds,
         error: String::new(),
     };
@@ -201,6 +205,7 @@ pub fn track_item(item: &Item, out: &Path, subject: Option<&Path>, job: &TrackJo
             row.status = "done";
             row.frames = Some(n);
             row.lost = Some(out.summary.lost);
+            row.low_confidence = Some(out.summary.low_confidence);
             row.converged =
                 Some(out.records.iter().filter(|r| r.converged).count() as f64 / n.max(1) as f64);
         }
@@ -359,25 +364,29 @@ pub fn finished(out: &Path, name: &str) -> bool {
 
 /// A row for a video finished by an earlier run, read back from its CSV.
 pub fn earlier_row(item: &Item, csv: &Path) -> Row {
-    let (status, frames, converged, lost, error) = match fsp_io::track_file::read_csv(csv) {
-        Ok(r) => {
-            let n = r.len();
-            (
-                "done earlier",
-                Some(n),
-                Some(r.iter().filter(|x| x.converged).count() as f64 / n.max(1) as f64),
-                Some(r.iter().filter(|x| x.is_lost()).count()),
-                String::new(),
-            )
-        }
-        Err(e) => (
-            "failed",
-            None,
-            None,
-            None,
-            format!("{e}: delete it, or run with --overwrite"),
-        ),
-    };
+    let (status, frames, converged, (lost, low_confidence), error) =
+        match fsp_io::track_file::read_csv(csv) {
+            Ok(r) => {
+                let n = r.len();
+                (
+                    "done earlier",
+                    Some(n),
+                    Some(r.iter().filter(|x| x.converged).count() as f64 / n.max(1) as f64),
+                    (
+                        Some(r.iter().filter(|x| x.is_lost()).count()),
+                        Some(r.iter().filter(|x| x.low_confidence).count()),
+                    ),
+                    String::new(),
+                )
+            }
+            Err(e) => (
+                "failed",
+                None,
+                None,
+                (None, None),
+                format!("{e}: delete it, or run with --overwrite"),
+            ),
+        };
     Row {
         video: item.video.clone(),
         name: item.name.clone(),
@@ -385,6 +394,7 @@ pub fn earlier_row(item: &Item, csv: &Path) -> Row {
         frames,
         converged,
         lost,
+        low_confidence,
         seconds: None,
         error,
     }
@@ -401,6 +411,7 @@ pub fn write_summary(path: &Path, rows: &[Option<Row>]) -> Result<(), OutputErro
             opt(r.frames.map(|v| v.to_string())),
             opt(r.converged.map(|v| format!("{v:.4}"))),
             opt(r.lost.map(|v| v.to_string())),
+            opt(r.low_confidence.map(|v| v.to_string())),
             opt(r.seconds.map(|v| format!("{v:.2}"))),
             // One line per video: a message's line breaks become spaces.
             r.error.replace(['\n', '\r'], " "),
@@ -424,6 +435,7 @@ mod tests {
             frames: None,
             converged: None,
             lost: None,
+            low_confidence: None,
             seconds: Some(1.0),
             error: "bad \"x\"\nsecond line".into(),
         };
@@ -432,7 +444,7 @@ mod tests {
         let text = std::fs::read_to_string(&p).unwrap();
         assert_eq!(
             text.lines().nth(1).unwrap(),
-            "\"a,b.mp4\",ab.csv,failed,,,,1.00,\"bad \"\"x\"\" second line\""
+            "\"a,b.mp4\",ab.csv,failed,,,,,1.00,\"bad \"\"x\"\" second line\""
         );
         assert_eq!(text.lines().count(), 2);
     }

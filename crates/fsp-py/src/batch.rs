@@ -88,6 +88,7 @@ fn row_dict<'py>(py: Python<'py>, r: &Row) -> PyResult<Bound<'py, PyDict>> {
     d.set_item("frames", r.frames)?;
     d.set_item("converged_fraction", r.converged)?;
     d.set_item("lost", r.lost)?;
+    d.set_item("low_confidence", r.low_confidence)?;
     d.set_item("seconds", r.seconds)?;
     d.set_item("error", &r.error)?;
     Ok(d)
@@ -196,6 +197,10 @@ pub fn batch_write_summary(
             frames: get("frames")?.extract()?,
             converged: get("converged_fraction")?.extract()?,
             lost: get("lost")?.extract()?,
+            low_confidence: match d.get_item("low_confidence")? {
+                Some(v) => v.extract()?,
+                None => None,
+            },
             seconds: get("seconds")?.extract()?,
             error: get("error")?.extract()?,
         }));

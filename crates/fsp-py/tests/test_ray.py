@@ -49,7 +49,8 @@ def test_ray_matches_fsp_batch_and_resumes(manifest, local_ray, tmp_path):
     assert "broken.mp4" in rows[2]["error"]
     cli, viaray = read_summary(cli_out), read_summary(ray_out)
     for a, b in zip(cli, viaray):
-        for col in ("video", "output", "status", "frames", "converged_fraction", "lost", "error"):
+        for col in ("video", "output", "status", "frames", "converged_fraction", "lost", "low_confidence",
+                    "error"):
             assert a[col] == b[col], (col, a, b)
     outputs = [r["output"] for r in rows if r["status"] == "done"]
     assert outputs == ["video.csv", "video-2.csv", "video-3.csv"]
