@@ -131,12 +131,13 @@ impl SpeechModel {
     }
 }
 
-/// The content id of a payload.
+/// The content id of a payload: the first 8 bytes of its SHA-256, in hex.
 fn id_of(payload: &[u8]) -> String {
-    Sha256::digest(payload)[..8]
-        .iter()
-        .map(|b| format!("{b:02x}"))
-        .collect()
+    hex_id(&Sha256::digest(payload)[..8])
+}
+
+fn hex_id(bytes: &[u8]) -> String {
+    bytes.iter().map(|b| format!("{b:02x}")).collect()
 }
 
 struct Cursor<'a> {
@@ -231,7 +232,8 @@ pub fn read(bytes: &[u8]) -> Result<SpeechModel, FormatError> {
         });
     }
     let payload = &bytes[20..20 + len];
-    if Sha256::digest(payload).as_slice() != &bytes[20 + len..] {
+    let digest = &bytes[20 + len..];
+    if Sha256::digest(payload).as_slice() != digest {
         return Err(FormatError::Checksum);
     }
     let mut c = Cursor { b: payload, at: 0 };
@@ -273,7 +275,9 @@ pub fn read(bytes: &[u8]) -> Result<SpeechModel, FormatError> {
         .collect();
     let source_index = c.u32s(nv)?;
     Ok(SpeechModel {
-        id: id_of(payload),
+        // The payload's digest, just checked: its first 8 bytes are `id_of(payload)`, without
+        // hashing the payload a second time.
+        id: hex_id(&digest[..8]),
         modes: h.modes,
         mean,
         basis,
