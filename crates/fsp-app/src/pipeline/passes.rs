@@ -2,7 +2,7 @@
 //! lost frame, or after a `low_confidence` one whose fit the face finder's landmarks contradict
 //! ([`track_source`]), and the one- or two-pass schedule of blended textures ([`run_passes`]).
 
-use fsp_core::camera::{Camera, Pose};
+use fsp_core::camera::Pose;
 use fsp_core::landmarks::{Landmarks, Scheme};
 use fsp_core::SpeechModel;
 use fsp_io::video::{Frame, FrameRange, VideoSource};
@@ -10,7 +10,7 @@ use fsp_io::{FrameRecord, SubjectFile};
 use fsp_track::tracker::{BackendChoice, Tracker, TrackerOptions};
 use image::RgbImage;
 
-use super::projection::{project_landmarks, MEDIAPIPE_LIPS, MEDIAPIPE_OUTER_EYE_CORNERS};
+use super::projection::{lip_distances, project_landmarks, MEDIAPIPE_LIPS};
 use super::subject::fit_points;
 use super::{landmarks_at, PipelineError, Result};
 
@@ -277,20 +277,15 @@ fn contradicted_pose(
         return None;
     }
     let points = landmarks_at(l, index).ok()?;
-    let cam: Camera = subject.subject.camera;
+    let cam = subject.subject.camera;
     let p = tracker.params();
     let start = fsp_track::photometric::pose_of(&p);
     let fsp = [p[6], p[7], p[8], p[9]];
     let mean = &subject.subject.mean;
     let ours = project_landmarks(model, mean, &fsp, &start, &cam, "mediapipe468")?;
-    let [a, b] = MEDIAPIPE_OUTER_EYE_CORNERS.map(|k| points[k]);
-    let eye = (a[0] - b[0]).hypot(a[1] - b[1]);
-    let d = MEDIAPIPE_LIPS
-        .iter()
-        .map(|&k| (ours[k][0] - points[k][0]).hypot(ours[k][1] - points[k][1]))
-        .sum::<f64>()
-        / MEDIAPIPE_LIPS.len() as f64;
-    if d.is_nan() || d <= REINIT_LIP_DISAGREEMENT * eye {
+    let d =
+        lip_distances(&ours, points, &MEDIAPIPE_LIPS).sum::<f64>() / MEDIAPIPE_LIPS.len() as f64;
+    if d.is_nan() || d <= REINIT_LIP_DISAGREEMENT {
         return None;
     }
     let fit = fit_points(model, Some(mean), l, points, &cam, Some(start)).ok()?;

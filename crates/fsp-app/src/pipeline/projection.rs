@@ -71,13 +71,22 @@ pub fn lip_errors(
             else {
                 return (r.frame, None);
             };
-            let [a, b] = MEDIAPIPE_OUTER_EYE_CORNERS.map(|k| refp[k]);
-            let eye = (a[0] - b[0]).hypot(a[1] - b[1]);
-            let worst = lips
-                .iter()
-                .map(|&k| (p[k][0] - refp[k][0]).hypot(p[k][1] - refp[k][1]))
-                .fold(0.0, f64::max);
-            (r.frame, Some(worst / eye))
+            let worst = lip_distances(&p, refp, lips).fold(0.0, f64::max);
+            (r.frame, Some(worst))
         })
         .collect()
+}
+
+/// The distance of each point `lips` of `ours` from the same point of `reference` (both
+/// MediaPipe 468/478 landmarks of one frame), divided by the reference's outer-eye-corner
+/// distance.
+pub fn lip_distances<'a>(
+    ours: &'a [[f64; 2]],
+    reference: &'a [[f64; 2]],
+    lips: &'a [usize],
+) -> impl Iterator<Item = f64> + 'a {
+    let [a, b] = MEDIAPIPE_OUTER_EYE_CORNERS.map(|k| reference[k]);
+    let eye = (a[0] - b[0]).hypot(a[1] - b[1]);
+    lips.iter()
+        .map(move |&k| (ours[k][0] - reference[k][0]).hypot(ours[k][1] - reference[k][1]) / eye)
 }
