@@ -100,6 +100,12 @@ pub struct TuningArgs {
     #[arg(long, value_name = "SHARE", allow_negative_numbers = true,
         default_value_t = TrackerOptions::default().max_mouth_outliers)]
     pub max_mouth_outliers: f64,
+    /// Weight of the landmark term: the model's lips drawn towards those of fsp's Face
+    /// Landmarker network (MediaPipe's, embedded) on every frame, beside the photometric error;
+    /// 0 tracks on the photometric error alone, as the paper does (≥ 0).
+    #[arg(long, value_name = "W", allow_negative_numbers = true,
+        default_value_t = TrackerOptions::default().landmark_weight)]
+    pub landmark_weight: f64,
     /// Leave the normal (shading) terms out of the gain fit: only g₀ + g₁u + g₂v absorbs
     /// lighting changes (how fsp tracked before they were added).
     #[arg(long)]
@@ -119,6 +125,7 @@ impl Default for TuningArgs {
             lip_contact: t.lip_contact,
             pose_prediction: t.pose_prediction,
             max_mouth_outliers: t.max_mouth_outliers,
+            landmark_weight: t.landmark_weight,
             no_shading: !t.shading,
         }
     }
@@ -148,6 +155,7 @@ impl TuningArgs {
             lip_contact: self.lip_contact,
             pose_prediction: self.pose_prediction,
             max_mouth_outliers: self.max_mouth_outliers,
+            landmark_weight: self.landmark_weight,
             textures: textures.clone(),
             shading: !self.no_shading,
             ..TrackerOptions::default()

@@ -59,7 +59,27 @@ pub fn points_in(
             frame: frame.index,
             source,
         })?;
-    Ok(found.map(|l| l.xy()).filter(|p| inside(frame, p)))
+    Ok(found
+        .map(|l| refined(&frame.image, &l.points))
+        .filter(|p| inside(frame, p)))
+}
+
+/// FaceMesh's 468 points `points` on `img` replaced by those of MediaPipe Face Landmarker's
+/// network (fsp-detect's `LandmarkerV2`, run in the region of FaceMesh's points), whose lips
+/// are the ones the tracker's landmark term reads: a subject adapted on them has the lips the
+/// term draws it to. FaceMesh's own points when that network sees no face there.
+pub fn refined(img: &image::RgbImage, points: &[[f32; 3]]) -> Vec<[f64; 2]> {
+    let v2 = crate::pipeline::landmarker()
+        .ok()
+        .and_then(|net| net.landmarks(img, points).ok())
+        .filter(|(_, presence)| *presence >= fsp_detect::MIN_PRESENCE);
+    let p = match &v2 {
+        Some((p, _)) => &p[..468],
+        None => points,
+    };
+    p.iter()
+        .map(|q| [f64::from(q[0]), f64::from(q[1])])
+        .collect()
 }
 
 /// The first frame from `start` on, over at most [`SEARCH_FRAMES`] frames and before `end`,
@@ -97,6 +117,7 @@ pub fn relocator(finder: &FaceFinder, face: usize) -> impl FnMut(&Frame) -> Opti
     move |frame: &Frame| {
         let p = finder.find(&frame.image, face).ok().flatten()?;
         let (w, h) = frame.image.dimensions();
-        Some(Landmarks::image(Scheme::MediaPipe468, [w, h], p.xy()))
+        let points = refined(&frame.image, &p.points);
+        Some(Landmarks::image(Scheme::MediaPipe468, [w, h], points))
     }
 }

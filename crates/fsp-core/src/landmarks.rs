@@ -22,6 +22,14 @@ use serde::{Deserialize, Serialize};
 /// Points may lie this fraction of the image size outside it (faces can be partly out of frame).
 pub const OUTSIDE_MARGIN: f64 = 0.1;
 
+/// MediaPipe FaceMesh's lip contour points (outer, then inner), indices into its 468.
+pub const MEDIAPIPE_LIPS: [usize; 40] = [
+    61, 146, 91, 181, 84, 17, 314, 405, 321, 375, 291, 409, 270, 269, 267, 0, 37, 39, 40, 185, 78,
+    95, 88, 178, 87, 14, 317, 402, 318, 324, 308, 415, 310, 311, 312, 13, 82, 81, 80, 191,
+];
+/// MediaPipe FaceMesh's outer eye corners (right eye of the subject, left eye).
+pub const MEDIAPIPE_OUTER_EYE_CORNERS: [usize; 2] = [33, 263];
+
 /// The named facial features of the `named` scheme ("right"/"left" are the subject's).
 pub const FEATURE_NAMES: [&str; 16] = [
     "right_eye_outer",

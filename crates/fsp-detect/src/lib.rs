@@ -3,7 +3,8 @@
 //! converted once to ONNX (`tools/convert_face_models.sh`), read with `tract-onnx`'s ONNX parser
 //! and run by a small channel-last interpreter of this crate written for these two graphs
 //! (about twice as fast as running them in tract; `docs/profile.md`). No Python and no
-//! download at run time: the two networks are embedded.
+//! download at run time: the networks are embedded. A third, MediaPipe Face Landmarker's
+//! 478-point network ([`LandmarkerV2`]), gives the lips the tracker's landmark term reads.
 //!
 //! 1. [`FaceFinder::detect`]: the frame letterboxed to 128×128 (RGB in [−1, 1]), 896 anchors
 //!    decoded (centre, size, six keypoints), scores through a sigmoid, weighted non-maximum
@@ -345,53 +346,8 @@ impl FaceFinder {
         theta: f32,
         det: &Detection,
     ) -> Result<FaceLandmarks, DetectError> {
-        let (c, s) = (theta.cos(), theta.sin());
-        let crop_to_img = |u: f32, v: f32| {
-            let dx = (u / LMK_SIZE as f32 - 0.5) * side;
-            let dy = (v / LMK_SIZE as f32 - 0.5) * side;
-            [centre[0] + dx * c - dy * s, centre[1] + dx * s + dy * c]
-        };
-        let step = side / LMK_SIZE as f32;
-        // The crop written straight into the network's input: pixel centres' offsets from the
-        // region's centre (the same values as crop_to_img's), then one bilinear sample each
-        // (plain, as MediaPipe's crop: no anti-aliasing), scaled to [0, 1].
-        let d: [f32; LMK_SIZE] =
-            std::array::from_fn(|i| ((i as f32 + 0.5) / LMK_SIZE as f32 - 0.5) * side);
-        let mut data = vec![0.0; LMK_SIZE * LMK_SIZE * 3];
-        for (row, &dy) in data.chunks_exact_mut(LMK_SIZE * 3).zip(&d) {
-            for (px, &dx) in row.chunks_exact_mut(3).zip(&d) {
-                let p = sample(
-                    img,
-                    centre[0] + dx * c - dy * s,
-                    centre[1] + dx * s + dy * c,
-                );
-                for (o, v) in px.iter_mut().zip(p) {
-                    *o = v * (1.0 / 255.0);
-                }
-            }
-        }
-        let out = self.landmarker.run(data).map_err(DetectError::Inference)?;
-        let mut pts = None;
-        let mut presence = None;
-        for v in out {
-            match v.len() {
-                1404 => pts = Some(v),
-                1 => presence = Some(sigmoid(v[0])),
-                _ => {}
-            }
-        }
-        let (Some(pts), Some(presence)) = (pts, presence) else {
-            return Err(DetectError::Inference(
-                "the landmark network's outputs are not 1404 values and a face flag".into(),
-            ));
-        };
-        let points = pts
-            .chunks_exact(3)
-            .map(|q| {
-                let [x, y] = crop_to_img(q[0], q[1]);
-                [x, y, q[2] * step]
-            })
-            .collect();
+        let (points, presence) =
+            landmarks_in_region(&self.landmarker, LMK_SIZE, 468, img, centre, side, theta)?;
         Ok(FaceLandmarks {
             points,
             presence,
@@ -469,6 +425,109 @@ impl FaceFollower {
     /// Whether a face is being followed.
     pub fn following(&self) -> bool {
         self.previous.is_some()
+    }
+}
+
+/// One pass of a landmark network of input `size` × `size` and `n` (x, y, z) points on the
+/// square region of `side` px centred at `centre`, rotated by `theta`: the points in image
+/// pixels and the face-presence probability.
+fn landmarks_in_region(
+    net: &Net,
+    size: usize,
+    n: usize,
+    img: &RgbImage,
+    centre: [f32; 2],
+    side: f32,
+    theta: f32,
+) -> Result<(Vec<[f32; 3]>, f32), DetectError> {
+    let (c, s) = (theta.cos(), theta.sin());
+    let crop_to_img = |u: f32, v: f32| {
+        let dx = (u / size as f32 - 0.5) * side;
+        let dy = (v / size as f32 - 0.5) * side;
+        [centre[0] + dx * c - dy * s, centre[1] + dx * s + dy * c]
+    };
+    let step = side / size as f32;
+    // The crop written straight into the network's input: pixel centres' offsets from the
+    // region's centre (the same values as crop_to_img's), then one bilinear sample each
+    // (plain, as MediaPipe's crop: no anti-aliasing), scaled to [0, 1].
+    let d: Vec<f32> = (0..size)
+        .map(|i| ((i as f32 + 0.5) / size as f32 - 0.5) * side)
+        .collect();
+    let mut data = vec![0.0; size * size * 3];
+    for (row, &dy) in data.chunks_exact_mut(size * 3).zip(&d) {
+        for (px, &dx) in row.chunks_exact_mut(3).zip(&d) {
+            let p = sample(
+                img,
+                centre[0] + dx * c - dy * s,
+                centre[1] + dx * s + dy * c,
+            );
+            for (o, v) in px.iter_mut().zip(p) {
+                *o = v * (1.0 / 255.0);
+            }
+        }
+    }
+    let out = net.run(data).map_err(DetectError::Inference)?;
+    // The points, then the face flag (a logit): the graphs' first two outputs.
+    let (Some(pts), Some(flag)) = (
+        out.iter().find(|v| v.len() == 3 * n),
+        out.iter().find(|v| v.len() == 1),
+    ) else {
+        return Err(DetectError::Inference(format!(
+            "the landmark network's outputs are not {} values and a face flag",
+            3 * n
+        )));
+    };
+    let points = pts
+        .chunks_exact(3)
+        .map(|q| {
+            let [x, y] = crop_to_img(q[0], q[1]);
+            [x, y, q[2] * step]
+        })
+        .collect();
+    Ok((points, sigmoid(flag[0])))
+}
+
+/// MediaPipe's Face Landmarker (v2) network: 478 landmarks (FaceMesh's 468, whose lips and eyes
+/// are as precise as the attention mesh's, and ten iris points) on a 256×256 crop, from
+/// `face_landmarker.task`'s `face_landmarks_detector.tflite` (Apache-2.0), converted as the other
+/// two (`tools/convert_face_models.sh`). The tracker reads its lips every frame
+/// (`fsp-track`'s landmark term); it follows a face from the previous frame's points, or from
+/// any region the caller gives (e.g. the tracked model's own projected landmarks).
+#[derive(Debug)]
+pub struct LandmarkerV2 {
+    net: Net,
+}
+
+/// The v2 landmark network (ONNX, converted from `face_landmarks_detector.tflite`).
+pub const LANDMARK_V2_ONNX: &[u8] = include_bytes!("../../../assets/face_landmarks_v2.onnx");
+const LMK_V2_SIZE: usize = 256;
+
+impl LandmarkerV2 {
+    /// Loads the embedded network.
+    pub fn new() -> Result<LandmarkerV2, DetectError> {
+        Ok(LandmarkerV2 {
+            net: load(LANDMARK_V2_ONNX, LMK_V2_SIZE)?,
+        })
+    }
+
+    /// The 478 landmarks in MediaPipe's region of `around` (points of the 468- or 478-point
+    /// scheme on the same face, e.g. the previous frame's), and the face-presence probability.
+    pub fn landmarks(
+        &self,
+        img: &RgbImage,
+        around: &[[f32; 3]],
+    ) -> Result<(Vec<[f32; 3]>, f32), DetectError> {
+        if img.width() == 0 || img.height() == 0 {
+            return Err(DetectError::EmptyImage(img.width(), img.height()));
+        }
+        if around.len() < 468 {
+            return Err(DetectError::Inference(format!(
+                "a region needs 468 landmarks, not {}",
+                around.len()
+            )));
+        }
+        let (centre, side, theta) = roi_of_landmarks(&around[..468]);
+        landmarks_in_region(&self.net, LMK_V2_SIZE, 478, img, centre, side, theta)
     }
 }
 
@@ -584,6 +643,48 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// The v2 network on the astronaut, in the region of FaceMesh's points: a face, and its 468
+    /// points on FaceMesh's (two networks trained apart; within 3 % of the eye-corner distance
+    /// on average, and the lips' midline in the same order: upper inner lip 13 above lower 14);
+    /// on a grey image, no face.
+    #[test]
+    fn landmarker_v2_agrees_with_facemesh() {
+        let img = image::open(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../assets/astronaut.png"
+        ))
+        .unwrap()
+        .to_rgb8();
+        let finder = FaceFinder::new().unwrap();
+        let v2 = LandmarkerV2::new().unwrap();
+        let mesh = finder
+            .find(&img, 0)
+            .unwrap()
+            .expect("FaceMesh finds the astronaut");
+        let (p, presence) = v2.landmarks(&img, &mesh.points).unwrap();
+        assert!(presence > 0.9, "presence {presence}");
+        assert_eq!(p.len(), 478);
+        let q = &mesh.points;
+        let eye = (q[33][0] - q[263][0]).hypot(q[33][1] - q[263][1]);
+        let mean = p
+            .iter()
+            .zip(q)
+            .map(|(a, b)| (a[0] - b[0]).hypot(a[1] - b[1]))
+            .sum::<f32>()
+            / 468.0
+            / eye;
+        assert!(
+            mean < 0.03,
+            "mean distance {mean} of the eye-corner distance"
+        );
+        assert!(p[13][1] < p[14][1], "13 {:?} above 14 {:?}", p[13], p[14]);
+        let grey = RgbImage::from_pixel(img.width(), img.height(), image::Rgb([128, 128, 128]));
+        let (_, none) = v2.landmarks(&grey, &mesh.points).unwrap();
+        assert!(none < MIN_PRESENCE, "presence on grey {none}");
+        let few = v2.landmarks(&img, &mesh.points[..100]);
+        assert!(few.is_err(), "a region from 100 points is refused");
     }
 
     #[test]

@@ -74,6 +74,8 @@ enum Op {
         b: Vec<f32>,
     },
     Relu,
+    /// 1 / (1 + e^(−x)).
+    Sigmoid,
     /// x · m per channel.
     MulC {
         m: Vec<f32>,
@@ -103,6 +105,7 @@ impl Op {
             Op::DepthWise { .. } => "DepthWise",
             Op::PRelu { .. } => "PRelu",
             Op::Relu => "Relu",
+            Op::Sigmoid => "Sigmoid",
             Op::MulC { .. } => "MulC",
             Op::Add { relu: true } => "Add+Relu",
             Op::Add { relu: false } => "Add",
@@ -360,6 +363,7 @@ impl Net {
                     }
                 }
                 "Relu" => Op::Relu,
+                "Sigmoid" => Op::Sigmoid,
                 "Add" => {
                     if n.input.iter().any(|v| consts.contains_key(v.as_str())) {
                         return Err(format!("{}: adding a constant", name()));
@@ -590,6 +594,13 @@ impl Net {
                 let mut x = get(vals, s.inputs[0])?;
                 for v in &mut x.data {
                     *v = v.max(0.0);
+                }
+                x
+            }
+            Op::Sigmoid => {
+                let mut x = get(vals, s.inputs[0])?;
+                for v in &mut x.data {
+                    *v = 1.0 / (1.0 + (-v.clamp(-100.0, 100.0)).exp());
                 }
                 x
             }
@@ -990,6 +1001,11 @@ mod tests {
     #[test]
     fn landmark_network_matches_tract() {
         matches_tract(crate::LANDMARK_ONNX, 192);
+    }
+
+    #[test]
+    fn landmark_v2_network_matches_tract() {
+        matches_tract(crate::LANDMARK_V2_ONNX, 256);
     }
 
     #[test]

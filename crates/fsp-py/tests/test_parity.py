@@ -77,7 +77,8 @@ def test_faces_differ(two_faces, tmp_path):
 
 
 BAD = [("levels", 9), ("iterations", 0), ("downscale", 17), ("fsp_prior", -1.0),
-       ("prior_rest_frames", 0.0), ("lip_contact", -0.5), ("pose_prediction", 2.0)]
+       ("prior_rest_frames", 0.0), ("lip_contact", -0.5), ("pose_prediction", 2.0),
+       ("landmark_weight", -1.0)]
 
 
 @pytest.mark.parametrize("name,bad", BAD)

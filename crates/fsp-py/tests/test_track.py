@@ -97,6 +97,12 @@ def test_iterables_and_options(seq, subject, track):
     assert fixed.options["prior_rest_frames"] == math.inf
     assert fsp.Tracker(subject).options["lip_contact"] == 0.1
     assert fsp.Tracker(subject, lip_contact=0.0).options["lip_contact"] == 0.0
+    # The landmark term, frame by frame and over a clip (the network follows the face).
+    lw = fsp.Tracker(subject, landmark_weight=30.0)
+    assert lw.options["landmark_weight"] == 30.0
+    stepped = [lw.step(f) for f in seq.frames[:3]]
+    assert all(np.isfinite(r.fsp).all() for r in stepped)
+    assert np.isfinite(lw.track(seq.frames[:3]).fsp).all()
     assert one.track(seq.frames[:2]).fsp.shape == (2, 4)
     assert "cpu" in one.backend and "Tracker(" in repr(one)
     fd = fsp.Tracker(subject, jacobian="fd", levels=1, iterations=2)

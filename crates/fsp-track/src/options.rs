@@ -31,6 +31,12 @@ pub const DEFAULT_PRIOR_REST_FRAMES: f64 = 25.0;
 /// measurements that chose it are in `docs/design-notes.md`.
 pub const DEFAULT_LIP_CONTACT: f64 = 0.1;
 
+/// The default weight of the landmark term (MediaPipe Face Landmarker's 40 lip points, found by
+/// fsp-detect's `LandmarkerV2` on every frame, drawn on the model's;
+/// [`LandmarkTerm`](crate::photometric::LandmarkTerm)); `docs/design-notes.md` has the
+/// measurements that chose it.
+pub const DEFAULT_LANDMARK_WEIGHT: f64 = 30.0;
+
 /// Tracker settings.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TrackerOptions {
@@ -64,6 +70,11 @@ pub struct TrackerOptions {
     /// Weight κ of the lips' non-penetration penalty κ min(0, gap − margin)² (gap in mm, the
     /// inner-lip midline gap; [`LipContact`](crate::photometric::LipContact)); 0 leaves it out. See [`DEFAULT_LIP_CONTACT`].
     pub lip_contact: f64,
+    /// Weight w of the landmark term (the lips of a landmark network on each frame, given by
+    /// [`Tracker::set_landmarks`](crate::tracker::Tracker::set_landmarks);
+    /// [`LandmarkTerm`](crate::photometric::LandmarkTerm)); 0 tracks on the photometric error
+    /// alone, as the paper does. See [`DEFAULT_LANDMARK_WEIGHT`].
+    pub landmark_weight: f64,
     /// Working resolution: the finest pyramid level is the frame box-filtered by this factor
     /// (1 = full resolution). Large videos track as fast as small ones at a small cost in
     /// precision; see [`auto_downscale`].
@@ -103,6 +114,7 @@ impl Default for TrackerOptions {
             fsp_prior: 0.002,
             prior_rest_frames: DEFAULT_PRIOR_REST_FRAMES,
             lip_contact: DEFAULT_LIP_CONTACT,
+            landmark_weight: DEFAULT_LANDMARK_WEIGHT,
             pose_prediction: DEFAULT_POSE_PREDICTION,
             textures: Textures::Single,
         }
@@ -169,6 +181,11 @@ impl TrackerOptions {
             let got = self.lip_contact;
             let req = format!("must be a finite number ≥ 0, got {got}");
             return Err(OptionError::new("lip_contact", req));
+        }
+        if !(self.landmark_weight >= 0.0 && self.landmark_weight.is_finite()) {
+            let got = self.landmark_weight;
+            let req = format!("must be a finite number ≥ 0, got {got}");
+            return Err(OptionError::new("landmark_weight", req));
         }
         if !(0.0..=1.0).contains(&self.pose_prediction) {
             let got = self.pose_prediction;

@@ -35,15 +35,16 @@ use crate::illumination::{fit_gain, Normals};
 use crate::lm::{minimize, Bounds, LmConfig, LmError};
 use crate::occlusion::{mouth_outlier_share, MouthRegion};
 use crate::photometric::{
-    cpu_render, params_of, pose_of, Backend, LipContact, PhotometricProblem, Reference,
-    ReferenceInfo, TexturedFace, N_FSP, PARAM_SCALES,
+    cpu_render, params_of, pose_of, Backend, LandmarkTargets, LandmarkTerm, LipContact,
+    PhotometricProblem, Reference, ReferenceInfo, TexturedFace, N_FSP, PARAM_SCALES,
 };
+use fsp_core::landmarks::{MEDIAPIPE_LIPS, MEDIAPIPE_OUTER_EYE_CORNERS};
 use fsp_io::FrameRecord;
 
 pub use crate::frames::{auto_downscale, downsample, scaled_camera};
 pub use crate::options::{
-    OptionError, TrackerOptions, COST_TOLERANCE, DEFAULT_LIP_CONTACT, DEFAULT_POSE_PREDICTION,
-    DEFAULT_PRIOR_REST_FRAMES, STEP_TOLERANCE,
+    OptionError, TrackerOptions, COST_TOLERANCE, DEFAULT_LANDMARK_WEIGHT, DEFAULT_LIP_CONTACT,
+    DEFAULT_POSE_PREDICTION, DEFAULT_PRIOR_REST_FRAMES, STEP_TOLERANCE,
 };
 
 /// FSP bound (σ units).
@@ -79,7 +80,8 @@ pub enum TrackError {
 pub struct FrameResult {
     pub fsp: [f64; N_FSP],
     pub pose: Pose,
-    /// E at full resolution (eq. 9), with the FSP prior and the lip-contact penalty.
+    /// E at full resolution (eq. 9): the photometric error alone (the FSP prior, the
+    /// lip-contact penalty and the landmark term left out).
     pub cost: f64,
     /// LM iterations over all levels.
     pub iterations: usize,
@@ -233,6 +235,10 @@ pub struct Tracker {
     lip_contact: Option<LipContact>,
     /// The triangles whose pixels [`crate::occlusion::mouth_outlier_share`] counts.
     mouth: MouthRegion,
+    /// The landmark term on MediaPipe's 40 lip points ([`TrackerOptions::landmark_weight`]),
+    /// when on, and the next frame's targets ([`Tracker::set_landmarks`]; full resolution).
+    landmark_term: Option<LandmarkTerm>,
+    landmark_targets: Option<LandmarkTargets>,
 }
 
 impl Tracker {
@@ -274,7 +280,19 @@ impl Tracker {
         let normals0 = camera_normals(&face, &start);
         let lip_contact =
             (options.lip_contact > 0.0).then(|| LipContact::new(options.lip_contact, &model.lips));
+        let landmark_term = (options.landmark_weight > 0.0)
+            .then(|| {
+                LandmarkTerm::new(
+                    model,
+                    "mediapipe468",
+                    &MEDIAPIPE_LIPS,
+                    options.landmark_weight,
+                )
+            })
+            .flatten();
         Ok(Tracker {
+            landmark_term,
+            landmark_targets: None,
             mouth: MouthRegion::new(model, subject),
             normals0,
             reference_normals: Vec::new(),
@@ -377,6 +395,34 @@ impl Tracker {
         std::array::from_fn(|k| (w * self.rest[k] + self.fsp_sum[k]) / (w + self.fsp_n))
     }
 
+    /// Whether the tracker reads landmarks ([`TrackerOptions::landmark_weight`] > 0).
+    pub fn wants_landmarks(&self) -> bool {
+        self.landmark_term.is_some()
+    }
+
+    /// The landmarks of the next frame [`Tracker::step`] is given: MediaPipe's 468 or 478 points
+    /// (pixels of the full frame), from a landmark network; `None` (no face found) tracks that
+    /// frame on the photometric error alone. Ignored unless [`Tracker::wants_landmarks`].
+    pub fn set_landmarks(&mut self, points: Option<&[[f64; 2]]>) {
+        self.landmark_targets = points.filter(|p| p.len() >= 468).and_then(|p| {
+            let [a, b] = MEDIAPIPE_OUTER_EYE_CORNERS.map(|k| p[k]);
+            let scale = (a[0] - b[0]).hypot(a[1] - b[1]);
+            let points: Vec<[f64; 2]> = MEDIAPIPE_LIPS.iter().map(|&k| p[k]).collect();
+            let finite = points.iter().flatten().all(|v| v.is_finite());
+            (scale > 0.0 && finite).then_some(LandmarkTargets { points, scale })
+        });
+    }
+
+    /// The model's points of the landmark term ([`Tracker::set_landmarks`]'s MediaPipe lip
+    /// points, in its order) projected at parameters `p` (full-frame pixels); empty when the
+    /// term is off.
+    pub fn projected_lips(&self, p: &[f64; N_PARAMS]) -> Vec<[f64; 2]> {
+        self.landmark_term
+            .as_ref()
+            .map(|t| t.project(&self.face, &self.camera, p))
+            .unwrap_or_default()
+    }
+
     /// Restart from `pose` and `fsp` (e.g. a landmark fit), which become the last good solution.
     pub fn reinit(&mut self, pose: Pose, fsp: [f64; N_FSP]) {
         self.current = params_of(&pose, &fsp);
@@ -421,11 +467,14 @@ impl Tracker {
         let centre = self.prior_centre();
         let sigma = f64::from(self.options.robust_sigma);
         let mut mouth_outliers = f64::NAN;
+        let targets = self.landmark_targets.take();
         for level in 0..levels {
             let k = self.options.downscale.max(1) << (levels - 1 - level);
             let mut img = downsample(frame, k);
             let cam = scaled_camera(&self.camera, k);
             let last = level + 1 == levels;
+            let level_targets = targets.as_ref().map(|t| t.scaled(f64::from(k)));
+            let landmarks = self.landmark_term.as_ref().zip(level_targets.as_ref());
             if self.options.illumination {
                 // The face at the current parameters (by the CPU renderer on either backend);
                 // on the CPU backend that render also serves the LM's first evaluation.
@@ -476,19 +525,23 @@ impl Tracker {
                 robust,
             )
             .with_prior(self.options.fsp_prior, centre)
-            .with_lip_contact(self.lip_contact.as_ref());
+            .with_lip_contact(self.lip_contact.as_ref())
+            .with_landmarks(landmarks);
             let report = minimize(&mut problem, &p, &self.config[level])?;
             iterations += report.iterations;
             p = report.params.clone();
             if level + 1 == levels {
                 converged = report.termination.converged();
-                cost = report.final_cost;
+                // The photometric error alone: the landmark term, the prior and the lips'
+                // penalty do not say whether the face was found.
+                cost = problem.stats.best_photometric;
                 pixels = problem.stats.best_pixels;
                 infeasible = problem.stats.best_cost.is_none();
             }
         }
         let ps: [f64; N_PARAMS] = std::array::from_fn(|i| p[i]);
-        let lost = infeasible || !cost.is_finite() || self.is_lost(&ps, pixels, cost);
+        let held = self.landmark_term.is_some() && targets.is_some();
+        let lost = infeasible || !cost.is_finite() || self.is_lost(&ps, pixels, cost, held);
         let low_confidence = !lost && mouth_outliers > self.options.max_mouth_outliers;
         if lost {
             self.current = self.good;
@@ -539,13 +592,18 @@ impl Tracker {
         p
     }
 
-    fn is_lost(&self, p: &[f64; N_PARAMS], pixels: u64, cost: f64) -> bool {
+    /// Whether `p` (its covered `pixels` and photometric `cost`) is a lost frame; `held`: the
+    /// landmark term had targets on it.
+    fn is_lost(&self, p: &[f64; N_PARAMS], pixels: u64, cost: f64, held: bool) -> bool {
         if let Some(first) = self.first_pixels {
             if (pixels as f64) < self.options.min_pixel_fraction * first as f64 {
                 return true;
             }
         }
-        if p[6..].iter().any(|a| a.abs() >= FSP_BOUND - 1e-6) {
+        // An FSP at its bound is a photometric fit that ran away; with the landmark term the
+        // lips are held by the landmarks, and a bound reached is the model's own limit (a lip
+        // shape beyond ±3σ of the viseme corpus), not a lost face.
+        if !held && p[6..].iter().any(|a| a.abs() >= FSP_BOUND - 1e-6) {
             return true;
         }
         if cost > self.options.max_cost {

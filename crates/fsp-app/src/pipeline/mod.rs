@@ -18,6 +18,7 @@
 //! [`FrameRecord`]: fsp_io::FrameRecord
 
 mod backend;
+mod guide;
 mod passes;
 mod projection;
 mod subject;
@@ -34,6 +35,7 @@ use fsp_track::landmark_fit::FitError;
 use fsp_track::tracker::TrackError;
 
 pub use backend::{make_backend, BackendKind};
+pub use guide::{landmarker, Guide};
 pub use passes::{
     landmarks_file_relocator, run_passes, track_source, Passes, Progress, Relocator, TrackSummary,
 };
@@ -57,6 +59,8 @@ pub enum PipelineError {
     Render(#[from] RenderError),
     #[error(transparent)]
     Output(#[from] OutputError),
+    #[error("loading the embedded landmark network of the landmark term: {0}")]
+    Landmarker(String),
     #[error("the landmarks are for a {lw}x{lh} image but {what} is {w}x{h}: make the landmarks from this video")]
     LandmarkSize {
         what: String,

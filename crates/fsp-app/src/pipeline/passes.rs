@@ -10,6 +10,7 @@ use fsp_io::{FrameRecord, SubjectFile};
 use fsp_track::tracker::{BackendChoice, Tracker, TrackerOptions};
 use image::RgbImage;
 
+use super::guide::Guide;
 use super::projection::{lip_distances, project_landmarks, MEDIAPIPE_LIPS};
 use super::subject::fit_points;
 use super::{landmarks_at, PipelineError, Result};
@@ -213,8 +214,24 @@ fn track_pass(
     let mut summary = TrackSummary::default();
     let mut previous_lost = false;
     let mut previous_low_confidence = false;
-    for frame in source.frames(range)? {
-        let frame = frame?;
+    let mut guide = if tracker.wants_landmarks() {
+        Some(Guide::new().map_err(PipelineError::Landmarker)?)
+    } else {
+        None
+    };
+    // With the landmark term, the landmarks of frame t + 1 are found while frame t is tracked
+    // (the guide follows its own points; the tracked model gives its region only when it has
+    // none), so the frames are read one ahead.
+    let mut frames = source.frames(range)?;
+    let mut next = frames.next().transpose()?;
+    let mut next_points = match (guide.as_mut(), next.as_ref()) {
+        (Some(g), Some(f)) => {
+            let around = g.region_from(model, subject, tracker);
+            g.next(&f.image, around)
+        }
+        _ => None,
+    };
+    while let Some(frame) = next.take() {
         if previous_low_confidence {
             if let Some(find) = relocate.as_mut() {
                 if let Some(l) = find(&frame) {
@@ -247,7 +264,20 @@ fn track_pass(
                 }
             }
         }
-        let result = tracker.step(&frame.image)?;
+        next = frames.next().transpose()?;
+        let result = match guide.as_mut() {
+            Some(g) => {
+                tracker.set_landmarks(next_points.take().as_deref());
+                let around = g.region_from(model, subject, tracker);
+                let (result, points) = rayon::join(
+                    || tracker.step(&frame.image),
+                    || next.as_ref().and_then(|f| g.next(&f.image, around)),
+                );
+                next_points = points;
+                result?
+            }
+            None => tracker.step(&frame.image)?,
+        };
         previous_lost = result.lost;
         previous_low_confidence = result.low_confidence;
         summary.lost += usize::from(result.lost);

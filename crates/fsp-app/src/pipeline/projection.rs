@@ -32,13 +32,7 @@ pub fn project_landmarks(
     )
 }
 
-/// MediaPipe FaceMesh's lip contour points (outer, then inner), indices into its 468.
-pub const MEDIAPIPE_LIPS: [usize; 40] = [
-    61, 146, 91, 181, 84, 17, 314, 405, 321, 375, 291, 409, 270, 269, 267, 0, 37, 39, 40, 185, 78,
-    95, 88, 178, 87, 14, 317, 402, 318, 324, 308, 415, 310, 311, 312, 13, 82, 81, 80, 191,
-];
-/// MediaPipe FaceMesh's outer eye corners (right eye of the subject, left eye).
-pub const MEDIAPIPE_OUTER_EYE_CORNERS: [usize; 2] = [33, 263];
+pub use fsp_core::landmarks::{MEDIAPIPE_LIPS, MEDIAPIPE_OUTER_EYE_CORNERS};
 
 /// Per frame of `records`: the largest distance between the projected lip points and `reference`'s
 /// (MediaPipe 468/478 landmarks of the same frames), divided by the reference's outer-eye-corner

@@ -34,8 +34,8 @@ impl PyFrameResult {
         vector(py, &self.result.pose.translation)
     }
 
-    /// The photometric cost E at full resolution (mean Geman–McClure ρ, with the FSP prior and the
-    /// lip-contact penalty).
+    /// The photometric cost E at full resolution (mean Geman–McClure ρ; the FSP prior, the
+    /// lip-contact penalty and the landmark term left out).
     #[getter]
     fn cost(&self) -> f64 {
         self.result.cost

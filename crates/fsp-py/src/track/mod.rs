@@ -46,7 +46,9 @@ use run::{Relocation, FROM_ARRAYS};
 /// fraction (0 to 1) of the head pose's last frame-to-frame change added to where each frame's search starts (as
 /// ``fsp track --pose-prediction``), ``max_mouth_outliers`` the share of the mouth (0 to 1)
 /// outside the image or unmatched above which a frame is flagged ``low_confidence`` (as
-/// ``fsp track --max-mouth-outliers``); ``initial`` a :class:`Fit` to start from (default:
+/// ``fsp track --max-mouth-outliers``), ``landmark_weight`` the weight of the landmark term
+/// (the lips of fsp's embedded Face Landmarker network on every frame drawn on the model's; 0:
+/// the photometric error alone; as ``fsp track --landmark-weight``); ``initial`` a :class:`Fit` to start from (default:
 /// the subject's adaptation pose and a_rest). The defaults are those of ``fsp track``.
 ///
 /// :meth:`track` tracks a whole clip from that start, as ``fsp track`` does; :meth:`step`
@@ -70,6 +72,8 @@ pub struct PyTracker {
     live: Tracker,
     live_backend: String,
     frames_stepped: usize,
+    /// The landmarks `step` gives the landmark term (when `landmark_weight` > 0).
+    guide: Option<fsp_app::pipeline::Guide>,
 }
 
 impl PyTracker {
@@ -114,7 +118,7 @@ fn make_tracker(
 #[pymethods]
 impl PyTracker {
     #[new]
-    #[pyo3(signature = (subject, jacobian="analytic", backend="auto", *, levels=2, iterations=10, downscale=None, fsp_prior=TrackerOptions::default().fsp_prior, prior_rest_frames=TrackerOptions::default().prior_rest_frames, lip_contact=TrackerOptions::default().lip_contact, pose_prediction=TrackerOptions::default().pose_prediction, max_mouth_outliers=TrackerOptions::default().max_mouth_outliers, initial=None, textures="single"))]
+    #[pyo3(signature = (subject, jacobian="analytic", backend="auto", *, levels=2, iterations=10, downscale=None, fsp_prior=TrackerOptions::default().fsp_prior, prior_rest_frames=TrackerOptions::default().prior_rest_frames, lip_contact=TrackerOptions::default().lip_contact, pose_prediction=TrackerOptions::default().pose_prediction, max_mouth_outliers=TrackerOptions::default().max_mouth_outliers, landmark_weight=TrackerOptions::default().landmark_weight, initial=None, textures="single"))]
     fn py_new(
         py: Python<'_>,
         subject: PyRef<'_, PySubject>,
@@ -128,6 +132,7 @@ impl PyTracker {
         lip_contact: f64,
         pose_prediction: f64,
         max_mouth_outliers: f64,
+        landmark_weight: f64,
         initial: Option<PyRef<'_, PyFit>>,
         textures: &str,
     ) -> PyResult<Self> {
@@ -147,6 +152,7 @@ impl PyTracker {
             lip_contact,
             pose_prediction,
             max_mouth_outliers,
+            landmark_weight,
             downscale: downscale.unwrap_or(1),
             textures,
             ..TrackerOptions::default()
@@ -169,6 +175,7 @@ impl PyTracker {
             live,
             live_backend,
             frames_stepped: 0,
+            guide: None,
         })
     }
 
@@ -282,8 +289,23 @@ impl PyTracker {
                 cam.height
             )));
         }
-        let live = &mut self.live;
-        let result = py.detach(|| live.step(&img)).map_err(errors::track)?;
+        if self.live.wants_landmarks() && self.guide.is_none() {
+            let guide = fsp_app::pipeline::Guide::new()
+                .map_err(|e| errors::pipeline(fsp_app::pipeline::PipelineError::Landmarker(e)))?;
+            self.guide = Some(guide);
+        }
+        let (live, guide) = (&mut self.live, &mut self.guide);
+        let (model, file) = (&self.model, &self.file);
+        let result = py
+            .detach(|| {
+                if let Some(g) = guide.as_mut() {
+                    let around = g.region_from(model, file, live);
+                    let points = g.next(&img, around);
+                    live.set_landmarks(points.as_deref());
+                }
+                live.step(&img)
+            })
+            .map_err(errors::track)?;
         let index = self.frames_stepped;
         self.frames_stepped += 1;
         Ok(PyFrameResult { result, index })
@@ -300,6 +322,7 @@ impl PyTracker {
                 self.live = t;
                 self.live_backend = d;
                 self.frames_stepped = 0;
+                self.guide = None;
             }
         }
         Ok(())
@@ -312,7 +335,7 @@ impl PyTracker {
     }
 
     /// The options in force: ``{"jacobian", "levels", "iterations", "downscale", "fsp_prior",
-    /// "prior_rest_frames", "lip_contact", "pose_prediction", "max_mouth_outliers", "robust_sigma", "illumination",
+    /// "prior_rest_frames", "lip_contact", "pose_prediction", "max_mouth_outliers", "landmark_weight", "robust_sigma", "illumination",
     /// "shading", "textures"}``.
     #[getter]
     fn options<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {

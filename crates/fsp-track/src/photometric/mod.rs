@@ -27,6 +27,7 @@
 mod backend;
 mod face;
 mod jacobian;
+mod landmarks;
 mod lip_contact;
 mod render;
 
@@ -40,6 +41,7 @@ use face::screen;
 pub use backend::{Backend, PrimedRender};
 pub use face::{TexturedFace, VERTEX_CHUNK};
 pub use jacobian::JacobianInputs;
+pub use landmarks::{LandmarkTargets, LandmarkTerm, LANDMARK_ROBUST_SCALE};
 pub use lip_contact::{LipContact, LIP_CONTACT_MARGIN_MM, LIP_CONTACT_STEP};
 pub use render::{cpu_render, CULL_BACK_FACES};
 
@@ -95,6 +97,9 @@ pub struct EvaluationStats {
     /// Lowest finite cost evaluated (the LM's final point) and its covered-pixel count.
     pub best_cost: Option<f64>,
     pub best_pixels: u64,
+    /// The photometric part of `best_cost` (E of eq. 9 alone: no prior, no penalty, no
+    /// landmark term): what the tracker's loss test reads.
+    pub best_photometric: f64,
     /// Evaluations that were infeasible (behind the camera, nothing covered, render error).
     pub infeasible: usize,
     /// The last render error, if any.
@@ -113,6 +118,8 @@ pub struct PhotometricProblem<'a> {
     prior_centre: [f64; N_FSP],
     /// The lips' non-penetration penalty, if any ([`LipContact`]).
     contact: Option<&'a LipContact>,
+    /// The landmark term and this level's targets, if any ([`LandmarkTerm`]).
+    landmarks: Option<(&'a LandmarkTerm, &'a LandmarkTargets)>,
     /// Statistics since construction (or [`PhotometricProblem::reset_stats`]).
     pub stats: EvaluationStats,
 }
@@ -136,6 +143,7 @@ impl<'a> PhotometricProblem<'a> {
             prior: 0.0,
             prior_centre: [0.0; N_FSP],
             contact: None,
+            landmarks: None,
             stats: EvaluationStats::default(),
         }
     }
@@ -152,6 +160,15 @@ impl<'a> PhotometricProblem<'a> {
     /// Adds the lips' non-penetration penalty ([`LipContact`]) to E.
     pub fn with_lip_contact(mut self, contact: Option<&'a LipContact>) -> Self {
         self.contact = contact;
+        self
+    }
+
+    /// Adds the landmark term ([`LandmarkTerm`]) with this level's targets to E.
+    pub fn with_landmarks(
+        mut self,
+        landmarks: Option<(&'a LandmarkTerm, &'a LandmarkTargets)>,
+    ) -> Self {
+        self.landmarks = landmarks;
         self
     }
 
@@ -239,10 +256,15 @@ impl Problem for PhotometricProblem<'_> {
         if let Some(c) = self.contact {
             c.add_to(self.face, &p.as_slice()[6..], &mut out);
         }
+        if let Some((term, targets)) = self.landmarks {
+            let p = p.as_slice();
+            term.add_to(self.face, &self.camera, &pose_of(p), p, targets, &mut out);
+        }
         let cost = out.cost;
         if cost.is_finite() && self.stats.best_cost.is_none_or(|b| cost < b) {
             self.stats.best_cost = Some(cost);
             self.stats.best_pixels = n.count;
+            self.stats.best_photometric = n.e_sum / count;
         }
         out
     }
