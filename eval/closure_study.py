@@ -382,6 +382,10 @@ def main():
     add("")
     add("## Reading")
     add("")
+    fsp_closure = {path: test_aucs({n: runs[path][n]["lip_closure"] for n in runs[path]},
+                                   "closure", 1,
+                                   {n: runs[path][n]["time_s"] for n in runs[path]})
+                   for path in ev.PATHS}
     best6 = oracle_auc(oracle_rows, "refined FaceMesh", 6, "lips", "lip_closure")
     best4 = max(oracle_auc(oracle_rows, "refined FaceMesh", 4, w, "lip_closure")
                 for w in ("all landmarks", "lips"))
@@ -391,17 +395,20 @@ def main():
         f"further modes of the model (`jaw_advance`, `residual`) fitted to the lips it reaches "
         f"{best6:.3f}. The four speech modes cannot make every lip shape of speech, and what they "
         "cannot make is pushed into `lip_closure`: the closure FSP is then contaminated, whoever "
-        "tracks it. The photometric tracker's own `lip_closure` is at the four-mode oracle's level "
-        "or below, and tracking it with the six modes did not lift it (by less than 0.01, "
-        "`docs/design-notes.md`): what the oracle has and the tracker lacks is the refined lips' "
-        "landmark information itself.")
+        "tracks it. Tracking the six modes did not lift the photometric tracker's `lip_closure` "
+        "(by less than 0.01, `docs/design-notes.md`): what the oracle has and the pixels lack is "
+        "the lips' landmark information itself. fsp now reads it: the landmark term draws the "
+        f"model's lips to Face Landmarker's on every frame (`docs/tracking.md`), and fsp's "
+        f"`lip_closure` reaches {fsp_closure['default']:.3f} (default path) and "
+        f"{fsp_closure['speaker']:.3f} (speaker path), still below the four-mode oracle; a larger "
+        "weight lifts it further at the labiodentals' cost (`docs/design-notes.md`).")
     add("- The negative words that pass for bilabials in fsp's `lip_closure` are those with lip "
         "rounding or protrusion towards closure ([w] of *white*, *one*, *with*, *y*; [r] of "
         "*red*, *green*); the refined gap keeps them apart.")
     add("- fsp's `lip_aperture_mm` follows the refined gap frame by frame about as closely as "
         "MediaPipe's own landmark sets do (median r above); what it lacks is the last millimetre, "
         "where contact is decided: in the figure, where the refined gap drops to zero at a "
-        "closure, fsp's aperture stays one or two millimetres open. Doubling GRID's resolution does not change the closure AUCs "
+        "closure, fsp's aperture often stays up to two millimetres open. Doubling GRID's resolution does not change the closure AUCs "
         "and the LatentSync clip's correlation hardly changes between `--downscale` 1 and 6 "
         "(Resolution): the limit is not the pixels.")
     add("- The default path's FSP carry the clip's adaptation frame as their zero: the offset "

@@ -216,6 +216,7 @@ class Tracker:
         lip_contact: float = 0.1,
         pose_prediction: float = 1.0,
         max_mouth_outliers: float = 0.4,
+        landmark_weight: float = 30.0,
         initial: Optional[Fit] = None,
         textures: str = "single",
     ) -> None: ...

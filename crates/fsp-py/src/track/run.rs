@@ -46,8 +46,20 @@ impl PyTracker {
         let pass = |tracker: &mut Tracker| {
             let mut records = Vec::with_capacity(images.len());
             let mut summary = TrackSummary::default();
+            // The landmark term's landmarks, found as `fsp track` finds them (one frame at a
+            // time here: the frames are already in memory).
+            let mut guide = if tracker.wants_landmarks() {
+                Some(fsp_app::pipeline::Guide::new().map_err(PipelineError::Landmarker)?)
+            } else {
+                None
+            };
             for (i, img) in images.iter().enumerate() {
                 let index = start + i;
+                if let Some(g) = guide.as_mut() {
+                    let around = g.region_from(model, &self.file, tracker);
+                    let points = g.next(img, around);
+                    tracker.set_landmarks(points.as_deref());
+                }
                 let r = tracker.step(img)?;
                 summary.frames += 1;
                 summary.lost += usize::from(r.lost);
