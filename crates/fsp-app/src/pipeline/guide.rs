@@ -40,6 +40,11 @@ impl Guide {
         })
     }
 
+    /// Whether the guide follows its own points (the next frame's region needs no tracker).
+    pub fn following(&self) -> bool {
+        self.previous.is_some()
+    }
+
     /// The region's points for the next frame when the guide follows nothing: the tracked
     /// model's landmarks where `tracker` would start its next search (None while it follows).
     pub fn region_from(

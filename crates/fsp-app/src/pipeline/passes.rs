@@ -220,7 +220,7 @@ fn track_pass(
         None
     };
     // With the landmark term, the landmarks of frame t + 1 are found while frame t is tracked
-    // (the guide follows its own points; the tracked model gives its region only when it has
+    // when the guide follows its own points (after it, from the tracked model, when it has
     // none), so the frames are read one ahead.
     let mut frames = source.frames(range)?;
     let mut next = frames.next().transpose()?;
@@ -268,13 +268,22 @@ fn track_pass(
         let result = match guide.as_mut() {
             Some(g) => {
                 tracker.set_landmarks(next_points.take().as_deref());
-                let around = g.region_from(model, subject, tracker);
-                let (result, points) = rayon::join(
-                    || tracker.step(&frame.image),
-                    || next.as_ref().and_then(|f| g.next(&f.image, around)),
-                );
-                next_points = points;
-                result?
+                if g.following() {
+                    // The next frame's region is the guide's own: found while this one tracks.
+                    let (result, points) = rayon::join(
+                        || tracker.step(&frame.image),
+                        || next.as_ref().and_then(|f| g.next(&f.image, None)),
+                    );
+                    next_points = points;
+                    result?
+                } else {
+                    // The next frame's region comes from this frame's tracked model (as when
+                    // frames are given one at a time: the same landmarks either way).
+                    let result = tracker.step(&frame.image)?;
+                    let around = g.region_from(model, subject, tracker);
+                    next_points = next.as_ref().and_then(|f| g.next(&f.image, around));
+                    result
+                }
             }
             None => tracker.step(&frame.image)?,
         };
