@@ -1,4 +1,4 @@
-//! A small channel-last (NHWC) interpreter for the two embedded networks, faster than tract on
+//! A small channel-last (NHWC) interpreter for the embedded networks, faster than tract on
 //! them (docs/profile.md, "Face finder (fsp-detect)").
 //!
 //! The ONNX graphs (converted from TFLite by tf2onnx) are NCHW convolutions behind one input
@@ -14,7 +14,7 @@
 //! Element-wise chains are fused when they are: the PReLU written by `tools/onnx_prelu.py`
 //! (a·x + (1 − a)·relu(x)) is one pass, as are a residual Add and the Relu or PReLU after it,
 //! and a product of one row (FaceMesh's last layers) is computed once, not as a pair. Only the
-//! operators and attribute values these two graphs use are accepted; anything else is an error
+//! operators and attribute values these graphs use are accepted; anything else is an error
 //! at load time.
 //! The graph's transposes are layout changes that channel-last storage makes identities: the
 //! input is NHWC, and the outputs are transposed to NHWC before being flattened.
