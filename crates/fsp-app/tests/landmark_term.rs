@@ -4,7 +4,7 @@
 use std::path::PathBuf;
 
 use fsp_app::job::TrackJob;
-use fsp_app::pipeline::{project_landmarks, Guide, MEDIAPIPE_LIPS, MEDIAPIPE_OUTER_EYE_CORNERS};
+use fsp_app::pipeline::{lip_distances, project_landmarks, Guide, MEDIAPIPE_LIPS};
 use fsp_core::SpeechModel;
 use fsp_io::video::{FrameRange, VideoSource};
 use fsp_io::FrameRecord;
@@ -45,14 +45,8 @@ fn lip_distance(
             "mediapipe468",
         )
         .unwrap();
-        let [a, b] = MEDIAPIPE_OUTER_EYE_CORNERS.map(|k| refp[k]);
-        let eye = (a[0] - b[0]).hypot(a[1] - b[1]);
-        let d: f64 = MEDIAPIPE_LIPS
-            .iter()
-            .map(|&k| (ours[k][0] - refp[k][0]).hypot(ours[k][1] - refp[k][1]))
-            .sum::<f64>()
-            / MEDIAPIPE_LIPS.len() as f64;
-        sum += d / eye;
+        sum +=
+            lip_distances(&ours, refp, &MEDIAPIPE_LIPS).sum::<f64>() / MEDIAPIPE_LIPS.len() as f64;
         n += 1.0;
     }
     assert!(n > 60.0, "only {n} frames compared");
@@ -88,8 +82,7 @@ fn the_landmark_term_draws_the_lips_to_the_landmarks() {
     let mut reference = Vec::new();
     for f in source.frames(FrameRange::new(0, None)).unwrap() {
         let f = f.unwrap();
-        let around = guide.region_from(model, &p1.subject.file, &tracker);
-        reference.push(guide.next(&f.image, around));
+        reference.push(guide.find(model, &p1.subject.file, &tracker, &f.image));
     }
     let d0 = lip_distance(model, &without, &p0, &reference);
     let d1 = lip_distance(model, &with, &p1, &reference);

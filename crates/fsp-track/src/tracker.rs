@@ -413,16 +413,6 @@ impl Tracker {
         });
     }
 
-    /// The model's points of the landmark term ([`Tracker::set_landmarks`]'s MediaPipe lip
-    /// points, in its order) projected at parameters `p` (full-frame pixels); empty when the
-    /// term is off.
-    pub fn projected_lips(&self, p: &[f64; N_PARAMS]) -> Vec<[f64; 2]> {
-        self.landmark_term
-            .as_ref()
-            .map(|t| t.project(&self.face, &self.camera, p))
-            .unwrap_or_default()
-    }
-
     /// Restart from `pose` and `fsp` (e.g. a landmark fit), which become the last good solution.
     pub fn reinit(&mut self, pose: Pose, fsp: [f64; N_FSP]) {
         self.current = params_of(&pose, &fsp);

@@ -45,9 +45,23 @@ impl Guide {
         self.previous.is_some()
     }
 
+    /// The 478 landmarks of `frame`, the next frame `tracker` is given: [`Guide::next`] in the
+    /// region of the guide's own points, or of the tracked model's where `tracker` starts its
+    /// next search when the guide follows nothing.
+    pub fn find(
+        &mut self,
+        model: &SpeechModel,
+        subject: &SubjectFile,
+        tracker: &Tracker,
+        frame: &RgbImage,
+    ) -> Option<Vec<[f64; 2]>> {
+        let around = self.region_from(model, subject, tracker);
+        self.next(frame, around)
+    }
+
     /// The region's points for the next frame when the guide follows nothing: the tracked
     /// model's landmarks where `tracker` would start its next search (None while it follows).
-    pub fn region_from(
+    fn region_from(
         &self,
         model: &SpeechModel,
         subject: &SubjectFile,
@@ -69,8 +83,8 @@ impl Guide {
     }
 
     /// The 478 landmarks of `frame` (pixels), None when the network sees no face there: in the
-    /// region of the guide's own points on the frame before, else in that of `fallback`
-    /// ([`Guide::region_from`]).
+    /// region of the guide's own points on the frame before, else in that of `fallback` (points
+    /// of the 468- or 478-point scheme; [`Guide::find`] takes them from the tracked model).
     pub fn next(
         &mut self,
         frame: &RgbImage,

@@ -39,7 +39,9 @@ pub use guide::{landmarker, Guide};
 pub use passes::{
     landmarks_file_relocator, run_passes, track_source, Passes, Progress, Relocator, TrackSummary,
 };
-pub use projection::{lip_errors, project_landmarks, MEDIAPIPE_LIPS, MEDIAPIPE_OUTER_EYE_CORNERS};
+pub use projection::{
+    lip_distances, lip_errors, project_landmarks, MEDIAPIPE_LIPS, MEDIAPIPE_OUTER_EYE_CORNERS,
+};
 pub use subject::{adapt_on_frame, adapt_points, fit_points, repose_on_frame};
 
 /// What went wrong, naming the input and the fix.

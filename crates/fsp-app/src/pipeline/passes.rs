@@ -225,10 +225,7 @@ fn track_pass(
     let mut frames = source.frames(range)?;
     let mut next = frames.next().transpose()?;
     let mut next_points = match (guide.as_mut(), next.as_ref()) {
-        (Some(g), Some(f)) => {
-            let around = g.region_from(model, subject, tracker);
-            g.next(&f.image, around)
-        }
+        (Some(g), Some(f)) => g.find(model, subject, tracker, &f.image),
         _ => None,
     };
     while let Some(frame) = next.take() {
@@ -280,8 +277,9 @@ fn track_pass(
                     // The next frame's region comes from this frame's tracked model (as when
                     // frames are given one at a time: the same landmarks either way).
                     let result = tracker.step(&frame.image)?;
-                    let around = g.region_from(model, subject, tracker);
-                    next_points = next.as_ref().and_then(|f| g.next(&f.image, around));
+                    next_points = next
+                        .as_ref()
+                        .and_then(|f| g.find(model, subject, tracker, &f.image));
                     result
                 }
             }

@@ -299,8 +299,7 @@ impl PyTracker {
         let result = py
             .detach(|| {
                 if let Some(g) = guide.as_mut() {
-                    let around = g.region_from(model, file, live);
-                    let points = g.next(&img, around);
+                    let points = g.find(model, file, live, &img);
                     live.set_landmarks(points.as_deref());
                 }
                 live.step(&img)

@@ -56,8 +56,7 @@ impl PyTracker {
             for (i, img) in images.iter().enumerate() {
                 let index = start + i;
                 if let Some(g) = guide.as_mut() {
-                    let around = g.region_from(model, &self.file, tracker);
-                    let points = g.next(img, around);
+                    let points = g.find(model, &self.file, tracker, img);
                     tracker.set_landmarks(points.as_deref());
                 }
                 let r = tracker.step(img)?;

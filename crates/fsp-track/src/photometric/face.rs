@@ -137,3 +137,18 @@ pub(super) fn screen(camera: &Camera, pose: &Pose, shape: &[[f32; 3]]) -> Option
         })
         .collect()
 }
+
+/// The model's own mesh as a [`TexturedFace`] with a 1×1 texture: what the tests of the terms
+/// that read only the shape (the lips' penalty, the landmark term) build on.
+#[cfg(test)]
+pub(crate) fn untextured(model: &SpeechModel) -> TexturedFace {
+    TexturedFace {
+        mean: model.mean.clone(),
+        modes: std::array::from_fn(|k| model.basis[k].clone()),
+        triangles: model.triangles.clone(),
+        texture: RgbaImage::new(1, 1),
+        uvs: vec![[0.0; 2]; model.mean.len()],
+        references: Vec::new(),
+        gram: [[0.0; N_FSP]; N_FSP],
+    }
+}

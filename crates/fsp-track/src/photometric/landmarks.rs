@@ -77,15 +77,6 @@ impl LandmarkTerm {
         (!anchors.is_empty()).then_some(LandmarkTerm { weight, anchors })
     }
 
-    /// How many landmarks the term draws.
-    pub fn len(&self) -> usize {
-        self.anchors.len()
-    }
-
-    pub fn is_empty(&self) -> bool {
-        self.anchors.is_empty()
-    }
-
     /// The landmarks' places on `face` at FSP `a`, and the modes there (mm, mm per σ).
     fn places(&self, face: &TexturedFace, a: &[f64]) -> Vec<([f64; 3], [[f64; 3]; N_FSP])> {
         self.anchors
@@ -182,20 +173,7 @@ impl LandmarkTerm {
 mod tests {
     use super::*;
     use fsp_core::camera::Pose;
-    use image::RgbaImage;
     use nalgebra::{DMatrix, DVector};
-
-    fn face(model: &SpeechModel) -> TexturedFace {
-        TexturedFace {
-            mean: model.mean.clone(),
-            modes: std::array::from_fn(|k| model.basis[k].clone()),
-            triangles: model.triangles.clone(),
-            texture: RgbaImage::new(1, 1),
-            uvs: vec![[0.0; 2]; model.mean.len()],
-            references: Vec::new(),
-            gram: [[0.0; N_FSP]; N_FSP],
-        }
-    }
 
     fn cost(
         term: &LandmarkTerm,
@@ -219,7 +197,7 @@ mod tests {
     #[test]
     fn landmark_term_has_its_costs_gradient() {
         let model = SpeechModel::builtin();
-        let f = face(model);
+        let f = super::super::face::untextured(model);
         let lips: Vec<usize> = vec![61, 291, 0, 17, 13, 14, 78, 308, 82, 87];
         let term = LandmarkTerm::new(model, "mediapipe468", &lips, 3.0).expect("lips placed");
         let cam = Camera::default_for(360, 288);

@@ -109,7 +109,6 @@ mod tests {
     use super::*;
     use fsp_core::camera::N_PARAMS;
     use fsp_core::SpeechModel;
-    use image::RgbaImage;
     use nalgebra::{DMatrix, DVector};
 
     /// The penalty κ h² of a linear h = h₀ + dh·a where h < 0, added by [`add_one_sided`].
@@ -162,15 +161,7 @@ mod tests {
     #[test]
     fn lip_contact_gap_is_the_csv_aperture() {
         let model = SpeechModel::builtin();
-        let face = TexturedFace {
-            mean: model.mean.clone(),
-            modes: std::array::from_fn(|k| model.basis[k].clone()),
-            triangles: model.triangles.clone(),
-            texture: RgbaImage::new(1, 1),
-            uvs: vec![[0.0; 2]; model.mean.len()],
-            references: Vec::new(),
-            gram: [[0.0; N_FSP]; N_FSP],
-        };
+        let face = super::super::face::untextured(model);
         let c = LipContact::new(0.1, &model.lips);
         // Near a_rest (1.1 mm apart), open (13.7 mm), and the lips 6.9 mm through each other.
         let shapes = [
