@@ -215,6 +215,29 @@ fn info_table(m: &SpeechModel) -> String {
         "  |r|(jaw score, jawOpen weight) = {:.4}; rest midline lip gap {:.2} mm",
         r.jaw_weight_correlation, r.rest_gap_mm
     );
+    if m.expressions.is_empty() {
+        let _ = writeln!(
+            s,
+            "  expressions that are not speech: none (model file format 1)"
+        );
+    } else {
+        let largest = |e: &fsp_core::model::ExpressionMode| {
+            e.basis
+                .iter()
+                .map(|d| (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt())
+                .fold(0.0f32, f32::max)
+        };
+        let list: Vec<String> = m
+            .expressions
+            .iter()
+            .map(|e| format!("{} ({:.1} mm)", e.name, largest(e)))
+            .collect();
+        let _ = writeln!(
+            s,
+            "  expressions that are not speech (largest displacement at weight 1): {}",
+            list.join(", ")
+        );
+    }
     let _ = writeln!(
         s,
         "\n  viseme  max error 4 / {} modes (mm)   midline lip gap corpus / 4 / {} (mm)",

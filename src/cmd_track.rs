@@ -106,10 +106,26 @@ pub struct TuningArgs {
     #[arg(long, value_name = "W", allow_negative_numbers = true,
         default_value_t = TrackerOptions::default().landmark_weight)]
     pub landmark_weight: f64,
+    /// Track the expressions that are not speech (smile, frown, cheek_raise, eye_closure,
+    /// brow_raise, brow_lower) from the landmarks of each frame, so that they move the mesh
+    /// instead of the FSP and the head pose; their weights are the CSV's last six columns.
+    /// `off`, the default, tracks the speech-only model (those columns empty).
+    #[arg(long, value_name = "ON|OFF", default_value = "off", value_parser = parse_on_off,
+        action = clap::ArgAction::Set)]
+    pub expressions: bool,
     /// Leave the normal (shading) terms out of the gain fit: only g₀ + g₁u + g₂v absorbs
     /// lighting changes (how fsp tracked before they were added).
     #[arg(long)]
     pub no_shading: bool,
+}
+
+/// `on` or `off` (also `true`/`false`, `1`/`0`, `yes`/`no`).
+fn parse_on_off(s: &str) -> std::result::Result<bool, String> {
+    match s.to_ascii_lowercase().as_str() {
+        "on" | "true" | "1" | "yes" => Ok(true),
+        "off" | "false" | "0" | "no" => Ok(false),
+        _ => Err(format!("expected on or off, got {s:?}")),
+    }
 }
 
 impl Default for TuningArgs {
@@ -126,6 +142,7 @@ impl Default for TuningArgs {
             pose_prediction: t.pose_prediction,
             max_mouth_outliers: t.max_mouth_outliers,
             landmark_weight: t.landmark_weight,
+            expressions: t.expressions,
             no_shading: !t.shading,
         }
     }
@@ -156,6 +173,7 @@ impl TuningArgs {
             pose_prediction: self.pose_prediction,
             max_mouth_outliers: self.max_mouth_outliers,
             landmark_weight: self.landmark_weight,
+            expressions: self.expressions,
             textures: textures.clone(),
             shading: !self.no_shading,
             ..TrackerOptions::default()

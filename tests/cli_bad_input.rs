@@ -606,11 +606,15 @@ fn model_file_truncated() {
 #[test]
 fn model_file_of_another_version() {
     let mut b = DEFAULT_MODEL_BYTES.to_vec();
-    b[8..12].copy_from_slice(&2u32.to_le_bytes());
+    b[8..12].copy_from_slice(&3u32.to_le_bytes());
     bad_model(
-        "v2.bin",
+        "v3.bin",
         &b,
-        &["model file version 2", "reads version 1", "fsp model build"],
+        &[
+            "model file version 3",
+            "reads versions 1 to 2",
+            "fsp model build",
+        ],
     );
 }
 

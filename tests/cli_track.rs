@@ -122,6 +122,44 @@ fn synth_then_track_follows_the_truth() {
     assert!(cr > 0.9, "lip rounding follows the truth: r = {cr:.3}");
 }
 
+/// `--expressions on` fills the six expression columns (0 on the first frame, the zero, and
+/// finite on every tracked frame); a value that is not on or off is refused, naming both.
+#[test]
+fn expressions_on_fills_their_columns() {
+    let d = synth_dir();
+    let out = tempfile::tempdir().unwrap();
+    let csv = out.path().join("t.csv");
+    run_ok(
+        fsp()
+            .arg("track")
+            .arg(d.join("video.mp4"))
+            .args(["--end", "8", "--quiet", "--expressions", "on", "--out"])
+            .arg(&csv),
+    );
+    let records = read_csv(&csv).unwrap();
+    assert_eq!(records.len(), 8);
+    assert!(records[0].expressions().iter().all(|&v| v == 0.0));
+    for r in &records {
+        assert!(
+            r.expressions().iter().all(|v| v.is_finite()),
+            "frame {}",
+            r.frame
+        );
+    }
+    let bad = out.path().join("bad.csv");
+    let o = fsp()
+        .arg("track")
+        .arg(d.join("video.mp4"))
+        .args(["--expressions", "maybe", "--out"])
+        .arg(&bad)
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("expected on or off"), "{err}");
+    assert!(!bad.exists());
+}
+
 #[test]
 fn csv_and_json_schemas() {
     let d = synth_dir();
@@ -145,7 +183,7 @@ fn csv_and_json_schemas() {
     let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
     assert_eq!(rows.len(), 6, "frames 3..9");
     for (k, row) in rows.iter().enumerate() {
-        assert_eq!(row.len(), 22);
+        assert_eq!(row.len(), 28);
         assert_eq!(row[0], (k + 3).to_string());
         let t: f64 = row[1].parse().unwrap();
         assert!(
@@ -163,6 +201,8 @@ fn csv_and_json_schemas() {
         let outliers: f64 = row[20].parse().unwrap();
         assert!((0.0..0.4).contains(&outliers), "mouth_outliers {outliers}");
         assert_eq!(row[21], "0", "low_confidence on frame {}", k + 3);
+        // Expressions are off by default: their cells are empty.
+        assert!(row[22..].iter().all(|c| c.is_empty()), "{:?}", &row[22..]);
     }
     let (meta, frames) = read_json(&json).unwrap();
     assert_eq!(frames.len(), 6);
@@ -180,7 +220,8 @@ fn csv_and_json_schemas() {
     assert_eq!(meta.subject["adapted_on"]["frame"], 0);
     let v: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
-    assert_eq!(v["columns"].as_array().unwrap().len(), 22);
+    assert_eq!(v["columns"].as_array().unwrap().len(), 28);
+    assert_eq!(meta.options["expressions"], false);
     assert!(v["meta"]["fsp_version"].is_string());
 }
 

@@ -35,13 +35,26 @@ impl SyntheticRun {
 }
 
 /// Synthesises the sequence of `opts` in memory, adapts the model on frame 0's landmarks,
-/// tracks every frame with `options` on `backend` and compares with the truth.
+/// tracks every frame with `options` on `backend` and compares with the truth. The tracker is
+/// given no landmark network's points (the landmark term and the expressions are idle): the
+/// photometric tracker alone; [`track_synthetic_guided`] gives them.
 pub fn track_synthetic(
     opts: &SynthOptions,
     options: fsp_track::tracker::TrackerOptions,
     backend: fsp_track::tracker::BackendChoice,
 ) -> Result<SyntheticRun, PipelineError> {
-    track_synthetic_edited(opts, options, backend, |_, _| {})
+    track(opts, options, backend, |_, _| {}, false)
+}
+
+/// [`track_synthetic`] with each frame's landmarks found by fsp's Face Landmarker network and
+/// given to the tracker, as `fsp track` does ([`crate::pipeline::Guide`]): the landmark term
+/// and the expressions that are not speech at work.
+pub fn track_synthetic_guided(
+    opts: &SynthOptions,
+    options: fsp_track::tracker::TrackerOptions,
+    backend: fsp_track::tracker::BackendChoice,
+) -> Result<SyntheticRun, PipelineError> {
+    track(opts, options, backend, |_, _| {}, true)
 }
 
 /// [`track_synthetic`] with each frame passed through `edit` (given the sequence's camera)
@@ -51,7 +64,17 @@ pub fn track_synthetic_edited(
     opts: &SynthOptions,
     options: fsp_track::tracker::TrackerOptions,
     backend: fsp_track::tracker::BackendChoice,
+    edit: impl FnMut(&mut fsp_synth::SynthFrame, &fsp_core::Camera),
+) -> Result<SyntheticRun, PipelineError> {
+    track(opts, options, backend, edit, false)
+}
+
+fn track(
+    opts: &SynthOptions,
+    options: fsp_track::tracker::TrackerOptions,
+    backend: fsp_track::tracker::BackendChoice,
     mut edit: impl FnMut(&mut fsp_synth::SynthFrame, &fsp_core::Camera),
+    guided: bool,
 ) -> Result<SyntheticRun, PipelineError> {
     let model = fsp_core::SpeechModel::builtin();
     let mut frames = Vec::new();
@@ -65,6 +88,29 @@ pub fn track_synthetic_edited(
     }
     let lm = &seq.landmarks0;
     let points = crate::pipeline::landmarks_at(lm, 0)?;
+    // Guided, as `fsp track` adapts: on the landmark network's points of frame 0 (found in the
+    // region of the generator's), so that the mesh and the network's points agree there.
+    let found = if guided {
+        let around = points
+            .iter()
+            .map(|q| [q[0] as f32, q[1] as f32, 0.0])
+            .collect();
+        let mut g = crate::pipeline::Guide::new().map_err(PipelineError::Landmarker)?;
+        let p = g.next(&frames[0].image, Some(around)).ok_or_else(|| {
+            PipelineError::Synth("the landmark network finds no face on frame 0".into())
+        })?;
+        Some(fsp_core::landmarks::Landmarks::image(
+            fsp_core::landmarks::Scheme::MediaPipe468,
+            [seq.camera.width, seq.camera.height],
+            p[..468].to_vec(),
+        ))
+    } else {
+        None
+    };
+    let (lm, points) = match &found {
+        Some(f) => (f, crate::pipeline::landmarks_at(f, 0)?),
+        None => (lm, points),
+    };
     let subject = crate::pipeline::adapt_points(model, lm, points, &seq.camera)?;
     let file = fsp_io::SubjectFile {
         subject,
@@ -87,7 +133,16 @@ pub fn track_synthetic_edited(
         let mut records = Vec::with_capacity(frames.len());
         let mut step_ms = Vec::with_capacity(frames.len());
         let cpu0 = fsp_render::synthetic::process_cpu_ms();
+        let mut guide = if guided && tracker.wants_landmarks() {
+            Some(crate::pipeline::Guide::new().map_err(PipelineError::Landmarker)?)
+        } else {
+            None
+        };
         for f in &frames {
+            if let Some(g) = guide.as_mut() {
+                let points = g.find(model, &file, tracker, &f.image);
+                tracker.set_landmarks(points.as_deref());
+            }
             let t0 = std::time::Instant::now();
             let r = tracker.step(&f.image)?;
             step_ms.push(t0.elapsed().as_secs_f64() * 1e3);

@@ -204,6 +204,21 @@ impl ProjectionJacobian {
     }
 }
 
+impl ProjectionJacobian {
+    /// `∂(u, v)/∂s` of the pixel position of a point at model-frame position `x` that moves by
+    /// `s d` (mm): the column of a mode whose displacement there is `d` (e.g. an expression's).
+    #[inline]
+    pub fn direction(&self, x: [f64; 3], d: [f64; 3]) -> [f64; 2] {
+        let y = add(mat_vec(&self.r, x), self.t);
+        let iz = 1.0 / y[2];
+        let rd = mat_vec(&self.r, d);
+        [
+            self.camera.fx * iz * (rd[0] - y[0] * iz * rd[2]),
+            self.camera.fy * iz * (rd[1] - y[1] * iz * rd[2]),
+        ]
+    }
+}
+
 /// The 2×10 Jacobian `∂(u, v)/∂[rx, ry, rz, tx, ty, tz, a0..a3]` of the pixel position of one
 /// point with current model-frame position `x = X(a)` and mode displacements `phi` (mm per σ).
 /// For many points with one pose use [`ProjectionJacobian`] or [`projection_jacobians`].

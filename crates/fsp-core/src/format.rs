@@ -1,4 +1,5 @@
-//! The model file format (`.bin`), version [`FORMAT_VERSION`].
+//! The model file format (`.bin`), version [`FORMAT_VERSION`] (version 1, without the
+//! expressions, is read too).
 //!
 //! ```text
 //! "FSPMODEL"            8 bytes, magic
@@ -7,12 +8,14 @@
 //! payload:
 //!   header length       u32
 //!   header              UTF-8 JSON: n_vertices, n_triangles, modes (name, sigma,
-//!                       variance_explained), rest, landmarks, lips, report
+//!                       variance_explained), rest, landmarks, lips, report,
+//!                       expressions (names; version 2)
 //!   mean                n_vertices × 3 f32 (mm)
 //!   basis               n_modes × n_vertices × 3 f32 (mm per σ)
 //!   triangles           n_triangles × 3 u32
 //!   kinds               n_vertices u8 (0 skin, 1 mouth interior, 2 teeth)
 //!   source_index        n_vertices u32 (ICT-FaceKit vertex index)
+//!   expressions         n_expressions × n_vertices × 3 f32 (mm at weight 1; version 2)
 //! SHA-256 of payload    32 bytes
 //! ```
 //! The model id is the first 16 hex digits of the payload's SHA-256. All numbers are written in
@@ -23,12 +26,16 @@ use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
 use crate::lipgap::LipGeometry;
-use crate::model::{BuildReport, Mode, SpeechModel, SurfacePoint, VertexKind, DEFAULT_MODEL_BYTES};
+use crate::model::{
+    BuildReport, ExpressionMode, Mode, SpeechModel, SurfacePoint, VertexKind, DEFAULT_MODEL_BYTES,
+};
 
 /// Magic bytes at the start of a model file.
 pub const MAGIC: &[u8; 8] = b"FSPMODEL";
 /// The version this fsp reads and writes.
-pub const FORMAT_VERSION: u32 = 1;
+pub const FORMAT_VERSION: u32 = 2;
+/// The oldest version this fsp reads (a model without expressions).
+pub const OLDEST_VERSION: u32 = 1;
 
 /// Errors reading or writing a model file.
 #[derive(Debug, thiserror::Error)]
@@ -39,7 +46,7 @@ pub enum FormatError {
     Write(String, std::io::Error),
     #[error("not an fsp model file (bad magic bytes); build one with `fsp model build`")]
     Magic,
-    #[error("model file version {found}, but this fsp reads version {expected}: rebuild it with `fsp model build` from this fsp")]
+    #[error("model file version {found}, but this fsp reads versions 1 to {expected}: rebuild it with `fsp model build` from this fsp")]
     Version { found: u32, expected: u32 },
     #[error("model file is truncated ({got} bytes, expected {expected}); rebuild it with `fsp model build`")]
     Truncated { got: usize, expected: usize },
@@ -58,6 +65,8 @@ struct Header {
     landmarks: Vec<(String, Vec<Option<SurfacePoint>>)>,
     lips: LipGeometry,
     report: BuildReport,
+    #[serde(default)]
+    expressions: Vec<String>,
 }
 
 /// Serialises a model (its `id` field is ignored: the id is computed from the content).
@@ -70,6 +79,7 @@ pub fn to_bytes(m: &SpeechModel) -> Vec<u8> {
         landmarks: m.landmarks.clone(),
         lips: m.lips.clone(),
         report: m.report.clone(),
+        expressions: m.expressions.iter().map(|e| e.name.clone()).collect(),
     };
     let json = serde_json::to_vec(&header).expect("header serialises");
     let mut p = Vec::new();
@@ -92,6 +102,9 @@ pub fn to_bytes(m: &SpeechModel) -> Vec<u8> {
     }));
     for i in &m.source_index {
         p.extend_from_slice(&i.to_le_bytes());
+    }
+    for c in m.expressions.iter().flat_map(|e| e.basis.iter().flatten()) {
+        p.extend_from_slice(&c.to_le_bytes());
     }
     let mut out = Vec::with_capacity(p.len() + 52);
     out.extend_from_slice(MAGIC);
@@ -217,7 +230,7 @@ pub fn read(bytes: &[u8]) -> Result<SpeechModel, FormatError> {
         return Err(FormatError::Magic);
     }
     let version = u32::from_le_bytes(bytes[8..12].try_into().unwrap());
-    if version != FORMAT_VERSION {
+    if !(OLDEST_VERSION..=FORMAT_VERSION).contains(&version) {
         return Err(FormatError::Version {
             found: version,
             expected: FORMAT_VERSION,
@@ -274,6 +287,21 @@ pub fn read(bytes: &[u8]) -> Result<SpeechModel, FormatError> {
         })
         .collect();
     let source_index = c.u32s(nv)?;
+    let names = if version >= 2 {
+        h.expressions
+    } else {
+        Vec::new()
+    };
+    let mut expressions = Vec::with_capacity(names.len());
+    for name in names {
+        let basis = triples(c.f32s(nv3)?);
+        if basis.iter().flatten().any(|v| !v.is_finite()) {
+            return Err(FormatError::Header(format!(
+                "expression {name:?} holds non-finite numbers"
+            )));
+        }
+        expressions.push(ExpressionMode { name, basis });
+    }
     Ok(SpeechModel {
         // The payload's digest, just checked: its first 8 bytes are `id_of(payload)`, without
         // hashing the payload a second time.
@@ -288,6 +316,7 @@ pub fn read(bytes: &[u8]) -> Result<SpeechModel, FormatError> {
         source_index,
         lips: h.lips,
         report: h.report,
+        expressions,
     })
 }
 

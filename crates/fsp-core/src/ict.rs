@@ -32,7 +32,9 @@ pub const N_VERTICES: usize = 26719;
 /// 13 cm behind the nose tip, so head rotations of the pose turn the face about a point in the head.
 pub const HEAD_ORIGIN_ICT_CM: [f64; 3] = [0.0, 0.0, 0.0];
 
-/// Speech-relevant expressions fsp reads (the `_L`/`_R` pairs are both read).
+/// The expressions fsp reads (the `_L`/`_R` pairs are both read): the speech-relevant ones the
+/// corpus mixes, then those of the non-speech expression modes
+/// ([`crate::model::EXPRESSION_RECIPES`]: brows, eyelids, cheeks).
 pub const EXPRESSIONS: &[&str] = &[
     "jawOpen",
     "jawForward",
@@ -63,7 +65,26 @@ pub const EXPRESSIONS: &[&str] = &[
     "mouthDimple_R",
     "cheekPuff_L",
     "cheekPuff_R",
+    "cheekSquint_L",
+    "cheekSquint_R",
+    "eyeBlink_L",
+    "eyeBlink_R",
+    "browInnerUp_L",
+    "browInnerUp_R",
+    "browOuterUp_L",
+    "browOuterUp_R",
+    "browDown_L",
+    "browDown_R",
 ];
+
+/// How many of [`EXPRESSIONS`] are the speech-relevant ones (the first).
+pub const N_SPEECH_EXPRESSIONS: usize = 29;
+
+/// Whether `name` is one of the speech-relevant expressions (the first
+/// [`N_SPEECH_EXPRESSIONS`] of [`EXPRESSIONS`]).
+pub fn is_speech_expression(name: &str) -> bool {
+    EXPRESSIONS[..N_SPEECH_EXPRESSIONS].contains(&name)
+}
 
 /// Errors reading ICT-FaceKit data.
 #[derive(Debug, thiserror::Error)]

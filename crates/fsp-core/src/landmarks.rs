@@ -27,6 +27,12 @@ pub const MEDIAPIPE_LIPS: [usize; 40] = [
     61, 146, 91, 181, 84, 17, 314, 405, 321, 375, 291, 409, 270, 269, 267, 0, 37, 39, 40, 185, 78,
     95, 88, 178, 87, 14, 317, 402, 318, 324, 308, 415, 310, 311, 312, 13, 82, 81, 80, 191,
 ];
+/// MediaPipe FaceMesh's face oval (its `FACEMESH_FACE_OVAL` points): the silhouette of the
+/// cheeks, jaw and forehead, which slides over the head as it turns.
+pub const MEDIAPIPE_FACE_OVAL: [usize; 36] = [
+    10, 338, 297, 332, 284, 251, 389, 356, 454, 323, 361, 288, 397, 365, 379, 378, 400, 377, 152,
+    148, 176, 149, 150, 136, 172, 58, 132, 93, 234, 127, 162, 21, 54, 103, 67, 109,
+];
 /// MediaPipe FaceMesh's outer eye corners (right eye of the subject, left eye).
 pub const MEDIAPIPE_OUTER_EYE_CORNERS: [usize; 2] = [33, 263];
 

@@ -25,6 +25,45 @@ pub struct Mode {
     pub variance_explained: f32,
 }
 
+/// The facial expressions that are not speech, tracked beside the FSP (so that a smile is a
+/// smile, not a jaw movement or a head translation), and the ICT-FaceKit expressions each one
+/// is the sum of (both sides). A value is the weight of those ICT expressions: 0 the
+/// adaptation frame's face, 1 the full expression, as ARKit's blendshape weights.
+pub const EXPRESSION_RECIPES: [(&str, &[&str]); 6] = [
+    ("smile", &["mouthSmile_L", "mouthSmile_R"]),
+    ("frown", &["mouthFrown_L", "mouthFrown_R"]),
+    ("cheek_raise", &["cheekSquint_L", "cheekSquint_R"]),
+    ("eye_closure", &["eyeBlink_L", "eyeBlink_R"]),
+    (
+        "brow_raise",
+        &[
+            "browInnerUp_L",
+            "browInnerUp_R",
+            "browOuterUp_L",
+            "browOuterUp_R",
+        ],
+    ),
+    ("brow_lower", &["browDown_L", "browDown_R"]),
+];
+
+/// The names of [`EXPRESSION_RECIPES`], in order: the expression columns of a track.
+pub const EXPRESSION_NAMES: [&str; 6] = [
+    "smile",
+    "frown",
+    "cheek_raise",
+    "eye_closure",
+    "brow_raise",
+    "brow_lower",
+];
+
+/// One expression that is not speech ([`EXPRESSION_RECIPES`]): its displacement of every
+/// tracking-mesh vertex (mm) at weight 1.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct ExpressionMode {
+    pub name: String,
+    pub basis: Vec<[f32; 3]>,
+}
+
 /// Kind of each tracking-mesh vertex (how the renderer may treat it).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize, Default)]
 pub enum VertexKind {
@@ -92,6 +131,9 @@ pub struct SpeechModel {
     pub lips: LipGeometry,
     /// What the builder measured on the corpus.
     pub report: BuildReport,
+    /// The expressions that are not speech ([`EXPRESSION_NAMES`]; empty in a model file of
+    /// format 1).
+    pub expressions: Vec<ExpressionMode>,
 }
 
 /// The default model, built by `fsp model build` from ICT-FaceKit Light and committed.

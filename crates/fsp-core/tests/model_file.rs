@@ -222,3 +222,24 @@ fn non_finite_vertices_are_refused() {
     let e = format::read(&envelope(&p)).unwrap_err();
     assert!(e.to_string().contains("non-finite"), "{e}");
 }
+
+/// The built-in model holds the six expressions that are not speech; a file of format 1 (a
+/// model without them) still reads, with the same speech modes and no expressions.
+#[test]
+fn format_1_files_read_without_expressions() {
+    let m = SpeechModel::builtin();
+    let names: Vec<&str> = m.expressions.iter().map(|e| e.name.as_str()).collect();
+    assert_eq!(names, fsp_core::model::EXPRESSION_NAMES);
+    assert!(m
+        .expressions
+        .iter()
+        .all(|e| e.basis.len() == m.n_vertices() && e.basis.iter().flatten().any(|&c| c != 0.0)));
+    let mut speech_only = m.clone();
+    speech_only.expressions.clear();
+    let mut b = format::to_bytes(&speech_only);
+    b[8..12].copy_from_slice(&1u32.to_le_bytes());
+    let back = format::read(&b).unwrap();
+    assert!(back.expressions.is_empty());
+    assert_eq!(back.basis, m.basis);
+    assert_eq!(back.mean, m.mean);
+}

@@ -3,7 +3,8 @@
 //! CSV: a header of exactly [`CSV_COLUMNS`], one row per frame; `converged` is `1`/`0`; a value
 //! that is NaN in memory (a lost frame's parameters) is an empty cell; `low_confidence` is `1`/`0`.
 //! Files written before the occlusion columns (the first [`CSV_COLUMNS_BEFORE_OCCLUSION`]) are
-//! read too, with `mouth_outliers` NaN and `low_confidence` false. JSON:
+//! read too, with `mouth_outliers` NaN and `low_confidence` false, and files written before the
+//! expression columns (the first [`CSV_COLUMNS_BEFORE_EXPRESSIONS`]) with those NaN. JSON:
 //! `{"meta": TrackMeta, "columns": [...], "frames": [{column: value, ...}, ...]}` with NaN
 //! written as `null`.
 
@@ -14,7 +15,7 @@ use serde::{Deserialize, Deserializer, Serialize};
 pub use crate::atomic::write_atomic;
 
 /// The CSV columns, in order.
-pub const CSV_COLUMNS: [&str; 22] = [
+pub const CSV_COLUMNS: [&str; 28] = [
     "frame",
     "time_s",
     "jaw_opening",
@@ -37,9 +38,17 @@ pub const CSV_COLUMNS: [&str; 22] = [
     "jaw_drop_mm",
     "mouth_outliers",
     "low_confidence",
+    "smile",
+    "frown",
+    "cheek_raise",
+    "eye_closure",
+    "brow_raise",
+    "brow_lower",
 ];
 /// How many of [`CSV_COLUMNS`] a file written before `mouth_outliers` and `low_confidence` has.
 pub const CSV_COLUMNS_BEFORE_OCCLUSION: usize = 20;
+/// How many of [`CSV_COLUMNS`] a file written before the expression columns has.
+pub const CSV_COLUMNS_BEFORE_EXPRESSIONS: usize = 22;
 
 /// What was measured on one frame. NaN marks a value not measured (a lost frame).
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -92,6 +101,21 @@ pub struct FrameRecord {
     /// a broad smile): the values of this frame are of low confidence.
     #[serde(default)]
     pub low_confidence: bool,
+    /// The expressions that are not speech (weights of ICT-FaceKit's expressions, 0 = the
+    /// adaptation frame's face, 1 = the full expression; `fsp_core::model::EXPRESSION_RECIPES`):
+    /// NaN when they were not tracked (`--expressions off`) and in a lost frame.
+    #[serde(default = "nan", deserialize_with = "nan_if_null")]
+    pub smile: f64,
+    #[serde(default = "nan", deserialize_with = "nan_if_null")]
+    pub frown: f64,
+    #[serde(default = "nan", deserialize_with = "nan_if_null")]
+    pub cheek_raise: f64,
+    #[serde(default = "nan", deserialize_with = "nan_if_null")]
+    pub eye_closure: f64,
+    #[serde(default = "nan", deserialize_with = "nan_if_null")]
+    pub brow_raise: f64,
+    #[serde(default = "nan", deserialize_with = "nan_if_null")]
+    pub brow_lower: f64,
 }
 
 fn nan() -> f64 {
@@ -129,7 +153,25 @@ impl FrameRecord {
             jaw_drop_mm: nan,
             mouth_outliers: nan,
             low_confidence: false,
+            smile: nan,
+            frown: nan,
+            cheek_raise: nan,
+            eye_closure: nan,
+            brow_raise: nan,
+            brow_lower: nan,
         }
+    }
+
+    /// The expressions that are not speech, in [`CSV_COLUMNS`]' order (`smile` … `brow_lower`).
+    pub fn expressions(&self) -> [f64; 6] {
+        [
+            self.smile,
+            self.frown,
+            self.cheek_raise,
+            self.eye_closure,
+            self.brow_raise,
+            self.brow_lower,
+        ]
     }
 
     /// The four FSP (σ units), in [`crate::FSP_NAMES`]'s order; NaN in a lost frame.
@@ -167,7 +209,7 @@ impl FrameRecord {
 
     /// The f64 columns in CSV order, with the columns before them (`frame`) and the integer and
     /// bool columns left out.
-    fn floats(&self) -> [f64; 17] {
+    fn floats(&self) -> [f64; 23] {
         [
             self.time_s,
             self.jaw_opening,
@@ -186,6 +228,12 @@ impl FrameRecord {
             self.lip_protrusion_mm,
             self.jaw_drop_mm,
             self.mouth_outliers,
+            self.smile,
+            self.frown,
+            self.cheek_raise,
+            self.eye_closure,
+            self.brow_raise,
+            self.brow_lower,
         ]
     }
 
@@ -271,8 +319,9 @@ pub fn to_csv_string(records: &[FrameRecord]) -> String {
         row.push(r.iterations.to_string());
         row.push(r.pixels.to_string());
         row.push(if r.converged { "1" } else { "0" }.to_string());
-        row.extend(f[12..].iter().map(|&v| cell(v)));
+        row.extend(f[12..17].iter().map(|&v| cell(v)));
         row.push(if r.low_confidence { "1" } else { "0" }.to_string());
+        row.extend(f[17..].iter().map(|&v| cell(v)));
         row
     });
     crate::csv_text::write_rows(&CSV_COLUMNS, rows)
@@ -303,7 +352,10 @@ pub fn parse_csv(text: &str) -> Result<Vec<FrameRecord>, (usize, String)> {
     let mut rows = rows.into_iter();
     let header = rows.next().map(|(_, h)| h).unwrap_or_default();
     let n = header.len();
-    if !(header == CSV_COLUMNS || header == CSV_COLUMNS[..CSV_COLUMNS_BEFORE_OCCLUSION]) {
+    if !(header == CSV_COLUMNS
+        || header == CSV_COLUMNS[..CSV_COLUMNS_BEFORE_EXPRESSIONS]
+        || header == CSV_COLUMNS[..CSV_COLUMNS_BEFORE_OCCLUSION])
+    {
         return Err((1, format!("unexpected header {:?}", header.join(","))));
     }
     let mut records = Vec::new();
@@ -353,6 +405,12 @@ pub fn parse_csv(text: &str) -> Result<Vec<FrameRecord>, (usize, String)> {
             jaw_drop_mm: float(19)?,
             mouth_outliers: if n > 20 { float(20)? } else { f64::NAN },
             low_confidence: n > 21 && flag(21)?,
+            smile: if n > 22 { float(22)? } else { f64::NAN },
+            frown: if n > 23 { float(23)? } else { f64::NAN },
+            cheek_raise: if n > 24 { float(24)? } else { f64::NAN },
+            eye_closure: if n > 25 { float(25)? } else { f64::NAN },
+            brow_raise: if n > 26 { float(26)? } else { f64::NAN },
+            brow_lower: if n > 27 { float(27)? } else { f64::NAN },
         });
     }
     Ok(records)
@@ -361,7 +419,7 @@ pub fn parse_csv(text: &str) -> Result<Vec<FrameRecord>, (usize, String)> {
 #[derive(Serialize)]
 struct JsonOut<'a> {
     meta: &'a TrackMeta,
-    columns: [&'static str; 22],
+    columns: [&'static str; 28],
     frames: &'a [FrameRecord],
 }
 

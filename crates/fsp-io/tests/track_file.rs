@@ -30,6 +30,12 @@ fn record(frame: usize) -> FrameRecord {
         jaw_drop_mm: 6.75,
         mouth_outliers: 0.125,
         low_confidence: frame == 3,
+        smile: 0.5 - 0.1 * f,
+        frown: 0.0,
+        cheek_raise: 0.25,
+        eye_closure: if frame == 3 { f64::NAN } else { 0.75 },
+        brow_raise: -0.125,
+        brow_lower: 1.5,
     }
 }
 
@@ -68,7 +74,8 @@ fn csv_header_is_exactly_the_schema() {
         header,
         "frame,time_s,jaw_opening,lip_rounding,lip_closure,lip_raising,rot_x_deg,rot_y_deg,\
          rot_z_deg,tx,ty,tz,cost,iterations,pixels,converged,lip_aperture_mm,lip_width_mm,\
-         lip_protrusion_mm,jaw_drop_mm,mouth_outliers,low_confidence"
+         lip_protrusion_mm,jaw_drop_mm,mouth_outliers,low_confidence,smile,frown,cheek_raise,\
+         eye_closure,brow_raise,brow_lower"
     );
     // The schema constant is what the writer writes.
     assert_eq!(header.split(',').collect::<Vec<_>>(), CSV_COLUMNS);
@@ -83,12 +90,18 @@ fn csv_rows_bools_and_lost_frames() {
         .skip(1)
         .map(|l| l.split(',').collect())
         .collect();
-    assert!(rows.iter().all(|r| r.len() == 22));
+    assert!(rows.iter().all(|r| r.len() == 28));
     assert_eq!(rows[0][0], "0");
     assert_eq!(rows[0][15], "1");
     assert_eq!(rows[1][15], "0");
     assert_eq!(rows[0][20], "0.125");
     assert_eq!((rows[0][21], rows[3][21]), ("0", "1"));
+    // The expressions after the occlusion columns; one not measured is an empty cell.
+    assert_eq!(
+        &rows[0][22..],
+        &["0.5", "0", "0.25", "0.75", "-0.125", "1.5"]
+    );
+    assert_eq!(rows[3][25], "");
     assert_eq!(rows[0][11], "600.123456789");
     assert_eq!(rows[0][13], "7");
     assert_eq!(rows[0][14], "18234");
@@ -134,7 +147,28 @@ fn csv_without_the_occlusion_columns_still_reads() {
     let mut lines: Vec<String> = text.lines().map(str::to_string).collect();
     lines[2] = lines[2].rsplit_once(',').unwrap().0.to_string();
     let err = fsp_io::track_file::parse_csv(&(lines.join("\n") + "\n")).unwrap_err();
-    assert_eq!(err, (3, "21 cells, expected 22".to_string()));
+    assert_eq!(err, (3, "27 cells, expected 28".to_string()));
+}
+
+/// A file written before the expression columns (22 columns) still reads, its expressions NaN.
+#[test]
+fn csv_without_the_expression_columns_still_reads() {
+    let text = to_csv_string(&records());
+    let old: String = text
+        .lines()
+        .map(|l| {
+            l.split(',').take(22).collect::<Vec<_>>().join(",")
+                + "
+"
+        })
+        .collect();
+    let back = fsp_io::track_file::parse_csv(&old).unwrap();
+    assert_eq!(back.len(), 4);
+    assert!(back
+        .iter()
+        .all(|r| r.expressions().iter().all(|v| v.is_nan())));
+    assert_eq!(back[0].mouth_outliers, 0.125);
+    assert!(back[3].low_confidence);
 }
 
 #[test]
@@ -151,7 +185,7 @@ fn json_schema_and_round_trip() {
     let frames = doc["frames"].as_array().unwrap();
     assert_eq!(frames.len(), 4);
     let keys: Vec<&String> = frames[0].as_object().unwrap().keys().collect();
-    assert_eq!(keys.len(), 22);
+    assert_eq!(keys.len(), 28);
     for col in CSV_COLUMNS {
         assert!(frames[0].get(col).is_some(), "{col}");
     }

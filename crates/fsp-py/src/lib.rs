@@ -53,5 +53,9 @@ fn _fsp(m: &Bound<'_, PyModule>) -> PyResult<()> {
         "CSV_COLUMNS",
         pyo3::types::PyTuple::new(py, fsp_io::track_file::CSV_COLUMNS)?,
     )?;
+    m.add(
+        "EXPRESSION_NAMES",
+        pyo3::types::PyTuple::new(py, fsp_core::model::EXPRESSION_NAMES)?,
+    )?;
     Ok(())
 }

@@ -65,7 +65,9 @@ def test_version_and_columns():
     assert fsp.__version__.count(".") == 2
     assert fsp.CSV_COLUMNS[:6] == ("frame", "time_s", "jaw_opening", "lip_rounding",
                                    "lip_closure", "lip_raising")
-    assert fsp.CSV_COLUMNS[-2:] == ("mouth_outliers", "low_confidence")
+    assert fsp.CSV_COLUMNS[20:22] == ("mouth_outliers", "low_confidence")
+    assert fsp.CSV_COLUMNS[22:] == fsp.EXPRESSION_NAMES
+    assert fsp.EXPRESSION_NAMES[0] == "smile"
 
 
 def test_stubs_cover_the_api():

@@ -103,6 +103,16 @@ def test_iterables_and_options(seq, subject, track):
     stepped = [lw.step(f) for f in seq.frames[:3]]
     assert all(np.isfinite(r.fsp).all() for r in stepped)
     assert np.isfinite(lw.track(seq.frames[:3]).fsp).all()
+    # The expressions that are not speech: off by default (NaN), weights when on (0 on the
+    # first frame, their zero).
+    assert fsp.Tracker(subject).options["expressions"] is False
+    assert np.isnan(track.expressions).all() and track.expressions.shape == (len(track), 6)
+    ex = fsp.Tracker(subject, expressions=True)
+    assert ex.options["expressions"] is True
+    et = ex.track(seq.frames[:3])
+    assert et.expressions.shape == (3, 6) and np.isfinite(et.expressions).all()
+    assert (et.expressions[0] == 0).all()
+    assert list(et.columns()["smile"]) == list(et.expressions[:, 0])
     assert one.track(seq.frames[:2]).fsp.shape == (2, 4)
     assert "cpu" in one.backend and "Tracker(" in repr(one)
     fd = fsp.Tracker(subject, jacobian="fd", levels=1, iterations=2)

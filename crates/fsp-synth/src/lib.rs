@@ -123,6 +123,48 @@ pub struct SynthOptions {
     pub rotation_amplitude_deg: [f64; 3],
     /// Each head rotation is clamped to ± this (degrees; default 15).
     pub rotation_limit_deg: [f64; 3],
+    /// Expressions added on top of the trajectory's (e.g. smiles and raised brows, which speech
+    /// does not make), each with its weight on every frame; default none. They are not speech:
+    /// the truth's FSP leave them out (those of the trajectory's shape alone), so that a track
+    /// that reads a smile as a jaw or lip movement is wrong by as much. Frame 0's landmarks
+    /// leave them out too.
+    pub extra_expressions: Vec<ExtraExpression>,
+}
+
+/// An expression [`SynthOptions::extra_expressions`] adds to a sequence.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ExtraExpression {
+    /// What it is (for messages), e.g. ICT's `mouthSmile_L`.
+    pub name: String,
+    /// Its displacement of every head vertex (mm, model frame), at weight 1.
+    pub delta: Arc<Vec<[f32; 3]>>,
+    /// Its weight on each frame (one per frame).
+    pub weights: Vec<f32>,
+}
+
+impl ExtraExpression {
+    /// ICT expression `name` (e.g. `mouthSmile_L`) on `head`, weighted by `weights`.
+    pub fn from_ict(
+        ict: &fsp_core::ict::IctData,
+        head: &SynthHead,
+        name: &str,
+        weights: Vec<f32>,
+    ) -> Result<ExtraExpression, SynthError> {
+        let d = ict
+            .expressions
+            .get(name)
+            .ok_or_else(|| SynthError::Options(format!("ICT-FaceKit has no expression {name}")))?;
+        let delta = d
+            .iter()
+            .take(head.n_vertices())
+            .map(|p| p.map(|c| c as f32))
+            .collect();
+        Ok(ExtraExpression {
+            name: name.to_string(),
+            delta: Arc::new(delta),
+            weights,
+        })
+    }
 }
 
 impl Default for SynthOptions {
@@ -146,6 +188,7 @@ impl Default for SynthOptions {
             off_subspace: 1.0,
             in_subspace: false,
             lambert: true,
+            extra_expressions: Vec::new(),
         }
     }
 }
@@ -203,6 +246,25 @@ impl SynthOptions {
                 "rotation amplitudes must be finite and ≥ 0, got {:?}",
                 self.rotation_amplitude_deg
             ));
+        }
+        let nv = self.head().n_vertices();
+        for e in &self.extra_expressions {
+            if e.weights.len() != self.frames || e.delta.len() != nv {
+                return bad(format!(
+                    "extra expression {}: {} weights for {} frames, {} displacements for {nv} \
+                     head vertices",
+                    e.name,
+                    e.weights.len(),
+                    self.frames,
+                    e.delta.len()
+                ));
+            }
+            if e.weights.iter().any(|w| !w.is_finite()) {
+                return bad(format!(
+                    "extra expression {}: a weight is not finite",
+                    e.name
+                ));
+            }
         }
         Ok(())
     }
@@ -352,6 +414,16 @@ pub fn synthesize_with_model(
     };
     for (k, truth) in plan.truth.iter().enumerate() {
         let mut shape = head.shape(&plan.trajectory.weights[k]);
+        for e in &opts.extra_expressions {
+            let w = e.weights[k];
+            if w != 0.0 {
+                for (p, d) in shape.iter_mut().zip(e.delta.iter()) {
+                    for c in 0..3 {
+                        p[c] += w * d[c];
+                    }
+                }
+            }
+        }
         if opts.in_subspace {
             // Diagnostic: the truth's own 4-mode shape on the model's vertices, the rest
             // shape elsewhere (no motion outside the subspace).

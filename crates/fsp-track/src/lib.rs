@@ -14,6 +14,7 @@
 //! assert_eq!(e.for_cli(), "--levels must be 1..=6, got 9");
 //! ```
 
+pub mod expressions;
 pub mod frames;
 pub mod illumination;
 pub mod landmark_fit;

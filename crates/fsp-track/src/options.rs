@@ -75,6 +75,16 @@ pub struct TrackerOptions {
     /// [`LandmarkTerm`](crate::photometric::LandmarkTerm)); 0 tracks on the photometric error
     /// alone, as the paper does. See [`DEFAULT_LANDMARK_WEIGHT`].
     pub landmark_weight: f64,
+    /// Track the expressions that are not speech (smile, frown, cheeks, eyelids, brows: the
+    /// model's expression modes, [`crate::expressions`]) from the landmarks of each frame, so
+    /// that they move the mesh instead of the FSP and the pose; false tracks the speech-only
+    /// model, the default: on expressive video the expressions bring the tracked lips nearer a
+    /// landmark network's, but on GRID's neutral speech they cost the word tests up to 0.09 of
+    /// AUC, and on synthetic smiles they are read (0.57–0.86 of a 0.7 smile) but the FSP are no
+    /// better for it (`docs/design-notes.md`). Without landmarks (none given to
+    /// [`Tracker::set_landmarks`](crate::tracker::Tracker::set_landmarks), or a model without
+    /// expressions) the expressions stay at 0.
+    pub expressions: bool,
     /// Working resolution: the finest pyramid level is the frame box-filtered by this factor
     /// (1 = full resolution). Large videos track as fast as small ones at a small cost in
     /// precision; see [`auto_downscale`].
@@ -115,6 +125,7 @@ impl Default for TrackerOptions {
             prior_rest_frames: DEFAULT_PRIOR_REST_FRAMES,
             lip_contact: DEFAULT_LIP_CONTACT,
             landmark_weight: DEFAULT_LANDMARK_WEIGHT,
+            expressions: false,
             pose_prediction: DEFAULT_POSE_PREDICTION,
             textures: Textures::Single,
         }

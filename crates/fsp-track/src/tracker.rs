@@ -31,6 +31,7 @@ use fsp_render::{GpuContext, RenderError, RobustParams};
 use image::RgbImage;
 use nalgebra::DVector;
 
+use crate::expressions::ExpressionFit;
 use crate::illumination::{fit_gain, Normals};
 use crate::lm::{minimize, Bounds, LmConfig, LmError};
 use crate::occlusion::{mouth_outlier_share, MouthRegion};
@@ -46,6 +47,9 @@ pub use crate::options::{
     OptionError, TrackerOptions, COST_TOLERANCE, DEFAULT_LANDMARK_WEIGHT, DEFAULT_LIP_CONTACT,
     DEFAULT_POSE_PREDICTION, DEFAULT_PRIOR_REST_FRAMES, STEP_TOLERANCE,
 };
+
+/// Number of the model's expressions that are not speech ([`fsp_core::model::EXPRESSION_NAMES`]).
+pub const N_EXPRESSIONS: usize = fsp_core::model::EXPRESSION_NAMES.len();
 
 /// FSP bound (σ units).
 pub const FSP_BOUND: f64 = 3.0;
@@ -97,6 +101,10 @@ pub struct FrameResult {
     /// `mouth_outliers` above [`TrackerOptions::max_mouth_outliers`]: the mouth is hidden or in
     /// a shape the model cannot make. The values are kept but are of low confidence.
     pub low_confidence: bool,
+    /// The expressions that are not speech, in [`fsp_core::model::EXPRESSION_NAMES`]'s order
+    /// (weights, [`crate::expressions`]); NaN when they are not tracked
+    /// ([`TrackerOptions::expressions`] off, a model without them).
+    pub expressions: [f64; N_EXPRESSIONS],
 }
 
 impl FrameResult {
@@ -138,6 +146,12 @@ impl FrameResult {
             jaw_drop_mm: m.jaw_drop_mm,
             mouth_outliers: self.mouth_outliers,
             low_confidence: self.low_confidence,
+            smile: self.expressions[0],
+            frown: self.expressions[1],
+            cheek_raise: self.expressions[2],
+            eye_closure: self.expressions[3],
+            brow_raise: self.expressions[4],
+            brow_lower: self.expressions[5],
         }
     }
 }
@@ -239,6 +253,40 @@ pub struct Tracker {
     /// when on, and the next frame's targets ([`Tracker::set_landmarks`]; full resolution).
     landmark_term: Option<LandmarkTerm>,
     landmark_targets: Option<LandmarkTargets>,
+    /// The expressions that are not speech ([`TrackerOptions::expressions`]), when on: their
+    /// fit, the subject's mesh without them, their current weights and the next frame's
+    /// landmarks (all 468 or 478 points, full resolution).
+    expressions: Option<Expressions>,
+}
+
+/// The tracker's state of the expressions that are not speech ([`crate::expressions`]).
+#[derive(Debug)]
+struct Expressions {
+    fit: ExpressionFit,
+    modes: Vec<fsp_core::model::ExpressionMode>,
+    /// μ_new without expressions.
+    base: Vec<[f32; 3]>,
+    /// The weights the mesh is moved by and reported: the fit's less `reference`.
+    weights: Vec<f64>,
+    /// The last fit's own weights (where the next fit starts).
+    raw: Vec<f64>,
+    /// The fit's weights on the first frame with landmarks: the subject's mesh is the
+    /// adaptation frame's face, so what the landmarks and the mesh disagree on there (a bias of
+    /// the network on this face, an expression the adaptation frame showed) is the zero.
+    reference: Option<Vec<f64>>,
+    points: Option<Vec<[f64; 2]>>,
+}
+
+impl Expressions {
+    /// Sets the weights and moves `mean` (the tracked mesh) by them.
+    fn set(&mut self, weights: Vec<f64>, mean: &mut [[f32; 3]]) {
+        self.weights = weights;
+        crate::expressions::apply(&self.base, &self.modes, &self.weights, mean);
+    }
+
+    fn values(&self) -> [f64; N_EXPRESSIONS] {
+        std::array::from_fn(|j| self.weights.get(j).copied().unwrap_or(f64::NAN))
+    }
 }
 
 impl Tracker {
@@ -290,7 +338,23 @@ impl Tracker {
                 )
             })
             .flatten();
+        let expressions = options
+            .expressions
+            .then(|| {
+                let fit = ExpressionFit::new(model, &subject.mean)?;
+                Some(Expressions {
+                    weights: vec![0.0; fit.len()],
+                    raw: vec![0.0; fit.len()],
+                    reference: None,
+                    fit,
+                    modes: model.expressions.clone(),
+                    base: subject.mean.clone(),
+                    points: None,
+                })
+            })
+            .flatten();
         Ok(Tracker {
+            expressions,
             landmark_term,
             landmark_targets: None,
             mouth: MouthRegion::new(model, subject),
@@ -384,6 +448,13 @@ impl Tracker {
         self.velocity = None;
         self.tracked_last = false;
         self.first_pixels = None;
+        if let Some(x) = &mut self.expressions {
+            x.raw = x
+                .reference
+                .clone()
+                .unwrap_or_else(|| vec![0.0; x.fit.len()]);
+            x.set(vec![0.0; x.fit.len()], &mut self.face.mean);
+        }
     }
 
     /// The FSP prior's centre ([`TrackerOptions::prior_rest_frames`]).
@@ -395,15 +466,28 @@ impl Tracker {
         std::array::from_fn(|k| (w * self.rest[k] + self.fsp_sum[k]) / (w + self.fsp_n))
     }
 
-    /// Whether the tracker reads landmarks ([`TrackerOptions::landmark_weight`] > 0).
+    /// Whether the tracker reads landmarks ([`TrackerOptions::landmark_weight`] > 0, or
+    /// [`TrackerOptions::expressions`] on).
     pub fn wants_landmarks(&self) -> bool {
-        self.landmark_term.is_some()
+        self.landmark_term.is_some() || self.expressions.is_some()
+    }
+
+    /// The current weights of the expressions that are not speech (empty when they are not
+    /// tracked).
+    pub fn expression_weights(&self) -> &[f64] {
+        self.expressions.as_ref().map_or(&[], |x| &x.weights)
     }
 
     /// The landmarks of the next frame [`Tracker::step`] is given: MediaPipe's 468 or 478 points
     /// (pixels of the full frame), from a landmark network; `None` (no face found) tracks that
     /// frame on the photometric error alone. Ignored unless [`Tracker::wants_landmarks`].
     pub fn set_landmarks(&mut self, points: Option<&[[f64; 2]]>) {
+        if let Some(x) = &mut self.expressions {
+            x.points = points.filter(|p| p.len() >= 468).map(<[_]>::to_vec);
+        }
+        if self.landmark_term.is_none() {
+            return;
+        }
         self.landmark_targets = points.filter(|p| p.len() >= 468).and_then(|p| {
             let [a, b] = MEDIAPIPE_OUTER_EYE_CORNERS.map(|k| p[k]);
             let scale = (a[0] - b[0]).hypot(a[1] - b[1]);
@@ -458,6 +542,26 @@ impl Tracker {
         let sigma = f64::from(self.options.robust_sigma);
         let mut mouth_outliers = f64::NAN;
         let targets = self.landmark_targets.take();
+        if let Some(x) = &mut self.expressions {
+            if let Some(points) = x.points.take() {
+                let p0: [f64; N_PARAMS] = std::array::from_fn(|i| p[i]);
+                if let Some(est) = x.fit.fit(&self.camera, &p0, &x.raw, &points) {
+                    let zero = x.reference.get_or_insert_with(|| est.weights.clone());
+                    let tau = crate::expressions::EXPRESSION_DEADZONE;
+                    let weights = est.weights.iter().zip(zero.iter()).map(|(e, z)| {
+                        let d = e - z;
+                        if d.abs() >= tau {
+                            d
+                        } else {
+                            0.0
+                        }
+                    });
+                    let weights = weights.collect();
+                    x.raw = est.weights;
+                    x.set(weights, &mut self.face.mean);
+                }
+            }
+        }
         for level in 0..levels {
             let k = self.options.downscale.max(1) << (levels - 1 - level);
             let mut img = downsample(frame, k);
@@ -568,6 +672,10 @@ impl Tracker {
             lost,
             mouth_outliers,
             low_confidence,
+            expressions: self
+                .expressions
+                .as_ref()
+                .map_or([f64::NAN; N_EXPRESSIONS], Expressions::values),
         })
     }
 

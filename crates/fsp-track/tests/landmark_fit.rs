@@ -116,6 +116,7 @@ fn synthetic_model() -> SpeechModel {
         source_index: Vec::new(),
         lips: Default::default(),
         report: Default::default(),
+        expressions: Vec::new(),
     }
 }
 

@@ -80,7 +80,8 @@ pub const LIVE_LINK_POSE_COLUMNS: [&str; 9] = [
 ];
 
 /// The ARKit name of an ICT-FaceKit expression: `mouthSmile_L` → `MouthSmileLeft`; the two
-/// halves of `cheekPuff` (one ARKit shape) → `CheekPuff`.
+/// halves of `cheekPuff` and of `browInnerUp` (one ARKit shape each) → `CheekPuff`,
+/// `BrowInnerUp`.
 pub fn arkit_name(ict: &str) -> String {
     let (base, side) = match ict.strip_suffix("_L") {
         Some(b) => (b, "Left"),
@@ -89,7 +90,11 @@ pub fn arkit_name(ict: &str) -> String {
             None => (ict, ""),
         },
     };
-    let side = if base == "cheekPuff" { "" } else { side };
+    let side = if base == "cheekPuff" || base == "browInnerUp" {
+        ""
+    } else {
+        side
+    };
     let mut c = base.chars();
     let first = c.next().map(|f| f.to_ascii_uppercase());
     first.into_iter().chain(c).collect::<String>() + side
@@ -239,7 +244,7 @@ impl ArkitMap {
         for (j, name) in ARKIT_NAMES.iter().enumerate() {
             let mut col: Option<Vec<f64>> = None;
             for (ict_name, d) in &ict.expressions {
-                if arkit_name(ict_name) != *name {
+                if !fsp_core::ict::is_speech_expression(ict_name) || arkit_name(ict_name) != *name {
                     continue;
                 }
                 let c = col.get_or_insert_with(|| vec![0.0; 3 * src.len()]);
@@ -366,6 +371,31 @@ pub fn head_yaw_pitch_roll(pose: &Pose) -> [f64; 3] {
     [-r[1], r[0], -r[2]]
 }
 
+/// The ARKit blendshapes each expression that is not speech drives
+/// ([`fsp_core::model::EXPRESSION_RECIPES`], whose ICT parts these are).
+pub const EXPRESSION_BLENDSHAPES: [&[&str]; 6] = [
+    &["MouthSmileLeft", "MouthSmileRight"],
+    &["MouthFrownLeft", "MouthFrownRight"],
+    &["CheekSquintLeft", "CheekSquintRight"],
+    &["EyeBlinkLeft", "EyeBlinkRight"],
+    &["BrowInnerUp", "BrowOuterUpLeft", "BrowOuterUpRight"],
+    &["BrowDownLeft", "BrowDownRight"],
+];
+
+/// `weights` (the FSP's, [`ArkitMap::weights`]) with the expressions that are not speech added
+/// to their blendshapes ([`EXPRESSION_BLENDSHAPES`]; the model's expressions are those ICT
+/// blendshapes, so a weight carries over as it is), each kept within [0, 1].
+pub fn with_expressions(mut weights: Vec<f64>, expressions: &[f64; 6]) -> Vec<f64> {
+    for (names, &e) in EXPRESSION_BLENDSHAPES.iter().zip(expressions) {
+        for n in *names {
+            if let Some(i) = ARKIT_NAMES.iter().position(|a| a == n) {
+                weights[i] = (weights[i] + e).clamp(0.0, 1.0);
+            }
+        }
+    }
+    weights
+}
+
 /// The Live Link Face CSV of `samples`: `Timecode,BlendShapeCount,` the 52 [`ARKIT_NAMES`], the
 /// 9 [`LIVE_LINK_POSE_COLUMNS`] (head from the track, eyes 0); one row per sample, lost frames
 /// holding the last good values (see [`samples`](super::samples)).
@@ -379,7 +409,7 @@ pub fn arkit_csv(map: &ArkitMap, samples: &[Sample], fps: f64) -> String {
     let count = ARKIT_NAMES.len() + LIVE_LINK_POSE_COLUMNS.len();
     for s in samples {
         let _ = write!(out, "{},{count}", timecode(s.time_s, fps));
-        for w in map.weights(&s.fsp) {
+        for w in with_expressions(map.weights(&s.fsp), &s.expressions) {
             let _ = write!(out, ",{w:.6}");
         }
         let head = head_yaw_pitch_roll(&s.pose);
@@ -394,6 +424,26 @@ pub fn arkit_csv(map: &ArkitMap, samples: &[Sample], fps: f64) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A smile of 0.6 adds 0.6 to both MouthSmile weights, raised brows to the three brow-up
+    /// ones; a negative expression takes away and no weight leaves [0, 1].
+    #[test]
+    fn expressions_drive_their_blendshapes() {
+        let at = |w: &[f64], n: &str| w[ARKIT_NAMES.iter().position(|a| *a == n).unwrap()];
+        let base = vec![0.2; ARKIT_NAMES.len()];
+        let w = with_expressions(base.clone(), &[0.6, 0.0, 0.0, 1.5, 0.3, -0.5]);
+        assert!((at(&w, "MouthSmileLeft") - 0.8).abs() < 1e-12);
+        assert!((at(&w, "MouthSmileRight") - 0.8).abs() < 1e-12);
+        assert_eq!(at(&w, "EyeBlinkLeft"), 1.0);
+        assert!((at(&w, "BrowInnerUp") - 0.5).abs() < 1e-12);
+        assert_eq!(at(&w, "BrowDownLeft"), 0.0);
+        assert_eq!(at(&w, "JawOpen"), 0.2);
+        for names in EXPRESSION_BLENDSHAPES {
+            for n in names {
+                assert!(ARKIT_NAMES.contains(n), "{n}");
+            }
+        }
+    }
 
     #[test]
     fn timecodes_count_frames_within_the_second() {
@@ -420,6 +470,7 @@ mod tests {
         assert_eq!(arkit_name("mouthSmile_L"), "MouthSmileLeft");
         assert_eq!(arkit_name("jawOpen"), "JawOpen");
         assert_eq!(arkit_name("cheekPuff_R"), "CheekPuff");
+        assert_eq!(arkit_name("browInnerUp_L"), "BrowInnerUp");
         for e in fsp_core::ict::EXPRESSIONS {
             assert!(ARKIT_NAMES.contains(&arkit_name(e).as_str()), "{e}");
         }

@@ -89,6 +89,9 @@ pub struct Sample {
     pub fsp: [f64; 4],
     /// Head pose, model frame → camera frame (radians, mm).
     pub pose: Pose,
+    /// The expressions that are not speech (`smile` … `brow_lower`, weights), 0 where the track
+    /// has none (`--expressions off`, a file written before them); held like the FSP.
+    pub expressions: [f64; 6],
     /// True when the frame's values were held from another frame (a lost frame).
     pub held: bool,
 }
@@ -121,6 +124,7 @@ pub fn samples(records: &[FrameRecord]) -> Result<Vec<Sample>, ExportError> {
         .find_map(pose_of)
         .unwrap_or(Pose::frontal(600.0));
     let (mut fsp, mut pose) = (first_fsp, first_pose);
+    let mut expressions = [0.0; 6];
     let mut prev_time = f64::NEG_INFINITY;
     let mut out = Vec::with_capacity(records.len());
     for r in records {
@@ -138,11 +142,20 @@ pub fn samples(records: &[FrameRecord]) -> Result<Vec<Sample>, ExportError> {
         if let Some(p) = p {
             pose = p;
         }
+        if f.is_some() {
+            let e = r.expressions();
+            expressions = if e.iter().all(|v| v.is_finite()) {
+                e
+            } else {
+                [0.0; 6]
+            };
+        }
         out.push(Sample {
             frame: r.frame,
             time_s: r.time_s,
             fsp,
             pose,
+            expressions,
             held: f.is_none() || p.is_none(),
         });
     }

@@ -40,7 +40,8 @@ pub use passes::{
     landmarks_file_relocator, run_passes, track_source, Passes, Progress, Relocator, TrackSummary,
 };
 pub use projection::{
-    lip_distances, lip_errors, project_landmarks, MEDIAPIPE_LIPS, MEDIAPIPE_OUTER_EYE_CORNERS,
+    expressed_mean, lip_distances, lip_errors, project_landmarks, record_landmarks, MEDIAPIPE_LIPS,
+    MEDIAPIPE_OUTER_EYE_CORNERS,
 };
 pub use subject::{adapt_on_frame, adapt_points, fit_points, repose_on_frame};
 

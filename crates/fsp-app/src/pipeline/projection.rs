@@ -34,6 +34,35 @@ pub fn project_landmarks(
 
 pub use fsp_core::landmarks::{MEDIAPIPE_LIPS, MEDIAPIPE_OUTER_EYE_CORNERS};
 
+/// The subject's mesh `mean` with a frame's expressions that are not speech added
+/// (`mean + Σ_j e_j Ψ_j`, the mesh the tracker fitted); `mean` itself when the record has none
+/// (`--expressions off`, a track written before them, a lost frame).
+pub fn expressed_mean<'a>(
+    model: &SpeechModel,
+    mean: &'a [[f32; 3]],
+    record: &FrameRecord,
+) -> std::borrow::Cow<'a, [[f32; 3]]> {
+    let e = record.expressions();
+    if model.expressions.len() != e.len() || e.iter().any(|v| !v.is_finite()) {
+        return std::borrow::Cow::Borrowed(mean);
+    }
+    let mut out = vec![[0.0f32; 3]; mean.len()];
+    fsp_track::expressions::apply(mean, &model.expressions, &e, &mut out);
+    std::borrow::Cow::Owned(out)
+}
+
+/// [`project_landmarks`] of a track's frame: its FSP, pose and expressions.
+pub fn record_landmarks(
+    model: &SpeechModel,
+    mean: &[[f32; 3]],
+    record: &FrameRecord,
+    camera: &Camera,
+    scheme: &str,
+) -> Option<Vec<[f64; 2]>> {
+    let mesh = expressed_mean(model, mean, record);
+    project_landmarks(model, &mesh, &record.fsp(), &record.pose(), camera, scheme)
+}
+
 /// Per frame of `records`: the largest distance between the projected lip points and `reference`'s
 /// (MediaPipe 468/478 landmarks of the same frames), divided by the reference's outer-eye-corner
 /// distance; with `outer_only`, the outer contour alone (the first 20 of [`MEDIAPIPE_LIPS`]).
@@ -60,9 +89,7 @@ pub fn lip_errors(
             let Some(refp) = reference.frame(r.frame) else {
                 return (r.frame, None);
             };
-            let Some(p) =
-                project_landmarks(model, mean, &r.fsp(), &r.pose(), camera, "mediapipe468")
-            else {
+            let Some(p) = record_landmarks(model, mean, r, camera, "mediapipe468") else {
                 return (r.frame, None);
             };
             let worst = lip_distances(&p, refp, lips).fold(0.0, f64::max);

@@ -26,7 +26,11 @@
 //! 5. the guided decomposition, mode by mode on the residuals (`decompose`);
 //! 6. the σ-scaled basis and the sequential coder (`decompose`);
 //! 7. the rest parameters a_rest and the build report (`report`);
-//! 8. the Multi-PIE landmark vertices on the tracking mesh (`mesh`).
+//! 8. the Multi-PIE landmark vertices on the tracking mesh (`mesh`);
+//! 9. the expressions that are not speech ([`crate::model::EXPRESSION_RECIPES`]): ICT's
+//!    displacements on the tracking mesh, summed over each recipe's parts, as they are (not
+//!    decomposed, not made orthogonal to the FSP modes: a smile's spreading of the lips belongs
+//!    to the smile, not to `lip_rounding`).
 mod decompose;
 mod features;
 mod mesh;
@@ -92,6 +96,8 @@ pub struct Built {
     pub corpus: Corpus,
     /// The sequential coding functionals and regressions (for coding new shapes).
     pub coder: Coder,
+    /// The non-speech expressions: name and displacement per tracking-mesh vertex at weight 1.
+    pub expressions: Vec<(String, Vec<[f64; 3]>)>,
 }
 
 /// Builds the reference speech model from ICT-FaceKit data and the embedded corpus.
@@ -146,7 +152,22 @@ pub fn build_with_corpus(ict: &IctData, corpus_text: &str) -> Result<Built, Buil
     let report = report::build_report(ict, &corpus, &variance, &scores[0], visemes, rest_gap_mm);
     // 8. The Multi-PIE landmark vertices.
     let multipie68 = mesh::multipie_on_mesh(ict, &mesh)?;
+    // 9. The expressions that are not speech.
+    let expressions = crate::model::EXPRESSION_RECIPES
+        .iter()
+        .map(|(name, parts)| {
+            let mut d = vec![[0.0; 3]; nv];
+            for part in *parts {
+                let e = ict.expressions.get(*part).ok_or_else(|| {
+                    BuildError::Invalid(format!("ICT-FaceKit's {part}.obj was not read"))
+                })?;
+                numeric::axpy(&mut d, 1.0, &mesh::restrict(e, &mesh.source));
+            }
+            Ok((name.to_string(), d))
+        })
+        .collect::<Result<Vec<_>, BuildError>>()?;
     Ok(Built {
+        expressions,
         source_index: mesh.source,
         kinds: mesh.kinds,
         mean,
@@ -215,6 +236,14 @@ impl Built {
             source_index: self.source_index,
             lips: self.lips,
             report: self.report,
+            expressions: self
+                .expressions
+                .iter()
+                .map(|(name, d)| crate::model::ExpressionMode {
+                    name: name.clone(),
+                    basis: f32s(d),
+                })
+                .collect(),
         };
         m.id = crate::format::content_id(&m);
         m

@@ -25,6 +25,7 @@ _os.environ.setdefault("NODEVICE_SELECT", "1")
 
 from ._fsp import (  # noqa: E402
     CSV_COLUMNS,
+    EXPRESSION_NAMES,
     AdaptError,
     Fit,
     FrameIter,
@@ -63,6 +64,7 @@ from ._fsp import (  # noqa: E402
 
 __all__ = [
     "CSV_COLUMNS",
+    "EXPRESSION_NAMES",
     "AdaptError",
     "Fit",
     "FrameIter",

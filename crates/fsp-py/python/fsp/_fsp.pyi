@@ -8,6 +8,7 @@ import numpy.typing as npt
 
 __version__: str
 CSV_COLUMNS: Tuple[str, ...]
+EXPRESSION_NAMES: Tuple[str, ...]
 
 PathLike = Union[str, "os.PathLike[str]"]
 ArrayLike = npt.ArrayLike
@@ -149,6 +150,8 @@ class Track:
     @property
     def fsp(self) -> npt.NDArray[np.float64]: ...
     @property
+    def expressions(self) -> npt.NDArray[np.float64]: ...
+    @property
     def rotation(self) -> npt.NDArray[np.float64]: ...
     @property
     def translation(self) -> npt.NDArray[np.float64]: ...
@@ -217,6 +220,7 @@ class Tracker:
         pose_prediction: float = 1.0,
         max_mouth_outliers: float = 0.4,
         landmark_weight: float = 30.0,
+        expressions: bool = False,
         initial: Optional[Fit] = None,
         textures: str = "single",
     ) -> None: ...

@@ -48,7 +48,9 @@ use run::{Relocation, FROM_ARRAYS};
 /// outside the image or unmatched above which a frame is flagged ``low_confidence`` (as
 /// ``fsp track --max-mouth-outliers``), ``landmark_weight`` the weight of the landmark term
 /// (the lips of fsp's embedded Face Landmarker network on every frame drawn on the model's; 0:
-/// the photometric error alone; as ``fsp track --landmark-weight``); ``initial`` a :class:`Fit` to start from (default:
+/// the photometric error alone; as ``fsp track --landmark-weight``), ``expressions`` whether the
+/// expressions that are not speech (smile, frown, cheeks, eyelids, brows) are tracked beside the
+/// FSP (as ``fsp track --expressions on|off``; :attr:`Track.expressions`); ``initial`` a :class:`Fit` to start from (default:
 /// the subject's adaptation pose and a_rest). The defaults are those of ``fsp track``.
 ///
 /// :meth:`track` tracks a whole clip from that start, as ``fsp track`` does; :meth:`step`
@@ -118,7 +120,7 @@ fn make_tracker(
 #[pymethods]
 impl PyTracker {
     #[new]
-    #[pyo3(signature = (subject, jacobian="analytic", backend="auto", *, levels=2, iterations=10, downscale=None, fsp_prior=TrackerOptions::default().fsp_prior, prior_rest_frames=TrackerOptions::default().prior_rest_frames, lip_contact=TrackerOptions::default().lip_contact, pose_prediction=TrackerOptions::default().pose_prediction, max_mouth_outliers=TrackerOptions::default().max_mouth_outliers, landmark_weight=TrackerOptions::default().landmark_weight, initial=None, textures="single"))]
+    #[pyo3(signature = (subject, jacobian="analytic", backend="auto", *, levels=2, iterations=10, downscale=None, fsp_prior=TrackerOptions::default().fsp_prior, prior_rest_frames=TrackerOptions::default().prior_rest_frames, lip_contact=TrackerOptions::default().lip_contact, pose_prediction=TrackerOptions::default().pose_prediction, max_mouth_outliers=TrackerOptions::default().max_mouth_outliers, landmark_weight=TrackerOptions::default().landmark_weight, expressions=TrackerOptions::default().expressions, initial=None, textures="single"))]
     fn py_new(
         py: Python<'_>,
         subject: PyRef<'_, PySubject>,
@@ -133,6 +135,7 @@ impl PyTracker {
         pose_prediction: f64,
         max_mouth_outliers: f64,
         landmark_weight: f64,
+        expressions: bool,
         initial: Option<PyRef<'_, PyFit>>,
         textures: &str,
     ) -> PyResult<Self> {
@@ -153,6 +156,7 @@ impl PyTracker {
             pose_prediction,
             max_mouth_outliers,
             landmark_weight,
+            expressions,
             downscale: downscale.unwrap_or(1),
             textures,
             ..TrackerOptions::default()
@@ -334,7 +338,7 @@ impl PyTracker {
     }
 
     /// The options in force: ``{"jacobian", "levels", "iterations", "downscale", "fsp_prior",
-    /// "prior_rest_frames", "lip_contact", "pose_prediction", "max_mouth_outliers", "landmark_weight", "robust_sigma", "illumination",
+    /// "prior_rest_frames", "lip_contact", "pose_prediction", "max_mouth_outliers", "landmark_weight", "expressions", "robust_sigma", "illumination",
     /// "shading", "textures"}``.
     #[getter]
     fn options<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {

@@ -54,6 +54,7 @@ pub(super) fn options_dict<'py>(
     d.set_item("pose_prediction", o.pose_prediction)?;
     d.set_item("max_mouth_outliers", o.max_mouth_outliers)?;
     d.set_item("landmark_weight", o.landmark_weight)?;
+    d.set_item("expressions", o.expressions)?;
     d.set_item("robust_sigma", o.robust_sigma)?;
     d.set_item("illumination", o.illumination)?;
     d.set_item("shading", o.shading)?;

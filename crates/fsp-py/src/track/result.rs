@@ -3,7 +3,7 @@
 
 use std::path::PathBuf;
 
-use fsp_app::pipeline::{project_landmarks, TrackSummary};
+use fsp_app::pipeline::{record_landmarks, TrackSummary};
 use fsp_io::track_file::{
     read_csv, read_json, write_csv, write_json, FrameRecord, TrackMeta, CSV_COLUMNS,
 };
@@ -83,6 +83,15 @@ impl PyTrack {
     #[getter]
     fn fsp<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
         rows(py, &self.f64s(|r| r.fsp()))
+    }
+
+    /// (n, 6): the expressions that are not speech — smile, frown, cheek_raise, eye_closure,
+    /// brow_raise, brow_lower (``fsp.EXPRESSION_NAMES``; weights, 0 = the adaptation frame's
+    /// face, 1 = the full expression); NaN where they were not tracked
+    /// (``expressions=False``) and on lost frames.
+    #[getter]
+    fn expressions<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        rows(py, &self.f64s(|r| r.expressions()))
     }
 
     /// (n, 3) head rotation (x, y, z), degrees.
@@ -217,7 +226,8 @@ impl PyTrack {
     }
 
     /// The landmarks of ``scheme`` (``"mediapipe468"``, ``"mediapipe478"``, ``"multipie68"``)
-    /// projected from ``subject``'s model at each frame's FSP and pose: an (n, k, 2) float64
+    /// projected from ``subject``'s model at each frame's FSP, pose and expressions (when the
+    /// track has them): an (n, k, 2) float64
     /// array of pixels, NaN on lost frames and for points the model has no counterpart of.
     /// The fitted model read as a landmark detector, comparable point by point with one.
     #[pyo3(signature = (subject, scheme="mediapipe468"))]
@@ -236,8 +246,8 @@ impl PyTrack {
                 if r.is_lost() {
                     continue;
                 }
-                let p = project_landmarks(model, &s.mean, &r.fsp(), &r.pose(), &s.camera, scheme)
-                    .expect("scheme checked");
+                let p =
+                    record_landmarks(model, &s.mean, r, &s.camera, scheme).expect("scheme checked");
                 for (j, q) in p.iter().enumerate() {
                     out[[i, j, 0]] = q[0];
                     out[[i, j, 1]] = q[1];
@@ -306,6 +316,12 @@ fn float_column(r: &FrameRecord, name: &str) -> f64 {
         "lip_protrusion_mm" => r.lip_protrusion_mm,
         "jaw_drop_mm" => r.jaw_drop_mm,
         "mouth_outliers" => r.mouth_outliers,
+        "smile" => r.smile,
+        "frown" => r.frown,
+        "cheek_raise" => r.cheek_raise,
+        "eye_closure" => r.eye_closure,
+        "brow_raise" => r.brow_raise,
+        "brow_lower" => r.brow_lower,
         _ => f64::NAN,
     }
 }
