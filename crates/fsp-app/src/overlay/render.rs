@@ -148,7 +148,7 @@ pub fn render(o: &RenderOptions, mut on: impl FnMut(RenderEvent)) -> Result<Rend
         });
     }
     let face = textured_face(o, model, &subject, meta.as_ref(), &source, &mut on)?;
-    let view = View::new(o, &face, &camera, &records, &info)?;
+    let view = View::new(o, model, &face, &camera, &records, &info)?;
     let panels = Panels::new(o, model, &face, &records, &view);
     encode(o, &source, &info, &panels, &mut on)
 }
@@ -238,15 +238,23 @@ struct View {
 impl View {
     fn new(
         o: &RenderOptions,
+        model: &SpeechModel,
         face: &TexturedFace,
         camera: &Camera,
         records: &[FrameRecord],
         info: &VideoInfo,
     ) -> Result<View> {
+        // Each frame's mesh with its expressions, when the track has them.
         let screens: HashMap<usize, Vec<[f32; 3]>> = records
             .iter()
             .filter(|r| !r.is_lost())
-            .filter_map(|r| Some((r.frame, face.screen_positions(camera, &r.params())?)))
+            .filter_map(|r| {
+                let mesh = crate::pipeline::expressed_mean(model, &face.mean, r);
+                Some((
+                    r.frame,
+                    face.screen_positions_on(&mesh, camera, &r.params())?,
+                ))
+            })
             .collect();
         if screens.is_empty() {
             return Err(OverlayError::NotInFront {

@@ -111,3 +111,47 @@ pub fn lip_distances<'a>(
     lips.iter()
         .map(move |&k| (ours[k][0] - reference[k][0]).hypot(ours[k][1] - reference[k][1]) / eye)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A frame's smile widens the projected mouth (MediaPipe's corners 61 and 291); a frame
+    /// without expressions (NaN, `--expressions off`) projects the subject's mesh as it is.
+    #[test]
+    fn a_frames_smile_moves_its_projected_landmarks() {
+        let model = SpeechModel::builtin();
+        let camera = Camera::default_for(640, 480);
+        let mut r = FrameRecord::lost(0, 0.0);
+        let rest = model.rest.iter().map(|&v| f64::from(v)).collect::<Vec<_>>();
+        (r.jaw_opening, r.lip_rounding, r.lip_closure, r.lip_raising) =
+            (rest[0], rest[1], rest[2], rest[3]);
+        (r.rot_x_deg, r.rot_y_deg, r.rot_z_deg) = (0.0, 0.0, 0.0);
+        (r.tx, r.ty, r.tz) = (0.0, 0.0, 550.0);
+        let width = |r: &FrameRecord| {
+            let p = record_landmarks(model, &model.mean, r, &camera, "mediapipe468").unwrap();
+            (p[61][0] - p[291][0]).abs()
+        };
+        let plain = width(&r);
+        let same = project_landmarks(
+            model,
+            &model.mean,
+            &r.fsp(),
+            &r.pose(),
+            &camera,
+            "mediapipe468",
+        )
+        .unwrap();
+        assert_eq!((same[61][0] - same[291][0]).abs(), plain);
+        (
+            r.smile,
+            r.frown,
+            r.cheek_raise,
+            r.eye_closure,
+            r.brow_raise,
+            r.brow_lower,
+        ) = (0.8, 0.0, 0.0, 0.0, 0.0, 0.0);
+        let smiling = width(&r);
+        assert!(smiling > plain * 1.05, "{plain} px → {smiling} px");
+    }
+}

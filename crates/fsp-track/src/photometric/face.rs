@@ -75,13 +75,19 @@ impl TexturedFace {
 
     /// `X(a) = μ_new + Φ₄ a`.
     pub fn shape(&self, a: &[f64]) -> Vec<[f32; 3]> {
+        self.shape_on(&self.mean, a)
+    }
+
+    /// `mean + Φ₄ a`: [`TexturedFace::shape`] with another mesh in place of μ_new (e.g. μ_new
+    /// moved by a frame's expressions, [`crate::expressions`]).
+    pub fn shape_on(&self, mean: &[[f32; 3]], a: &[f64]) -> Vec<[f32; 3]> {
         // One pass over the vertices, adding the modes in order (the same sums as adding each
         // mode over all vertices in turn); in chunks of [`VERTEX_CHUNK`].
-        (0..self.mean.len())
+        (0..mean.len())
             .into_par_iter()
             .with_min_len(VERTEX_CHUNK)
             .map(|v| {
-                let mut x = self.mean[v];
+                let mut x = mean[v];
                 for (&ak, m) in a.iter().zip(&self.modes) {
                     let ak = ak as f32;
                     for c in 0..3 {
@@ -96,11 +102,21 @@ impl TexturedFace {
     /// Screen positions `[x_px, y_px, z_cam]` of every vertex at `p`, or `None` when a parameter
     /// is not finite or a vertex is closer than [`MIN_DEPTH_MM`].
     pub fn screen_positions(&self, camera: &Camera, p: &[f64]) -> Option<Vec<[f32; 3]>> {
-        if p.iter().any(|v| !v.is_finite()) {
+        self.screen_positions_on(&self.mean, camera, p)
+    }
+
+    /// [`TexturedFace::screen_positions`] of `mean + Φ₄ a` ([`TexturedFace::shape_on`]).
+    pub fn screen_positions_on(
+        &self,
+        mean: &[[f32; 3]],
+        camera: &Camera,
+        p: &[f64],
+    ) -> Option<Vec<[f32; 3]>> {
+        if p.iter().any(|v| !v.is_finite()) || mean.len() != self.mean.len() {
             return None;
         }
         let pose = pose_of(p);
-        let shape = self.shape(&p[6..]);
+        let shape = self.shape_on(mean, &p[6..]);
         screen(camera, &pose, &shape)
     }
 
