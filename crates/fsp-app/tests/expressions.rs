@@ -29,20 +29,24 @@ fn burst(on: usize, off: usize, peak: f32) -> Vec<f32> {
         .collect()
 }
 
-fn with_expressions(ict: &IctData, base: &SynthOptions) -> SynthOptions {
+/// `base` with ICT's smile weighted by `smile` and its raised brows by `brows` on each frame.
+fn with_expressions(
+    ict: &IctData,
+    base: &SynthOptions,
+    smile: &[f32],
+    brows: &[f32],
+) -> SynthOptions {
     let head = base.head();
-    let smile = burst(12, 42, 0.7);
-    let brows = burst(22, 52, 0.6);
     let extra = [
-        ("mouthSmile_L", &smile),
-        ("mouthSmile_R", &smile),
-        ("browInnerUp_L", &brows),
-        ("browInnerUp_R", &brows),
-        ("browOuterUp_L", &brows),
-        ("browOuterUp_R", &brows),
+        ("mouthSmile_L", smile),
+        ("mouthSmile_R", smile),
+        ("browInnerUp_L", brows),
+        ("browInnerUp_R", brows),
+        ("browOuterUp_L", brows),
+        ("browOuterUp_R", brows),
     ]
     .iter()
-    .map(|(name, w)| ExtraExpression::from_ict(ict, head, name, (*w).clone()).unwrap())
+    .map(|(name, w)| ExtraExpression::from_ict(ict, head, name, w.to_vec()).unwrap())
     .collect();
     SynthOptions {
         extra_expressions: extra,
@@ -58,19 +62,17 @@ fn mean(v: impl Iterator<Item = f64>) -> f64 {
 #[test]
 fn smiles_and_raised_brows_are_read_as_expressions() {
     let ict = IctData::load(&ict_dir()).unwrap();
+    // At least 0.5 on frames 14–39 (26 of 60) and 25–48 (24 of 60): a third of the frames each.
+    let smile = burst(12, 42, 0.7);
+    let brows = burst(22, 52, 0.6);
     for identity in [0, 5, 11] {
         let base = full_sequence(&ict, identity);
-        let expressive = with_expressions(&ict, &base);
-        let smile = burst(12, 42, 0.7);
-        let brows = burst(22, 52, 0.6);
-        assert!(smile.iter().filter(|&&w| w >= 0.5).count() >= FRAMES / 3);
-        assert!(brows.iter().filter(|&&w| w >= 0.5).count() >= FRAMES / 3);
+        let expressive = with_expressions(&ict, &base, &smile, &brows);
         let run = |opts: &SynthOptions, expressions: bool| -> SyntheticRun {
             let options = TrackerOptions {
                 expressions,
                 ..TrackerOptions::default()
             };
-            // (The default is off.)
             track_synthetic_guided(opts, options, BackendChoice::Cpu).unwrap()
         };
         let plain = run(&base, true);

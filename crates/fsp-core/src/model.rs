@@ -29,7 +29,7 @@ pub struct Mode {
 /// smile, not a jaw movement or a head translation), and the ICT-FaceKit expressions each one
 /// is the sum of (both sides). A value is the weight of those ICT expressions: 0 the
 /// adaptation frame's face, 1 the full expression, as ARKit's blendshape weights.
-pub const EXPRESSION_RECIPES: [(&str, &[&str]); 6] = [
+pub const EXPRESSION_RECIPES: [(&str, &[&str]); N_EXPRESSIONS] = [
     ("smile", &["mouthSmile_L", "mouthSmile_R"]),
     ("frown", &["mouthFrown_L", "mouthFrown_R"]),
     ("cheek_raise", &["cheekSquint_L", "cheekSquint_R"]),
@@ -46,15 +46,19 @@ pub const EXPRESSION_RECIPES: [(&str, &[&str]); 6] = [
     ("brow_lower", &["browDown_L", "browDown_R"]),
 ];
 
+/// Number of [`EXPRESSION_RECIPES`].
+pub const N_EXPRESSIONS: usize = 6;
+
 /// The names of [`EXPRESSION_RECIPES`], in order: the expression columns of a track.
-pub const EXPRESSION_NAMES: [&str; 6] = [
-    "smile",
-    "frown",
-    "cheek_raise",
-    "eye_closure",
-    "brow_raise",
-    "brow_lower",
-];
+pub const EXPRESSION_NAMES: [&str; N_EXPRESSIONS] = {
+    let mut names = [""; N_EXPRESSIONS];
+    let mut i = 0;
+    while i < N_EXPRESSIONS {
+        names[i] = EXPRESSION_RECIPES[i].0;
+        i += 1;
+    }
+    names
+};
 
 /// One expression that is not speech ([`EXPRESSION_RECIPES`]): its displacement of every
 /// tracking-mesh vertex (mm) at weight 1.

@@ -13,9 +13,10 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Deserializer, Serialize};
 
 pub use crate::atomic::write_atomic;
+use fsp_core::model::{EXPRESSION_NAMES, N_EXPRESSIONS};
 
-/// The CSV columns, in order.
-pub const CSV_COLUMNS: [&str; 28] = [
+/// The CSV columns before the expressions, in order.
+const BASE_COLUMNS: [&str; CSV_COLUMNS_BEFORE_EXPRESSIONS] = [
     "frame",
     "time_s",
     "jaw_opening",
@@ -38,13 +39,22 @@ pub const CSV_COLUMNS: [&str; 28] = [
     "jaw_drop_mm",
     "mouth_outliers",
     "low_confidence",
-    "smile",
-    "frown",
-    "cheek_raise",
-    "eye_closure",
-    "brow_raise",
-    "brow_lower",
 ];
+/// The CSV columns, in order: [`BASE_COLUMNS`], then the expressions that are not speech
+/// ([`fsp_core::model::EXPRESSION_NAMES`]: `smile` … `brow_lower`).
+pub const CSV_COLUMNS: [&str; CSV_COLUMNS_BEFORE_EXPRESSIONS + N_EXPRESSIONS] = {
+    let mut c = [""; CSV_COLUMNS_BEFORE_EXPRESSIONS + N_EXPRESSIONS];
+    let mut i = 0;
+    while i < c.len() {
+        c[i] = if i < CSV_COLUMNS_BEFORE_EXPRESSIONS {
+            BASE_COLUMNS[i]
+        } else {
+            EXPRESSION_NAMES[i - CSV_COLUMNS_BEFORE_EXPRESSIONS]
+        };
+        i += 1;
+    }
+    c
+};
 /// How many of [`CSV_COLUMNS`] a file written before `mouth_outliers` and `low_confidence` has.
 pub const CSV_COLUMNS_BEFORE_OCCLUSION: usize = 20;
 /// How many of [`CSV_COLUMNS`] a file written before the expression columns has.
@@ -163,7 +173,7 @@ impl FrameRecord {
     }
 
     /// The expressions that are not speech, in [`CSV_COLUMNS`]' order (`smile` … `brow_lower`).
-    pub fn expressions(&self) -> [f64; 6] {
+    pub fn expressions(&self) -> [f64; N_EXPRESSIONS] {
         [
             self.smile,
             self.frown,
@@ -419,7 +429,7 @@ pub fn parse_csv(text: &str) -> Result<Vec<FrameRecord>, (usize, String)> {
 #[derive(Serialize)]
 struct JsonOut<'a> {
     meta: &'a TrackMeta,
-    columns: [&'static str; 28],
+    columns: [&'static str; CSV_COLUMNS.len()],
     frames: &'a [FrameRecord],
 }
 

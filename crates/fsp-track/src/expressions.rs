@@ -28,10 +28,9 @@ use crate::photometric::LANDMARK_ROBUST_SCALE;
 use crate::N_FSP;
 
 /// λ, the weight of the expressions' prior `λ Σ e²` against the landmarks' normalised squared
-/// distances: a full smile moves the lips' and cheeks' points by about 0.04–0.09 eye-corner
-/// distances (a summed 0.06 for one unit of weight), so the prior shrinks it by about 1 %; it
-/// keeps the system well posed where the points do not show an expression. Ten times more
-/// shrank a smile by a tenth and put what it left into the FSP of the fit (0.3σ).
+/// distances: it keeps the system well posed where the points do not show an expression. On the
+/// model's own projected mesh (the unit test below) it reads a smile of 0.7 as 0.687; ten times
+/// more read it as 0.636 and put what it left into the FSP of the fit (up to 0.4σ).
 pub const EXPRESSION_PRIOR: f64 = 0.0005;
 /// `λ_a`, the weight of the FSP's pull toward where the frame's search starts (σ⁻²): weak, so the
 /// landmarks decide the FSP of the fit where they see them.
@@ -40,9 +39,9 @@ pub const FSP_ANCHOR: f64 = 1e-4;
 /// frame did.
 pub const EXPRESSION_RANGE: (f64, f64) = (-1.0, 1.5);
 /// The weights the mesh is moved by (and a track reports) are the fit's less the first frame's,
-/// set to 0 where smaller than this (hard thresholding): a landmark network's points wander by a
-/// few hundredths of the eye-corner distance from frame to frame, with the head's turn and with
-/// speech, which the fit reads as small expressions; moving the brows or the cheeks by them
+/// set to 0 where smaller than this (hard thresholding): a landmark network's points wander from
+/// frame to frame, with the head's turn and with speech, which the fit reads as small
+/// expressions (up to ±0.2 on a neutral synthetic face); moving the brows or the cheeks by them
 /// pulls the photometric fit's pose, and the lips with it. Soft thresholding
 /// (`sign(e) max(|e| − τ, 0)`) reported a synthetic smile of 0.7 as 0.3; this reports it as 0.57.
 pub const EXPRESSION_DEADZONE: f64 = 0.25;
@@ -95,26 +94,14 @@ impl ExpressionFit {
             .filter(|(l, _)| !MEDIAPIPE_FACE_OVAL.contains(l))
             .filter_map(|(l, sp)| {
                 let sp = sp.as_ref()?;
-                let t = model.triangles[sp.triangle as usize];
-                let mut place = Place {
+                // A surface point of the mesh, of a mode's displacements or an expression's.
+                let at = |field: &[[f32; 3]]| model.surface_point(field, sp).map(f64::from);
+                Some(Place {
                     landmark: l,
-                    mu: [0.0; 3],
-                    phi: [[0.0; 3]; N_FSP],
-                    psi: vec![[0.0; 3]; n],
-                };
-                for (&v, &b) in t.iter().zip(&sp.bary) {
-                    let (v, b) = (v as usize, f64::from(b));
-                    for c in 0..3 {
-                        place.mu[c] += b * f64::from(mean[v][c]);
-                        for k in 0..N_FSP {
-                            place.phi[k][c] += b * f64::from(model.basis[k][v][c]);
-                        }
-                        for (j, e) in model.expressions.iter().enumerate() {
-                            place.psi[j][c] += b * f64::from(e.basis[v][c]);
-                        }
-                    }
-                }
-                Some(place)
+                    mu: at(mean),
+                    phi: std::array::from_fn(|k| at(&model.basis[k])),
+                    psi: model.expressions.iter().map(|e| at(&e.basis)).collect(),
+                })
             })
             .collect();
         (places.len() >= 8).then_some(ExpressionFit { places, n })

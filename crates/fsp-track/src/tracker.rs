@@ -49,7 +49,7 @@ pub use crate::options::{
 };
 
 /// Number of the model's expressions that are not speech ([`fsp_core::model::EXPRESSION_NAMES`]).
-pub const N_EXPRESSIONS: usize = fsp_core::model::EXPRESSION_NAMES.len();
+pub use fsp_core::model::N_EXPRESSIONS;
 
 /// FSP bound (σ units).
 pub const FSP_BOUND: f64 = 3.0;
@@ -470,12 +470,6 @@ impl Tracker {
     /// [`TrackerOptions::expressions`] on).
     pub fn wants_landmarks(&self) -> bool {
         self.landmark_term.is_some() || self.expressions.is_some()
-    }
-
-    /// The current weights of the expressions that are not speech (empty when they are not
-    /// tracked).
-    pub fn expression_weights(&self) -> &[f64] {
-        self.expressions.as_ref().map_or(&[], |x| &x.weights)
     }
 
     /// The landmarks of the next frame [`Tracker::step`] is given: MediaPipe's 468 or 478 points

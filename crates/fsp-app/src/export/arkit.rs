@@ -373,7 +373,7 @@ pub fn head_yaw_pitch_roll(pose: &Pose) -> [f64; 3] {
 
 /// The ARKit blendshapes each expression that is not speech drives
 /// ([`fsp_core::model::EXPRESSION_RECIPES`], whose ICT parts these are).
-pub const EXPRESSION_BLENDSHAPES: [&[&str]; 6] = [
+pub const EXPRESSION_BLENDSHAPES: [&[&str]; fsp_core::model::N_EXPRESSIONS] = [
     &["MouthSmileLeft", "MouthSmileRight"],
     &["MouthFrownLeft", "MouthFrownRight"],
     &["CheekSquintLeft", "CheekSquintRight"],
@@ -385,7 +385,10 @@ pub const EXPRESSION_BLENDSHAPES: [&[&str]; 6] = [
 /// `weights` (the FSP's, [`ArkitMap::weights`]) with the expressions that are not speech added
 /// to their blendshapes ([`EXPRESSION_BLENDSHAPES`]; the model's expressions are those ICT
 /// blendshapes, so a weight carries over as it is), each kept within [0, 1].
-pub fn with_expressions(mut weights: Vec<f64>, expressions: &[f64; 6]) -> Vec<f64> {
+pub fn with_expressions(
+    mut weights: Vec<f64>,
+    expressions: &[f64; fsp_core::model::N_EXPRESSIONS],
+) -> Vec<f64> {
     for (names, &e) in EXPRESSION_BLENDSHAPES.iter().zip(expressions) {
         for n in *names {
             if let Some(i) = ARKIT_NAMES.iter().position(|a| a == n) {

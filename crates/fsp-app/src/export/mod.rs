@@ -91,7 +91,7 @@ pub struct Sample {
     pub pose: Pose,
     /// The expressions that are not speech (`smile` … `brow_lower`, weights), 0 where the track
     /// has none (`--expressions off`, a file written before them); held like the FSP.
-    pub expressions: [f64; 6],
+    pub expressions: [f64; fsp_core::model::N_EXPRESSIONS],
     /// True when the frame's values were held from another frame (a lost frame).
     pub held: bool,
 }
@@ -124,7 +124,7 @@ pub fn samples(records: &[FrameRecord]) -> Result<Vec<Sample>, ExportError> {
         .find_map(pose_of)
         .unwrap_or(Pose::frontal(600.0));
     let (mut fsp, mut pose) = (first_fsp, first_pose);
-    let mut expressions = [0.0; 6];
+    let mut expressions = [0.0; fsp_core::model::N_EXPRESSIONS];
     let mut prev_time = f64::NEG_INFINITY;
     let mut out = Vec::with_capacity(records.len());
     for r in records {
@@ -147,7 +147,7 @@ pub fn samples(records: &[FrameRecord]) -> Result<Vec<Sample>, ExportError> {
             expressions = if e.iter().all(|v| v.is_finite()) {
                 e
             } else {
-                [0.0; 6]
+                [0.0; fsp_core::model::N_EXPRESSIONS]
             };
         }
         out.push(Sample {
