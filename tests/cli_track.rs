@@ -342,6 +342,75 @@ fn grid_clips_track_to_the_end_with_one_subject() {
     }
 }
 
+/// A video at twice GRID's size tracked at `--downscale 2`, its frames decoded at 1/2 in
+/// ffmpeg's pipe: the outputs are in the video's own pixels (the projected lips within 5 % of
+/// the eye-corner distance of MediaPipe's points on the original, doubled, on every frame).
+#[test]
+fn a_video_decoded_at_its_working_resolution_tracks_in_its_own_pixels() {
+    let out = tempfile::tempdir().unwrap();
+    let big = out.path().join("bbaf2n-x2.mkv");
+    // Each pixel repeated 2×2, losslessly: the box mean at 1/2 is the original frame.
+    let status = std::process::Command::new("ffmpeg")
+        .args(["-v", "error", "-i"])
+        .arg(grid("bbaf2n"))
+        .args(["-frames:v", "40", "-vf", "scale=720:576:flags=neighbor"])
+        .args(["-c:v", "libx264rgb", "-qp", "0", "-preset", "ultrafast"])
+        .arg(&big)
+        .status()
+        .unwrap();
+    assert!(status.success(), "ffmpeg could not make the test video");
+    let doubled = |l: Landmarks| {
+        let mut l = l;
+        l.image_size = l.image_size.map(|v| 2 * v);
+        for (_, points) in &mut l.frames {
+            for q in points.iter_mut().flatten() {
+                *q = q.map(|v| 2.0 * v);
+            }
+        }
+        l
+    };
+    let first = out.path().join("frame0.json");
+    doubled(Landmarks::load(fixture("bbaf2n.frame0.mediapipe468.json")).unwrap())
+        .save(&first)
+        .unwrap();
+    let s = out.path().join("s.json");
+    run_ok(
+        fsp()
+            .arg("adapt")
+            .arg(&big)
+            .arg("--landmarks")
+            .arg(&first)
+            .arg("--out")
+            .arg(&s),
+    );
+    let csv = out.path().join("track.csv");
+    run_ok(
+        fsp()
+            .arg("track")
+            .arg(&big)
+            .arg("--subject")
+            .arg(&s)
+            .args(["--downscale", "2", "--quiet", "--backend", "cpu", "--out"])
+            .arg(&csv),
+    );
+    let subject = SubjectFile::load(&s, SpeechModel::builtin()).unwrap();
+    assert_eq!(
+        (subject.subject.camera.width, subject.subject.camera.height),
+        (720, 576)
+    );
+    let reference = doubled(Landmarks::load(fixture("bbaf2n.mediapipe468.json")).unwrap());
+    let errors = lip_landmark_errors(&csv, &subject, &reference, false);
+    assert_eq!(errors.len(), 40);
+    for (f, e) in errors {
+        let e = e.unwrap_or_else(|| panic!("frame {f} lost"));
+        assert!(
+            e < 0.05,
+            "frame {f}: lip points {:.1} % of the eye-corner distance from MediaPipe's",
+            e * 100.0
+        );
+    }
+}
+
 /// The lip-contact penalty keeps the tracked lips from passing through each other: on bbaf2n the
 /// default measured a smallest `lip_aperture_mm` of −0.01 mm, and `--lip-contact 0` (the linear
 /// modes unchecked) −0.43 mm.

@@ -15,6 +15,7 @@ use std::sync::{Arc, Mutex};
 use image::RgbImage;
 
 use decode::FfmpegReader;
+pub use decode::{scaled_size, MAX_PIPE_SCALE};
 pub use writer::{VideoWriter, VideoWriterOptions};
 
 /// Frame rate given to a folder of images or a single image unless told otherwise.
@@ -238,12 +239,29 @@ impl VideoSource {
         &self.info
     }
 
+    /// Whether [`frames_scaled`](Self::frames_scaled) at 1/`k` scales in the decoder (a video
+    /// file, 2 ≤ k ≤ [`MAX_PIPE_SCALE`]) rather than after decoding whole frames.
+    pub fn decodes_scaled(&self, k: u32) -> bool {
+        matches!(self.kind, Kind::File { .. }) && (2..=MAX_PIPE_SCALE).contains(&k)
+    }
+
     pub fn path(&self) -> &Path {
         &self.path
     }
 
     /// Streams the frames of `range`. A late start in a video file is reached by seeking.
     pub fn frames(&self, range: FrameRange) -> Result<FrameReader> {
+        self.frames_scaled(range, 1)
+    }
+
+    /// As [`frames`](Self::frames), each frame at 1/`k` of the video's size
+    /// ([`scaled_size`]): every k×k block's rounded mean, the box filter the tracker's
+    /// working resolution is made with. ffmpeg scales a video file in its pipe (a ninth of the
+    /// bytes of a 1080×1920 frame at k = 3; see [`decodes_scaled`](Self::decodes_scaled));
+    /// otherwise frames are decoded whole and averaged ([`box_mean`]).
+    pub fn frames_scaled(&self, range: FrameRange, k: u32) -> Result<FrameReader> {
+        let k = k.max(1);
+        let in_pipe = if self.decodes_scaled(k) { k } else { 1 };
         if let Some(end) = range.end {
             if end <= range.start {
                 return Err(VideoError::EmptyRange {
@@ -266,11 +284,12 @@ impl VideoSource {
                     next: range.start,
                 }
             }
-            Kind::File { .. } => Inner::Ffmpeg(FfmpegReader::spawn(self, range)?),
+            Kind::File { .. } => Inner::Ffmpeg(FfmpegReader::spawn(self, range, in_pipe)?),
         };
         Ok(FrameReader {
             source: self.clone(),
             inner,
+            scale: k / in_pipe,
         })
     }
 }
@@ -451,6 +470,9 @@ fn last_line(s: &str) -> String {
 pub struct FrameReader {
     source: VideoSource,
     inner: Inner,
+    /// The factor frames are averaged by after decoding ([`box_mean`]; 1 when ffmpeg scaled
+    /// them or none was asked).
+    scale: u32,
 }
 
 #[derive(Debug)]
@@ -476,6 +498,14 @@ impl Iterator for FrameReader {
                 }
             }
         };
+        let item = item.map(|frame| {
+            frame.map(|mut f| {
+                if self.scale > 1 {
+                    f.image = box_mean(&f.image, self.scale);
+                }
+                f
+            })
+        });
         if !matches!(item, Some(Ok(_))) {
             self.inner = Inner::Done;
         }
@@ -507,6 +537,30 @@ fn read_image(source: &VideoSource, path: &Path, index: usize) -> Result<Frame> 
         index,
         time_s,
         image,
+    })
+}
+
+/// Each `k`×`k` block's rounded mean (the remainder of whole blocks cropped): a frame at
+/// 1/`k` of its size, as ffmpeg's pipe gives it in [`VideoSource::frames_scaled`]; `k` = 1
+/// copies.
+pub fn box_mean(img: &RgbImage, k: u32) -> RgbImage {
+    let k = k.max(1);
+    if k == 1 {
+        return img.clone();
+    }
+    let (w, h) = scaled_size(img.width(), img.height(), k);
+    let n = k * k;
+    RgbImage::from_fn(w, h, |x, y| {
+        let mut s = [0u32; 3];
+        for dy in 0..k {
+            for dx in 0..k {
+                let p = img.get_pixel(x * k + dx, y * k + dy).0;
+                for c in 0..3 {
+                    s[c] += u32::from(p[c]);
+                }
+            }
+        }
+        image::Rgb(s.map(|v| ((v + n / 2) / n) as u8))
     })
 }
 

@@ -3,7 +3,9 @@
 
 use std::path::{Path, PathBuf};
 
-use fsp_io::video::{FrameRange, VideoError, VideoSource, VideoWriter, VideoWriterOptions};
+use fsp_io::video::{
+    box_mean, FrameRange, VideoError, VideoSource, VideoWriter, VideoWriterOptions, MAX_PIPE_SCALE,
+};
 use image::{Rgb, RgbImage};
 
 fn shared() -> PathBuf {
@@ -97,6 +99,62 @@ fn seeking_in_a_longer_video_lands_on_the_right_frames() {
         assert_eq!(f.index, 150 + k);
         assert_eq!(f.image, all[f.index].image, "frame {}", f.index);
         assert!((f.time_s - f.index as f64 / 25.0).abs() < 1e-6);
+    }
+}
+
+#[test]
+fn box_mean_rounds_each_blocks_mean_and_crops_the_remainder() {
+    // 5×3 at k = 2: two 2×2 blocks (the fifth column and third row cropped).
+    let values = [[0u8, 1, 2, 3, 200], [1, 2, 250, 251, 200], [9, 9, 9, 9, 9]];
+    let img = RgbImage::from_fn(5, 3, |x, y| {
+        let v = values[y as usize][x as usize];
+        Rgb([v, 255 - v, 7])
+    });
+    let out = box_mean(&img, 2);
+    assert_eq!(out.dimensions(), (2, 1));
+    // (0 + 1 + 1 + 2) / 4 = 1; (2 + 3 + 250 + 251) / 4 = 126.5, rounded half up to 127.
+    assert_eq!(out.get_pixel(0, 0).0, [1, 254, 7]);
+    assert_eq!(out.get_pixel(1, 0).0, [127, 129, 7]);
+    assert_eq!(box_mean(&img, 1), img);
+}
+
+/// Frames decoded at 1/k are the box mean of the whole frames to within one level: in
+/// ffmpeg's pipe at k = 2, 3 (GRID's 360×288 in whole blocks) and 5 (72×57 blocks, the
+/// remainder cropped), and averaged after decoding beyond [`MAX_PIPE_SCALE`] (k = 7, where
+/// swscale's `area` was not the box); from the start and from a late start that seeks.
+#[test]
+fn frames_decoded_at_a_fraction_are_the_box_mean_of_the_whole_frames() {
+    let source = VideoSource::open(grid_clip("bbaf2n.mpg")).unwrap();
+    assert!(source.decodes_scaled(MAX_PIPE_SCALE) && !source.decodes_scaled(7));
+    for k in [2u32, 3, 5, 7] {
+        for range in [FrameRange::new(0, Some(6)), FrameRange::new(70, None)] {
+            let whole = collect(&source, range);
+            let scaled: Vec<_> = source
+                .frames_scaled(range, k)
+                .unwrap()
+                .collect::<Result<Vec<_>, _>>()
+                .unwrap();
+            assert_eq!(scaled.len(), whole.len(), "k {k} {range:?}");
+            for (a, b) in whole.iter().zip(&scaled) {
+                assert_eq!((b.index, b.time_s), (a.index, a.time_s));
+                assert_eq!(b.image.dimensions(), (360 / k, 288 / k));
+                let reference = box_mean(&a.image, k);
+                let diff: Vec<i32> = reference
+                    .as_raw()
+                    .iter()
+                    .zip(b.image.as_raw())
+                    .map(|(&p, &q)| (i32::from(p) - i32::from(q)).abs())
+                    .collect();
+                let max = diff.iter().max().copied().unwrap_or(0);
+                let off = diff.iter().filter(|&&d| d > 0).count() as f64 / diff.len() as f64;
+                assert!(
+                    max <= 1 && off < 0.15,
+                    "k {k} frame {}: max {max}, {:.2} % off",
+                    a.index,
+                    100.0 * off
+                );
+            }
+        }
     }
 }
 
@@ -216,6 +274,15 @@ fn image_folder_and_single_image() {
     let part = collect(&source, FrameRange::new(1, Some(2)));
     assert_eq!(part.len(), 1);
     assert_eq!(part[0].index, 1);
+    assert!(!source.decodes_scaled(2));
+    let halves: Vec<_> = source
+        .frames_scaled(FrameRange::all(), 2)
+        .unwrap()
+        .collect::<Result<Vec<_>, _>>()
+        .unwrap();
+    for (whole, half) in frames.iter().zip(&halves) {
+        assert_eq!(half.image, box_mean(&whole.image, 2));
+    }
 
     let one = VideoSource::open(dir.path().join("img_2.png")).unwrap();
     let frames = collect(&one, FrameRange::all());

@@ -391,6 +391,11 @@ impl Tracker {
         &self.options
     }
 
+    /// The camera of the frames [`Tracker::step`] takes.
+    pub fn camera(&self) -> &Camera {
+        &self.camera
+    }
+
     /// Parameters the next frame starts from.
     pub fn params(&self) -> [f64; N_PARAMS] {
         self.current

@@ -72,9 +72,9 @@ impl Guide {
         }
         let p = tracker.params();
         let fsp = [p[6], p[7], p[8], p[9]];
-        let cam = subject.subject.camera;
+        let cam = tracker.camera();
         let mean = &subject.subject.mean;
-        let ours = project_landmarks(model, mean, &fsp, &pose_of(&p), &cam, "mediapipe468")?;
+        let ours = project_landmarks(model, mean, &fsp, &pose_of(&p), cam, "mediapipe468")?;
         Some(
             ours.iter()
                 .map(|q| [q[0] as f32, q[1] as f32, 0.0])

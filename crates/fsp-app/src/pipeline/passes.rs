@@ -2,12 +2,12 @@
 //! lost frame, or after a `low_confidence` one whose fit the face finder's landmarks contradict
 //! ([`track_source`]), and the one- or two-pass schedule of blended textures ([`run_passes`]).
 
-use fsp_core::camera::Pose;
+use fsp_core::camera::{Camera, Pose};
 use fsp_core::landmarks::{Landmarks, Scheme};
 use fsp_core::SpeechModel;
 use fsp_io::video::{Frame, FrameRange, VideoSource};
 use fsp_io::{FrameRecord, SubjectFile};
-use fsp_track::tracker::{BackendChoice, Tracker, TrackerOptions};
+use fsp_track::tracker::{scaled_camera, BackendChoice, Tracker, TrackerOptions};
 use image::RgbImage;
 
 use super::guide::Guide;
@@ -88,11 +88,22 @@ pub fn track_source(
             h: info.height,
         });
     }
+    // A video file is decoded at the working resolution (`downscale`): ffmpeg scales in its
+    // pipe, and the tracker works at 1/1 of those frames with the camera scaled to them.
+    let scale = if source.decodes_scaled(options.downscale) {
+        options.downscale
+    } else {
+        1
+    };
+    let options = TrackerOptions {
+        downscale: options.downscale.max(1) / scale,
+        ..options
+    };
     let mut tracker = Tracker::new(
         model,
         &subject.subject,
         &subject.texture,
-        cam,
+        scaled_camera(&cam, scale),
         backend,
         options,
     )?;
@@ -121,6 +132,7 @@ pub fn track_source(
                 source,
                 subject,
                 range,
+                scale,
                 tracker,
                 relocate.as_deref_mut(),
                 &mut |n| {
@@ -199,17 +211,19 @@ pub fn run_passes<P>(
     })
 }
 
-/// One pass of [`track_source`] over `range`; `progress` gets the frames done.
+/// One pass of [`track_source`] over `range`, its frames decoded at 1/`scale` (the tracker's
+/// camera); `progress` gets the frames done.
+#[allow(clippy::too_many_arguments)]
 fn track_pass(
     model: &SpeechModel,
     source: &VideoSource,
     subject: &SubjectFile,
     range: FrameRange,
+    scale: u32,
     tracker: &mut Tracker,
     mut relocate: Option<&mut Relocator<'_>>,
     progress: &mut dyn FnMut(usize),
 ) -> Result<(Vec<FrameRecord>, TrackSummary)> {
-    let cam = subject.subject.camera;
     let mut records = Vec::new();
     let mut summary = TrackSummary::default();
     let mut previous_lost = false;
@@ -222,7 +236,7 @@ fn track_pass(
     // With the landmark term, the landmarks of frame t + 1 are found while frame t is tracked
     // when the guide follows its own points (after it, from the tracked model, when it has
     // none), so the frames are read one ahead.
-    let mut frames = source.frames(range)?;
+    let mut frames = source.frames_scaled(range, scale)?;
     let mut next = frames.next().transpose()?;
     let mut next_points = match (guide.as_mut(), next.as_ref()) {
         (Some(g), Some(f)) => g.find(model, subject, tracker, &f.image),
@@ -244,6 +258,7 @@ fn track_pass(
             if let Some(find) = relocate.as_mut() {
                 if let Some(l) = find(&frame) {
                     let start = fsp_track::photometric::pose_of(&tracker.params());
+                    let cam = camera_of(subject, tracker, &l);
                     let fit = landmarks_at(&l, frame.index).and_then(|points| {
                         fit_points(
                             model,
@@ -299,6 +314,18 @@ fn track_pass(
     Ok((records, summary))
 }
 
+/// The camera of landmarks `l`: the tracker's when they lie on the frames it is given (a face
+/// found on a frame decoded at its working resolution), else the video's (a landmarks file).
+/// A pose is the same in either.
+fn camera_of(subject: &SubjectFile, tracker: &Tracker, l: &Landmarks) -> Camera {
+    let cam = *tracker.camera();
+    if l.image_size == [cam.width, cam.height] {
+        cam
+    } else {
+        subject.subject.camera
+    }
+}
+
 /// The head pose of a landmark fit to `l` (MediaPipe landmarks of frame `index`) when the
 /// tracker's lips, projected from where its next search starts, disagree with the landmarks'
 /// by more than [`REINIT_LIP_DISAGREEMENT`]; `None` when they agree, the landmarks are of
@@ -314,7 +341,7 @@ fn contradicted_pose(
         return None;
     }
     let points = landmarks_at(l, index).ok()?;
-    let cam = subject.subject.camera;
+    let cam = camera_of(subject, tracker, l);
     let p = tracker.params();
     let start = fsp_track::photometric::pose_of(&p);
     let fsp = [p[6], p[7], p[8], p[9]];

@@ -31,22 +31,60 @@ pub(super) struct FfmpegReader {
     index_from_time: bool,
     next_index: usize,
     yielded: usize,
+    /// Frames come at 1/`scale` of the video's size ([`scaled_size`]).
+    scale: u32,
+}
+
+/// The size of a `width`×`height` frame decoded at 1/`k`: the whole k×k blocks, as
+/// `fsp_track::downsample` counts them.
+pub fn scaled_size(width: u32, height: u32, k: u32) -> (u32, u32) {
+    let k = k.max(1);
+    (width / k, height / k)
+}
+
+/// The largest factor ffmpeg's pipe scales by ([`scale_filter`]); beyond it frames are
+/// decoded whole and averaged in fsp.
+pub const MAX_PIPE_SCALE: u32 = 6;
+
+/// The filters that decode at 1/`k` (nothing for `k` = 1): to RGB first, the remainder of
+/// whole k×k blocks cropped, then swscale's `area` averaging. On decoded video frames (GRID's
+/// MPEG-1, LatentSync's 1080×1920 HEVC) that is each k×k block's rounded RGB mean, the box
+/// filter of `fsp_track::downsample`, to within one level for k = 2…6 and 8; at k = 7 it was
+/// up to 11 levels off on GRID, hence [`MAX_PIPE_SCALE`]. Scaling before the conversion to
+/// RGB, a fifth cheaper, averages the subsampled chroma instead: up to 39 levels off at
+/// GRID's colour edges, the lips'.
+fn scale_filter(width: u32, height: u32, k: u32) -> String {
+    if k <= 1 {
+        return String::new();
+    }
+    let (w, h) = scaled_size(width, height, k);
+    let crop = if (w * k, h * k) == (width, height) {
+        String::new()
+    } else {
+        format!(",crop={}:{}:0:0", w * k, h * k)
+    };
+    format!(",format=rgb24{crop},scale={w}:{h}:flags=area")
 }
 
 impl FfmpegReader {
-    pub(super) fn spawn(source: &VideoSource, range: FrameRange) -> Result<FfmpegReader> {
+    pub(super) fn spawn(source: &VideoSource, range: FrameRange, scale: u32) -> Result<Self> {
         let seek_to = range.start as f64 / source.info.fps - SEEK_MARGIN_S;
         if seek_to > 0.0 {
-            let mut reader = FfmpegReader::spawn_with(source, range, Some(seek_to))?;
+            let mut reader = FfmpegReader::spawn_with(source, range, Some(seek_to), scale)?;
             // MPEG-PS seeks are coarse and can land after the target: then decode from the start.
             if reader.first_index_after_seek(source) <= Some(range.start) {
                 return Ok(reader);
             }
         }
-        FfmpegReader::spawn_with(source, range, None)
+        FfmpegReader::spawn_with(source, range, None, scale)
     }
 
-    fn spawn_with(source: &VideoSource, range: FrameRange, seek: Option<f64>) -> Result<Self> {
+    fn spawn_with(
+        source: &VideoSource,
+        range: FrameRange,
+        seek: Option<f64>,
+        scale: u32,
+    ) -> Result<Self> {
         let Kind::File {
             stream_start,
             showinfo_no_checksum,
@@ -78,6 +116,7 @@ impl FfmpegReader {
             None if range.start > 0 => format!("select=gte(n\\,{}),{showinfo}", range.start),
             None => showinfo.to_string(),
         };
+        let filter = filter + &scale_filter(source.info.width, source.info.height, scale);
         cmd.arg("-i").arg(&source.path);
         cmd.args(["-map", "0:v:0", "-an", "-sn", "-dn", "-vf", &filter]);
         cmd.args(["-fps_mode", "passthrough"]);
@@ -105,6 +144,7 @@ impl FfmpegReader {
             index_from_time: seek.is_some(),
             next_index: range.start,
             yielded: 0,
+            scale: scale.max(1),
         })
     }
 
@@ -127,7 +167,7 @@ impl FfmpegReader {
     }
 
     pub(super) fn next_frame(&mut self, source: &VideoSource) -> Option<Result<Frame>> {
-        let (w, h) = (source.info.width, source.info.height);
+        let (w, h) = scaled_size(source.info.width, source.info.height, self.scale);
         let Kind::File { file_start, .. } = source.kind else {
             unreachable!("ffmpeg reads video files")
         };
