@@ -130,13 +130,14 @@ fn interpreter(name: &str, bytes: &[u8], side: usize, n: usize) {
         "network: {}",
         timed(n, || drop(net.run(input.clone()).unwrap()))
     );
-    let mut per_op: BTreeMap<&'static str, (f64, usize)> = BTreeMap::new();
+    let mut per_op: BTreeMap<&'static str, (f64, usize, u64)> = BTreeMap::new();
     let mut per_step: BTreeMap<usize, (&'static str, f64)> = BTreeMap::new();
     for _ in 0..n {
-        net.run_timed(input.clone(), &mut |i, k, d| {
+        net.run_timed(input.clone(), &mut |i, k, d, flops| {
             let e = per_op.entry(k).or_default();
             e.0 += d.as_secs_f64() * 1e3;
             e.1 += 1;
+            e.2 += flops;
             per_step.entry(i).or_insert((k, 0.0)).1 += d.as_secs_f64() * 1e3;
         })
         .unwrap();
@@ -147,14 +148,32 @@ fn interpreter(name: &str, bytes: &[u8], side: usize, n: usize) {
         }
     }
     let total: f64 = per_op.values().map(|v| v.0).sum::<f64>() / n as f64;
+    let all_flops = per_op.values().map(|v| v.2).sum::<u64>() as f64 / n as f64;
     let mut rows: Vec<_> = per_op.into_iter().collect();
     rows.sort_by(|a, b| b.1 .0.total_cmp(&a.1 .0));
-    println!("| step | steps | ms/pass | share |\n|---|---:|---:|---:|");
-    for (op, (t, c)) in rows {
+    println!(
+        "| step | steps | ms/pass | share | MFLOP/pass | GFLOP/s |\n|---|---:|---:|---:|---:|---:|"
+    );
+    for (op, (t, c, f)) in rows {
         let t = t / n as f64;
-        println!("| {op} | {} | {t:.2} | {:.0} % |", c / n, 100.0 * t / total);
+        let f = f as f64 / n as f64;
+        let rate = if f > 0.0 {
+            format!("{:.1}", f / t / 1e6)
+        } else {
+            "—".into()
+        };
+        println!(
+            "| {op} | {} | {t:.2} | {:.0} % | {:.1} | {rate} |",
+            c / n,
+            100.0 * t / total,
+            f / 1e6
+        );
     }
-    println!("| all steps | | {total:.2} | |");
+    println!(
+        "| all steps | | {total:.2} | | {:.1} | {:.1} |",
+        all_flops / 1e6,
+        all_flops / total / 1e6
+    );
 }
 
 fn main() {
@@ -185,6 +204,7 @@ fn main() {
     );
     interpreter("BlazeFace", fsp_detect::DETECTOR_ONNX, 128, n);
     interpreter("FaceMesh", fsp_detect::LANDMARK_ONNX, 192, n);
+    interpreter("Face Landmarker", fsp_detect::LANDMARK_V2_ONNX, 256, n);
     if std::env::var_os("PROFILE_TRACT").is_none() {
         return;
     }

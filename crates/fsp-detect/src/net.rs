@@ -98,6 +98,19 @@ enum Op {
 }
 
 impl Op {
+    /// Floating-point operations of a convolution with `cin` input channels giving `out`
+    /// (2 per multiply-add); 0 for the other steps.
+    fn flops(&self, cin: usize, out: &Act) -> u64 {
+        let pixels = (out.h * out.w) as u64;
+        let macs = match self {
+            Op::Conv1x1 { cin, cout, .. } => pixels * (*cin * *cout) as u64,
+            Op::ConvFull { k, cin, cout, .. } => pixels * (k[0] * k[1] * *cin * *cout) as u64,
+            Op::DepthWise { k, .. } => pixels * (k[0] * k[1] * cin) as u64,
+            _ => 0,
+        };
+        2 * macs
+    }
+
     fn kind(&self) -> &'static str {
         match self {
             Op::Conv1x1 { .. } => "Conv1x1",
@@ -477,14 +490,15 @@ impl Net {
     /// Runs the network on `input` (H × W × 3, channel last); the outputs, flattened channel last,
     /// in the graph's order.
     pub fn run(&self, input: Vec<f32>) -> Res<Vec<Vec<f32>>> {
-        self.run_timed(input, &mut |_, _, _| {})
+        self.run_timed(input, &mut |_, _, _, _| {})
     }
 
-    /// [`Net::run`], calling `timer` with each step's index, kind and duration (for profiling).
+    /// [`Net::run`], calling `timer` with each step's index, kind, duration and floating-point
+    /// operations (2 per multiply-add of a convolution, none counted elsewhere; for profiling).
     pub fn run_timed(
         &self,
         input: Vec<f32>,
-        timer: &mut dyn FnMut(usize, &'static str, std::time::Duration),
+        timer: &mut dyn FnMut(usize, &'static str, std::time::Duration, u64),
     ) -> Res<Vec<Vec<f32>>> {
         let [h, w] = self.input_hw;
         if input.len() != h * w * 3 {
@@ -502,10 +516,16 @@ impl Net {
             data: input,
         });
         for (k, s) in self.steps.iter().enumerate() {
+            let cin = s
+                .inputs
+                .first()
+                .and_then(|i| vals[i.slot].as_ref())
+                .map_or(0, |a| a.c);
             let t = std::time::Instant::now();
             let out = self.eval(s, &mut vals)?;
+            let elapsed = t.elapsed();
+            timer(k, s.op.kind(), elapsed, s.op.flops(cin, &out));
             vals[s.out] = Some(out);
-            timer(k, s.op.kind(), t.elapsed());
         }
         self.outputs
             .iter()
@@ -731,6 +751,33 @@ fn gemm_into(x: &[f32], m: usize, k: usize, w: &[f32], bias: &[f32], n: usize, o
         general_mat_mul(1.0, &a, &b, 1.0, &mut c);
         return;
     }
+    #[cfg(target_arch = "x86_64")]
+    if is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2 (checked just above), all that the function needs.
+        #[allow(unsafe_code)]
+        return unsafe { small_gemm_avx2(x, m, k, w, bias, n, out) };
+    }
+    small_gemm(x, m, k, w, bias, n, out);
+}
+
+/// [`small_gemm`] compiled for AVX2 (as [`depthwise_avx2`]).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn small_gemm_avx2(
+    x: &[f32],
+    m: usize,
+    k: usize,
+    w: &[f32],
+    bias: &[f32],
+    n: usize,
+    out: &mut [f32],
+) {
+    small_gemm(x, m, k, w, bias, n, out);
+}
+
+/// The products `gemm_into` keeps from `matrixmultiply`: two rows at a time.
+#[inline(always)]
+fn small_gemm(x: &[f32], m: usize, k: usize, w: &[f32], bias: &[f32], n: usize, out: &mut [f32]) {
     let mut r = 0;
     while r + 2 <= m {
         let (o0, o1) = out[r * n..(r + 2) * n].split_at_mut(n);
@@ -744,6 +791,7 @@ fn gemm_into(x: &[f32], m: usize, k: usize, w: &[f32], bias: &[f32], n: usize, o
 
 /// One output row `o` of `gemm_into` from input row `x0` (the last of an odd count; FaceMesh's
 /// last layers are one row).
+#[inline(always)]
 fn row(x0: &[f32], w: &[f32], bias: &[f32], o: &mut [f32]) {
     let n = bias.len();
     let mut nb = 0;
@@ -789,6 +837,7 @@ fn block_one<const B: usize>(
 }
 
 /// Two output rows `o0`, `o1` of `gemm_into` from input rows `x0`, `x1`.
+#[inline(always)]
 fn rows(x0: &[f32], x1: &[f32], w: &[f32], bias: &[f32], o0: &mut [f32], o1: &mut [f32]) {
     let n = bias.len();
     let mut nb = 0;
@@ -910,6 +959,39 @@ fn conv(
 /// Depthwise convolution, channel last: for each output row, each tap adds a contiguous run of
 /// channels times the tap's weights.
 fn depthwise(
+    x: &Act,
+    w: &[f32],
+    bias: &[f32],
+    k: [usize; 2],
+    stride: usize,
+    pads: [usize; 4],
+) -> Act {
+    #[cfg(target_arch = "x86_64")]
+    if is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2 (checked just above), all that the function needs.
+        #[allow(unsafe_code)]
+        return unsafe { depthwise_avx2(x, w, bias, k, stride, pads) };
+    }
+    depthwise_any(x, w, bias, k, stride, pads)
+}
+
+/// [`depthwise_any`] compiled for AVX2 (eight lanes instead of SSE2's four; the same sums in
+/// the same order, so the same bits).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn depthwise_avx2(
+    x: &Act,
+    w: &[f32],
+    bias: &[f32],
+    k: [usize; 2],
+    stride: usize,
+    pads: [usize; 4],
+) -> Act {
+    depthwise_any(x, w, bias, k, stride, pads)
+}
+
+#[inline(always)]
+fn depthwise_any(
     x: &Act,
     w: &[f32],
     bias: &[f32],
