@@ -41,6 +41,17 @@ struct In {
     last: bool,
 }
 
+/// A depthwise convolution's weights (`w` kh·kw × C row-major) and geometry (pads top, left,
+/// bottom, right).
+#[derive(Debug)]
+struct DepthWise {
+    w: Vec<f32>,
+    bias: Vec<f32>,
+    k: [usize; 2],
+    stride: usize,
+    pads: [usize; 4],
+}
+
 #[derive(Debug)]
 enum Op {
     /// (HW × Cin)·w + bias, `w` Cin × Cout row-major.
@@ -60,14 +71,7 @@ enum Op {
         cin: usize,
         cout: usize,
     },
-    /// `w` kh·kw × C row-major.
-    DepthWise {
-        w: Vec<f32>,
-        bias: Vec<f32>,
-        k: [usize; 2],
-        stride: usize,
-        pads: [usize; 4],
-    },
+    DepthWise(DepthWise),
     /// a·x + b·relu(x) per channel.
     PRelu {
         a: Vec<f32>,
@@ -105,7 +109,7 @@ impl Op {
         let macs = match self {
             Op::Conv1x1 { cin, cout, .. } => pixels * (*cin * *cout) as u64,
             Op::ConvFull { k, cin, cout, .. } => pixels * (k[0] * k[1] * *cin * *cout) as u64,
-            Op::DepthWise { k, .. } => pixels * (k[0] * k[1] * cin) as u64,
+            Op::DepthWise(d) => pixels * (d.k[0] * d.k[1] * cin) as u64,
             _ => 0,
         };
         2 * macs
@@ -115,7 +119,7 @@ impl Op {
         match self {
             Op::Conv1x1 { .. } => "Conv1x1",
             Op::ConvFull { .. } => "ConvFull",
-            Op::DepthWise { .. } => "DepthWise",
+            Op::DepthWise(_) => "DepthWise",
             Op::PRelu { .. } => "PRelu",
             Op::Relu => "Relu",
             Op::Sigmoid => "Sigmoid",
@@ -310,13 +314,13 @@ impl Net {
                                 wt[t * cout + c] = w[c * kh * kw + t];
                             }
                         }
-                        Op::DepthWise {
+                        Op::DepthWise(DepthWise {
                             w: wt,
                             bias,
                             k: [kh, kw],
                             stride,
                             pads,
-                        }
+                        })
                     } else {
                         return Err(format!("{}: group {group}", name()));
                     }
@@ -575,22 +579,16 @@ impl Net {
                 }
                 conv(x, w, bias, *k, *stride, *pads, *cout)
             }
-            Op::DepthWise {
-                w,
-                bias,
-                k,
-                stride,
-                pads,
-            } => {
+            Op::DepthWise(d) => {
                 let x = peek(vals, s.inputs[0])?;
-                if x.c != bias.len() {
+                if x.c != d.bias.len() {
                     return Err(format!(
                         "depthwise convolution of {} channels, expected {}",
                         x.c,
-                        bias.len()
+                        d.bias.len()
                     ));
                 }
-                depthwise(x, w, bias, *k, *stride, *pads)
+                depthwise(x, d)
             }
             Op::PRelu { a, b } => {
                 let mut x = get(vals, s.inputs[0])?;
@@ -957,48 +955,35 @@ fn conv(
 }
 
 /// Depthwise convolution, channel last: for each output row, each tap adds a contiguous run of
-/// channels times the tap's weights.
-fn depthwise(
-    x: &Act,
-    w: &[f32],
-    bias: &[f32],
-    k: [usize; 2],
-    stride: usize,
-    pads: [usize; 4],
-) -> Act {
+/// channels times the tap's weights ([`depthwise_any`], compiled for AVX2 where the CPU has it).
+fn depthwise(x: &Act, d: &DepthWise) -> Act {
     #[cfg(target_arch = "x86_64")]
     if is_x86_feature_detected!("avx2") {
         // SAFETY: the CPU has AVX2 (checked just above), all that the function needs.
         #[allow(unsafe_code)]
-        return unsafe { depthwise_avx2(x, w, bias, k, stride, pads) };
+        return unsafe { depthwise_avx2(x, d) };
     }
-    depthwise_any(x, w, bias, k, stride, pads)
+    depthwise_any(x, d)
 }
 
 /// [`depthwise_any`] compiled for AVX2 (eight lanes instead of SSE2's four; the same sums in
 /// the same order, so the same bits).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn depthwise_avx2(
-    x: &Act,
-    w: &[f32],
-    bias: &[f32],
-    k: [usize; 2],
-    stride: usize,
-    pads: [usize; 4],
-) -> Act {
-    depthwise_any(x, w, bias, k, stride, pads)
+fn depthwise_avx2(x: &Act, d: &DepthWise) -> Act {
+    depthwise_any(x, d)
 }
 
 #[inline(always)]
-fn depthwise_any(
-    x: &Act,
-    w: &[f32],
-    bias: &[f32],
-    k: [usize; 2],
-    stride: usize,
-    pads: [usize; 4],
-) -> Act {
+fn depthwise_any(x: &Act, d: &DepthWise) -> Act {
+    let DepthWise {
+        w,
+        bias,
+        k,
+        stride,
+        pads,
+    } = d;
+    let (k, stride, pads) = (*k, *stride, *pads);
     let c = x.c;
     let ho = out_len(x.h, k[0], stride, pads[0], pads[2]);
     let wo = out_len(x.w, k[1], stride, pads[1], pads[3]);
