@@ -411,6 +411,60 @@ fn a_video_decoded_at_its_working_resolution_tracks_in_its_own_pixels() {
     }
 }
 
+/// LivePortrait's d12 (big expressions, a head that turns) made the fit slide off the face: its
+/// lips lay 9.3 % of the eye-corner distance from refined FaceMesh's on average and 13 of its 183
+/// frames were lost. A frame whose fitted eye corners and nose lie far from the landmarks is
+/// now tracked again from a landmark fit (`REDO_POSE_DISAGREEMENT`). Measured here against
+/// fsp's own FaceMesh landmarks (`fsp landmarks`, a network the tracker does not read), each
+/// frame's worst lip point: 13.9 % of the eye-corner distance on average and 13 frames lost
+/// before, 6.7 % and 3 after.
+#[test]
+fn a_fit_that_slides_off_the_face_is_tracked_again_from_the_landmarks() {
+    let video = common::shared("liveportrait/d12.mp4");
+    let out = tempfile::tempdir().unwrap();
+    let (s, l, csv) = (
+        out.path().join("s.json"),
+        out.path().join("l.json"),
+        out.path().join("t.csv"),
+    );
+    run_ok(fsp().arg("adapt").arg(&video).arg("--out").arg(&s));
+    run_ok(
+        fsp()
+            .arg("landmarks")
+            .arg(&video)
+            .args(["--frames", "all", "--quiet", "--out"])
+            .arg(&l),
+    );
+    let o = run_ok(
+        fsp()
+            .arg("track")
+            .arg(&video)
+            .arg("--subject")
+            .arg(&s)
+            .args(["--backend", "cpu", "--out"])
+            .arg(&csv),
+    );
+    let said = String::from_utf8_lossy(&o.stderr).to_string() + &String::from_utf8_lossy(&o.stdout);
+    let subject = SubjectFile::load(&s, SpeechModel::builtin()).unwrap();
+    let reference = Landmarks::load(&l).unwrap();
+    let errors = lip_landmark_errors(&csv, &subject, &reference, false);
+    let lost = errors.iter().filter(|(_, e)| e.is_none()).count();
+    let seen: Vec<f64> = errors.iter().filter_map(|(_, e)| *e).collect();
+    let mean = seen.iter().sum::<f64>() / seen.len() as f64;
+    eprintln!(
+        "d12: worst lip point {:.2} % from fsp's FaceMesh on average, {lost} of {} frames lost \
+         ({said})",
+        100.0 * mean,
+        errors.len()
+    );
+    assert!(
+        mean < 0.09,
+        "worst lip point {:.2} % from the landmarks on average",
+        100.0 * mean
+    );
+    assert!(lost <= 4, "{lost} frames lost");
+}
+
 /// The lip-contact penalty keeps the tracked lips from passing through each other: on bbaf2n the
 /// default measured a smallest `lip_aperture_mm` of −0.01 mm, and `--lip-contact 0` (the linear
 /// modes unchecked) −0.43 mm.

@@ -35,6 +35,9 @@ pub const MEDIAPIPE_FACE_OVAL: [usize; 36] = [
 ];
 /// MediaPipe FaceMesh's outer eye corners (right eye of the subject, left eye).
 pub const MEDIAPIPE_OUTER_EYE_CORNERS: [usize; 2] = [33, 263];
+/// MediaPipe FaceMesh's points that expressions and speech move least: the four eye corners and
+/// the nose from its bridge to its tip (where the head is, whatever the mouth does).
+pub const MEDIAPIPE_RIGID: [usize; 11] = [33, 133, 362, 263, 168, 6, 197, 195, 5, 4, 1];
 
 /// The named facial features of the `named` scheme ("right"/"left" are the subject's).
 pub const FEATURE_NAMES: [&str; 16] = [

@@ -217,6 +217,20 @@ fn blend_normals(normals: &[Vec<[f32; 3]>], weights: &[f32]) -> Vec<[f32; 3]> {
 }
 
 /// The photometric tracker of one subject.
+/// What [`Tracker::step`] carries from frame to frame (the next start, the last good solution,
+/// the pose's velocity, the prior's running centre): [`Tracker::state`] and
+/// [`Tracker::set_state`] track a frame again as if the first try had not been made.
+#[derive(Debug, Clone)]
+pub struct TrackState {
+    current: [f64; N_PARAMS],
+    good: [f64; N_PARAMS],
+    velocity: Option<[f64; 6]>,
+    tracked_last: bool,
+    first_pixels: Option<u64>,
+    fsp_sum: [f64; N_FSP],
+    fsp_n: f64,
+}
+
 #[derive(Debug)]
 pub struct Tracker {
     face: TexturedFace,
@@ -399,6 +413,30 @@ impl Tracker {
     /// Parameters the next frame starts from.
     pub fn params(&self) -> [f64; N_PARAMS] {
         self.current
+    }
+
+    /// What the next [`Tracker::step`] starts from ([`TrackState`]).
+    pub fn state(&self) -> TrackState {
+        TrackState {
+            current: self.current,
+            good: self.good,
+            velocity: self.velocity,
+            tracked_last: self.tracked_last,
+            first_pixels: self.first_pixels,
+            fsp_sum: self.fsp_sum,
+            fsp_n: self.fsp_n,
+        }
+    }
+
+    /// Back to a [`Tracker::state`].
+    pub fn set_state(&mut self, s: TrackState) {
+        self.current = s.current;
+        self.good = s.good;
+        self.velocity = s.velocity;
+        self.tracked_last = s.tracked_last;
+        self.first_pixels = s.first_pixels;
+        self.fsp_sum = s.fsp_sum;
+        self.fsp_n = s.fsp_n;
     }
 
     /// Blend `references` from now on (empty: back to the single texture); uploads them to the

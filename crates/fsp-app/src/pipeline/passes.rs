@@ -7,13 +7,16 @@ use fsp_core::landmarks::{Landmarks, Scheme};
 use fsp_core::SpeechModel;
 use fsp_io::video::{Frame, FrameRange, VideoSource};
 use fsp_io::{FrameRecord, SubjectFile};
-use fsp_track::tracker::{scaled_camera, BackendChoice, Tracker, TrackerOptions};
+use fsp_track::tracker::{
+    scaled_camera, BackendChoice, FrameResult, TrackState, Tracker, TrackerOptions,
+};
 use image::RgbImage;
 
 use super::guide::Guide;
 use super::projection::{lip_distances, project_landmarks, MEDIAPIPE_LIPS};
 use super::subject::fit_points;
 use super::{landmarks_at, PipelineError, Result};
+use fsp_core::landmarks::MEDIAPIPE_RIGID;
 
 /// After a `low_confidence` frame, the head pose is re-initialised from the face finder's
 /// landmarks of the next frame when the tracker's lips (projected from where that frame's search
@@ -22,6 +25,15 @@ use super::{landmarks_at, PipelineError, Result};
 /// tracker's start (those of the last frame not flagged): the landmarks' lips are themselves a
 /// guess when a hand hides the mouth.
 pub const REINIT_LIP_DISAGREEMENT: f64 = 0.05;
+
+/// After a frame tracked with the landmark term, when the fit's rigid points
+/// ([`MEDIAPIPE_RIGID`]: the eye corners and the nose) lie farther than this from the
+/// landmarks' on average, as a fraction of the landmarks' outer-eye-corner distance, the fit has
+/// slid off the face: the frame is tracked again from the head pose of a landmark fit (the FSP
+/// of the first try), and the second fit is kept when its rigid points lie nearer the landmarks
+/// and its photometric cost is lower (so that landmarks gone astray cannot pull a good fit
+/// off). `docs/tracking.md` measures it.
+pub const REDO_POSE_DISAGREEMENT: f64 = 0.08;
 
 /// Progress of [`track_source`]: frames done and the expected total.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -37,8 +49,9 @@ pub struct TrackSummary {
     pub lost: usize,
     /// Frames flagged `low_confidence` (the mouth hidden or unmatched; not lost).
     pub low_confidence: usize,
-    /// Frames re-initialised from landmarks after a loss or a contradicted `low_confidence`
-    /// frame.
+    /// Frames re-initialised from landmarks: after a loss or a contradicted `low_confidence`
+    /// frame, or tracked again after a fit that slid off the face
+    /// ([`REDO_POSE_DISAGREEMENT`]).
     pub reinitialised: usize,
     /// Multi-texture tracking: the references blended; empty with one texture.
     pub references: Vec<fsp_track::photometric::ReferenceInfo>,
@@ -277,6 +290,9 @@ fn track_pass(
             }
         }
         next = frames.next().transpose()?;
+        // This frame's landmarks and where the tracker stood before it, for a second try.
+        let here = guide.is_some().then(|| next_points.clone()).flatten();
+        let before = tracker.state();
         let result = match guide.as_mut() {
             Some(g) => {
                 tracker.set_landmarks(next_points.take().as_deref());
@@ -300,6 +316,16 @@ fn track_pass(
             }
             None => tracker.step(&frame.image)?,
         };
+        let (result, again) = second_try(
+            model,
+            subject,
+            tracker,
+            &frame.image,
+            here.as_deref(),
+            before,
+            result,
+        )?;
+        summary.reinitialised += usize::from(again);
         previous_lost = result.lost;
         previous_low_confidence = result.low_confidence;
         summary.lost += usize::from(result.lost);
@@ -323,6 +349,97 @@ fn camera_of(subject: &SubjectFile, tracker: &Tracker, l: &Landmarks) -> Camera 
         cam
     } else {
         subject.subject.camera
+    }
+}
+
+/// `first_try`, the tracker's result on `image` (whose landmarks were `points`) from `before`,
+/// or the frame tracked again from a landmark fit's head pose when that fit has slid off the
+/// face ([`REDO_POSE_DISAGREEMENT`]), and whether it was; every caller that steps a tracker
+/// with landmarks (a video, frames given as arrays, Python's `Tracker.step`) calls this after
+/// the step.
+pub fn second_try(
+    model: &SpeechModel,
+    subject: &SubjectFile,
+    tracker: &mut Tracker,
+    image: &RgbImage,
+    points: Option<&[[f64; 2]]>,
+    before: TrackState,
+    first_try: FrameResult,
+) -> Result<(FrameResult, bool)> {
+    match points {
+        Some(p) if !first_try.lost && !first_try.low_confidence => {
+            match redo_if_slid(model, subject, tracker, image, p, before, &first_try)? {
+                Some(second) => Ok((second, true)),
+                None => Ok((first_try, false)),
+            }
+        }
+        _ => Ok((first_try, false)),
+    }
+}
+
+/// The frame tracked again (see [`second_try`]); `None` when the fit has not slid, or when the
+/// second try is no better (the tracker is then left as the first try left it).
+fn redo_if_slid(
+    model: &SpeechModel,
+    subject: &SubjectFile,
+    tracker: &mut Tracker,
+    image: &RgbImage,
+    points: &[[f64; 2]],
+    before: TrackState,
+    first_try: &FrameResult,
+) -> Result<Option<FrameResult>> {
+    let far = disagreement(model, subject, tracker, points, &MEDIAPIPE_RIGID);
+    if far.is_nan() || far <= REDO_POSE_DISAGREEMENT {
+        return Ok(None);
+    }
+    let cam = *tracker.camera();
+    let l = Landmarks::image(
+        Scheme::MediaPipe478,
+        [cam.width, cam.height],
+        points.to_vec(),
+    );
+    let p = tracker.params();
+    let start = fsp_track::photometric::pose_of(&p);
+    let Ok(fit) = fit_points(
+        model,
+        Some(&subject.subject.mean),
+        &l,
+        points,
+        &cam,
+        Some(start),
+    ) else {
+        return Ok(None);
+    };
+    let first = tracker.state();
+    tracker.set_state(before);
+    tracker.reinit(fit.pose, [p[6], p[7], p[8], p[9]]);
+    tracker.set_landmarks(Some(points));
+    let second = tracker.step(image)?;
+    let nearer = disagreement(model, subject, tracker, points, &MEDIAPIPE_RIGID) < far;
+    if !second.lost && !second.low_confidence && nearer && second.cost < first_try.cost {
+        return Ok(Some(second));
+    }
+    tracker.set_state(first);
+    Ok(None)
+}
+
+/// The mean distance of `which` of the landmarks the tracker's fit projects (from where its
+/// next search starts) from those of `points` (MediaPipe's, pixels of the tracker's camera), as
+/// a fraction of the points' outer-eye-corner distance; NaN when the model cannot project them.
+fn disagreement(
+    model: &SpeechModel,
+    subject: &SubjectFile,
+    tracker: &Tracker,
+    points: &[[f64; 2]],
+    which: &[usize],
+) -> f64 {
+    let p = tracker.params();
+    let pose = fsp_track::photometric::pose_of(&p);
+    let fsp = [p[6], p[7], p[8], p[9]];
+    let mean = &subject.subject.mean;
+    match project_landmarks(model, mean, &fsp, &pose, tracker.camera(), "mediapipe468") {
+        Some(ours) => lip_distances(&ours, points, which).sum::<f64>() / which.len() as f64,
+        None => f64::NAN,
     }
 }
 

@@ -302,13 +302,26 @@ impl PyTracker {
         let (model, file) = (&self.model, &self.file);
         let result = py
             .detach(|| {
-                if let Some(g) = guide.as_mut() {
-                    let points = g.find(model, file, live, &img);
+                let before = live.state();
+                let points = guide.as_mut().and_then(|g| g.find(model, file, live, &img));
+                if guide.is_some() {
                     live.set_landmarks(points.as_deref());
                 }
-                live.step(&img)
+                let first = live
+                    .step(&img)
+                    .map_err(fsp_app::pipeline::PipelineError::from)?;
+                let (r, _) = fsp_app::pipeline::second_try(
+                    model,
+                    file,
+                    live,
+                    &img,
+                    points.as_deref(),
+                    before,
+                    first,
+                )?;
+                Ok::<_, fsp_app::pipeline::PipelineError>(r)
             })
-            .map_err(errors::track)?;
+            .map_err(errors::pipeline)?;
         let index = self.frames_stepped;
         self.frames_stepped += 1;
         Ok(PyFrameResult { result, index })

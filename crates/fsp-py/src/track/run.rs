@@ -5,8 +5,8 @@ use std::path::PathBuf;
 
 use fsp_app::job::{track_meta, JobSubject, MetaInputs, Provenance};
 use fsp_app::pipeline::{
-    check_landmark_size, landmarks_file_relocator, make_backend, run_passes, track_source,
-    Relocator, TrackSummary,
+    check_landmark_size, landmarks_file_relocator, make_backend, run_passes, second_try,
+    track_source, Relocator, TrackSummary,
 };
 use fsp_app::PipelineError;
 use fsp_core::landmarks::Landmarks;
@@ -55,11 +55,24 @@ impl PyTracker {
             };
             for (i, img) in images.iter().enumerate() {
                 let index = start + i;
-                if let Some(g) = guide.as_mut() {
-                    let points = g.find(model, &self.file, tracker, img);
+                let before = tracker.state();
+                let points = guide
+                    .as_mut()
+                    .and_then(|g| g.find(model, &self.file, tracker, img));
+                if guide.is_some() {
                     tracker.set_landmarks(points.as_deref());
                 }
                 let r = tracker.step(img)?;
+                let (r, again) = second_try(
+                    model,
+                    &self.file,
+                    tracker,
+                    img,
+                    points.as_deref(),
+                    before,
+                    r,
+                )?;
+                summary.reinitialised += usize::from(again);
                 summary.frames += 1;
                 summary.lost += usize::from(r.lost);
                 summary.low_confidence += usize::from(r.low_confidence);
