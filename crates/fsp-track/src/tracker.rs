@@ -216,28 +216,11 @@ fn blend_normals(normals: &[Vec<[f32; 3]>], weights: &[f32]) -> Vec<[f32; 3]> {
     out
 }
 
-/// The photometric tracker of one subject.
 /// What [`Tracker::step`] carries from frame to frame (the next start, the last good solution,
 /// the pose's velocity, the prior's running centre): [`Tracker::state`] and
 /// [`Tracker::set_state`] track a frame again as if the first try had not been made.
 #[derive(Debug, Clone)]
 pub struct TrackState {
-    current: [f64; N_PARAMS],
-    good: [f64; N_PARAMS],
-    velocity: Option<[f64; 6]>,
-    tracked_last: bool,
-    first_pixels: Option<u64>,
-    fsp_sum: [f64; N_FSP],
-    fsp_n: f64,
-}
-
-#[derive(Debug)]
-pub struct Tracker {
-    face: TexturedFace,
-    camera: Camera,
-    backend: Backend,
-    options: TrackerOptions,
-    config: Vec<LmConfig>,
     /// Start of the next frame.
     current: [f64; N_PARAMS],
     /// Last good solution.
@@ -248,11 +231,23 @@ pub struct Tracker {
     /// Whether the last frame was tracked (not lost, not restarted since).
     tracked_last: bool,
     first_pixels: Option<u64>,
-    /// The model's rest FSP (centre of the prior).
-    rest: [f64; N_FSP],
     /// Sum and number of the FSP of the frames tracked so far (the prior's centre).
     fsp_sum: [f64; N_FSP],
     fsp_n: f64,
+}
+
+/// The photometric tracker of one subject.
+#[derive(Debug)]
+pub struct Tracker {
+    face: TexturedFace,
+    camera: Camera,
+    backend: Backend,
+    options: TrackerOptions,
+    config: Vec<LmConfig>,
+    /// What carries from frame to frame.
+    state: TrackState,
+    /// The model's rest FSP (centre of the prior).
+    rest: [f64; N_FSP],
     /// Where tracking starts (the subject's pose, `a_rest`).
     start: [f64; N_PARAMS],
     /// Camera-frame vertex normals at `start`, where the texture was taken.
@@ -380,14 +375,16 @@ impl Tracker {
             backend,
             config: vec![lm; options.levels],
             options,
-            current: start,
-            good: start,
-            velocity: None,
-            tracked_last: false,
-            first_pixels: None,
+            state: TrackState {
+                current: start,
+                good: start,
+                velocity: None,
+                tracked_last: false,
+                first_pixels: None,
+                fsp_sum: [0.0; N_FSP],
+                fsp_n: 0.0,
+            },
             rest: fsp,
-            fsp_sum: [0.0; N_FSP],
-            fsp_n: 0.0,
             start,
         })
     }
@@ -412,31 +409,17 @@ impl Tracker {
 
     /// Parameters the next frame starts from.
     pub fn params(&self) -> [f64; N_PARAMS] {
-        self.current
+        self.state.current
     }
 
     /// What the next [`Tracker::step`] starts from ([`TrackState`]).
     pub fn state(&self) -> TrackState {
-        TrackState {
-            current: self.current,
-            good: self.good,
-            velocity: self.velocity,
-            tracked_last: self.tracked_last,
-            first_pixels: self.first_pixels,
-            fsp_sum: self.fsp_sum,
-            fsp_n: self.fsp_n,
-        }
+        self.state.clone()
     }
 
     /// Back to a [`Tracker::state`].
     pub fn set_state(&mut self, s: TrackState) {
-        self.current = s.current;
-        self.good = s.good;
-        self.velocity = s.velocity;
-        self.tracked_last = s.tracked_last;
-        self.first_pixels = s.first_pixels;
-        self.fsp_sum = s.fsp_sum;
-        self.fsp_n = s.fsp_n;
+        self.state = s;
     }
 
     /// Blend `references` from now on (empty: back to the single texture); uploads them to the
@@ -486,11 +469,11 @@ impl Tracker {
     /// Back to the state of [`Tracker::new`]: the start pose and FSP, no frame seen yet. The
     /// FSP prior's centre keeps the frames tracked before ([`TrackerOptions::prior_rest_frames`]).
     pub fn restart(&mut self) {
-        self.current = self.start;
-        self.good = self.start;
-        self.velocity = None;
-        self.tracked_last = false;
-        self.first_pixels = None;
+        self.state.current = self.start;
+        self.state.good = self.start;
+        self.state.velocity = None;
+        self.state.tracked_last = false;
+        self.state.first_pixels = None;
         if let Some(x) = &mut self.expressions {
             x.raw = x
                 .reference
@@ -503,10 +486,10 @@ impl Tracker {
     /// The FSP prior's centre ([`TrackerOptions::prior_rest_frames`]).
     fn prior_centre(&self) -> [f64; N_FSP] {
         let w = self.options.prior_rest_frames;
-        if w.is_infinite() || self.fsp_n == 0.0 {
+        if w.is_infinite() || self.state.fsp_n == 0.0 {
             return self.rest;
         }
-        std::array::from_fn(|k| (w * self.rest[k] + self.fsp_sum[k]) / (w + self.fsp_n))
+        std::array::from_fn(|k| (w * self.rest[k] + self.state.fsp_sum[k]) / (w + self.state.fsp_n))
     }
 
     /// Whether the tracker reads landmarks ([`TrackerOptions::landmark_weight`] > 0, or
@@ -536,10 +519,10 @@ impl Tracker {
 
     /// Restart from `pose` and `fsp` (e.g. a landmark fit), which become the last good solution.
     pub fn reinit(&mut self, pose: Pose, fsp: [f64; N_FSP]) {
-        self.current = params_of(&pose, &fsp);
-        self.good = self.current;
-        self.velocity = None;
-        self.tracked_last = false;
+        self.state.current = params_of(&pose, &fsp);
+        self.state.good = self.state.current;
+        self.state.velocity = None;
+        self.state.tracked_last = false;
     }
 
     /// Track one frame (the camera's size) from the previous solution (the pose predicted,
@@ -675,29 +658,30 @@ impl Tracker {
         let lost = infeasible || !cost.is_finite() || self.is_lost(&ps, pixels, cost, held);
         let low_confidence = !lost && mouth_outliers > self.options.max_mouth_outliers;
         if lost {
-            self.current = self.good;
-            self.velocity = None;
-            self.tracked_last = false;
+            self.state.current = self.state.good;
+            self.state.velocity = None;
+            self.state.tracked_last = false;
         } else if low_confidence {
             // The head pose of this frame (the rest of the face still shows), the FSP of the
             // last frame whose mouth was seen; the prior's centre leaves this frame out.
-            self.current[..6].copy_from_slice(&ps[..6]);
-            self.current[6..].copy_from_slice(&self.good[6..]);
-            self.velocity = None;
-            self.tracked_last = false;
+            self.state.current[..6].copy_from_slice(&ps[..6]);
+            self.state.current[6..].copy_from_slice(&self.state.good[6..]);
+            self.state.velocity = None;
+            self.state.tracked_last = false;
         } else {
-            self.first_pixels.get_or_insert(pixels);
+            self.state.first_pixels.get_or_insert(pixels);
             // The pose's change (the first six parameters: rotation, translation).
-            self.velocity = self
+            self.state.velocity = self
+                .state
                 .tracked_last
-                .then(|| std::array::from_fn(|i| ps[i] - self.good[i]));
-            self.tracked_last = true;
-            self.current = ps;
-            self.good = ps;
+                .then(|| std::array::from_fn(|i| ps[i] - self.state.good[i]));
+            self.state.tracked_last = true;
+            self.state.current = ps;
+            self.state.good = ps;
             for k in 0..N_FSP {
-                self.fsp_sum[k] += ps[6 + k];
+                self.state.fsp_sum[k] += ps[6 + k];
             }
-            self.fsp_n += 1.0;
+            self.state.fsp_n += 1.0;
         }
         Ok(FrameResult {
             fsp: std::array::from_fn(|i| ps[6 + i]),
@@ -718,8 +702,8 @@ impl Tracker {
 
     /// Where the next frame's search starts ([`TrackerOptions::pose_prediction`]).
     fn start_of_search(&self) -> [f64; N_PARAMS] {
-        let mut p = self.current;
-        if let Some(v) = self.velocity {
+        let mut p = self.state.current;
+        if let Some(v) = self.state.velocity {
             for (pi, vi) in p.iter_mut().zip(v) {
                 *pi += self.options.pose_prediction * vi;
             }
@@ -730,7 +714,7 @@ impl Tracker {
     /// Whether `p` (its covered `pixels` and photometric `cost`) is a lost frame; `held`: the
     /// landmark term had targets on it.
     fn is_lost(&self, p: &[f64; N_PARAMS], pixels: u64, cost: f64, held: bool) -> bool {
-        if let Some(first) = self.first_pixels {
+        if let Some(first) = self.state.first_pixels {
             if (pixels as f64) < self.options.min_pixel_fraction * first as f64 {
                 return true;
             }

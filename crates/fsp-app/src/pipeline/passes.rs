@@ -259,8 +259,12 @@ fn track_pass(
         if previous_low_confidence {
             if let Some(find) = relocate.as_mut() {
                 if let Some(l) = find(&frame) {
-                    if let Some(pose) = contradicted_pose(model, subject, tracker, &l, frame.index)
-                    {
+                    let lips = (REINIT_LIP_DISAGREEMENT, &MEDIAPIPE_LIPS[..]);
+                    let mediapipe = matches!(l.scheme, Scheme::MediaPipe468 | Scheme::MediaPipe478);
+                    let points = landmarks_at(&l, frame.index).ok().filter(|_| mediapipe);
+                    let far = points
+                        .and_then(|q| contradicted_pose(model, subject, tracker, &l, q, lips));
+                    if let Some((pose, _)) = far {
                         let p = tracker.params();
                         tracker.reinit(pose, [p[6], p[7], p[8], p[9]]);
                         summary.reinitialised += 1;
@@ -291,7 +295,7 @@ fn track_pass(
         }
         next = frames.next().transpose()?;
         // This frame's landmarks and where the tracker stood before it, for a second try.
-        let here = guide.is_some().then(|| next_points.clone()).flatten();
+        let here = next_points.clone();
         let before = tracker.state();
         let result = match guide.as_mut() {
             Some(g) => {
@@ -388,34 +392,23 @@ fn redo_if_slid(
     before: TrackState,
     first_try: &FrameResult,
 ) -> Result<Option<FrameResult>> {
-    let far = disagreement(model, subject, tracker, points, &MEDIAPIPE_RIGID);
-    if far.is_nan() || far <= REDO_POSE_DISAGREEMENT {
-        return Ok(None);
-    }
     let cam = *tracker.camera();
     let l = Landmarks::image(
         Scheme::MediaPipe478,
         [cam.width, cam.height],
         points.to_vec(),
     );
-    let p = tracker.params();
-    let start = fsp_track::photometric::pose_of(&p);
-    let Ok(fit) = fit_points(
-        model,
-        Some(&subject.subject.mean),
-        &l,
-        points,
-        &cam,
-        Some(start),
-    ) else {
+    let rigid = (REDO_POSE_DISAGREEMENT, &MEDIAPIPE_RIGID[..]);
+    let Some((pose, far)) = contradicted_pose(model, subject, tracker, &l, points, rigid) else {
         return Ok(None);
     };
+    let p = tracker.params();
     let first = tracker.state();
     tracker.set_state(before);
-    tracker.reinit(fit.pose, [p[6], p[7], p[8], p[9]]);
+    tracker.reinit(pose, [p[6], p[7], p[8], p[9]]);
     tracker.set_landmarks(Some(points));
     let second = tracker.step(image)?;
-    let nearer = disagreement(model, subject, tracker, points, &MEDIAPIPE_RIGID) < far;
+    let nearer = disagreement(model, subject, tracker, &cam, points, &MEDIAPIPE_RIGID) < far;
     if !second.lost && !second.low_confidence && nearer && second.cost < first_try.cost {
         return Ok(Some(second));
     }
@@ -424,12 +417,14 @@ fn redo_if_slid(
 }
 
 /// The mean distance of `which` of the landmarks the tracker's fit projects (from where its
-/// next search starts) from those of `points` (MediaPipe's, pixels of the tracker's camera), as
-/// a fraction of the points' outer-eye-corner distance; NaN when the model cannot project them.
+/// next search starts, in `cam`'s pixels) from those of `points` (MediaPipe's, in the same
+/// pixels), as a fraction of the points' outer-eye-corner distance; NaN when the model cannot
+/// project them.
 fn disagreement(
     model: &SpeechModel,
     subject: &SubjectFile,
     tracker: &Tracker,
+    cam: &Camera,
     points: &[[f64; 2]],
     which: &[usize],
 ) -> f64 {
@@ -437,38 +432,31 @@ fn disagreement(
     let pose = fsp_track::photometric::pose_of(&p);
     let fsp = [p[6], p[7], p[8], p[9]];
     let mean = &subject.subject.mean;
-    match project_landmarks(model, mean, &fsp, &pose, tracker.camera(), "mediapipe468") {
+    match project_landmarks(model, mean, &fsp, &pose, cam, "mediapipe468") {
         Some(ours) => lip_distances(&ours, points, which).sum::<f64>() / which.len() as f64,
         None => f64::NAN,
     }
 }
 
-/// The head pose of a landmark fit to `l` (MediaPipe landmarks of frame `index`) when the
-/// tracker's lips, projected from where its next search starts, disagree with the landmarks'
-/// by more than [`REINIT_LIP_DISAGREEMENT`]; `None` when they agree, the landmarks are of
-/// another scheme, or the fit fails.
+/// The head pose of a landmark fit to `points` (MediaPipe's, of landmarks `l`) and the
+/// [`disagreement`] of `which` that called for it, when the tracker's fit, projected from where
+/// its next search starts, disagrees with them by more than `limit` (`(limit, which)`); `None`
+/// when they agree or the fit fails.
 fn contradicted_pose(
     model: &SpeechModel,
     subject: &SubjectFile,
     tracker: &Tracker,
     l: &Landmarks,
-    index: usize,
-) -> Option<Pose> {
-    if !matches!(l.scheme, Scheme::MediaPipe468 | Scheme::MediaPipe478) {
-        return None;
-    }
-    let points = landmarks_at(l, index).ok()?;
+    points: &[[f64; 2]],
+    (limit, which): (f64, &[usize]),
+) -> Option<(Pose, f64)> {
     let cam = camera_of(subject, tracker, l);
-    let p = tracker.params();
-    let start = fsp_track::photometric::pose_of(&p);
-    let fsp = [p[6], p[7], p[8], p[9]];
-    let mean = &subject.subject.mean;
-    let ours = project_landmarks(model, mean, &fsp, &start, &cam, "mediapipe468")?;
-    let d =
-        lip_distances(&ours, points, &MEDIAPIPE_LIPS).sum::<f64>() / MEDIAPIPE_LIPS.len() as f64;
-    if d.is_nan() || d <= REINIT_LIP_DISAGREEMENT {
+    let d = disagreement(model, subject, tracker, &cam, points, which);
+    if d.is_nan() || d <= limit {
         return None;
     }
+    let start = fsp_track::photometric::pose_of(&tracker.params());
+    let mean = &subject.subject.mean;
     let fit = fit_points(model, Some(mean), l, points, &cam, Some(start)).ok()?;
-    Some(fit.pose)
+    Some((fit.pose, d))
 }
