@@ -41,8 +41,8 @@ pub enum ExportCommand {
     /// The map: the model's mean and each FSP mode's 1σ displacement fitted by least squares
     /// onto the ICT-FaceKit expression blendshapes the model was built from (exact to rounding,
     /// since the model's shapes are combinations of them); w(a) = clamp(mean + Σ a_k c_k, 0, 1)
-    /// (table: assets/arkit-map.json, made by `fsp model arkit-map`). A track made with
-    /// `--expressions on` adds its expressions to their blendshapes (smile to MouthSmile, frown
+    /// (table: assets/arkit-map.json, made by `fsp model arkit-map`). A track with
+    /// expressions (`fsp track --expressions`) adds them to their blendshapes (smile to MouthSmile, frown
     /// to MouthFrown, cheek_raise to CheekSquint, eye_closure to EyeBlink, brow_raise to
     /// BrowInnerUp and BrowOuterUp, brow_lower to BrowDown); the other shapes ICT's speech set
     /// lacks (eye gaze, nose, tongue) are 0, and so are the eye rotations. Head

@@ -14,7 +14,7 @@ use fsp_io::check_writable;
 use fsp_io::video::VideoSource;
 use fsp_track::multitex::Textures;
 use fsp_track::photometric::JacobianMode;
-use fsp_track::tracker::TrackerOptions;
+use fsp_track::tracker::{ExpressionTracking, TrackerOptions};
 use serde_json::json;
 
 /// How the Jacobian of the photometric residuals is computed.
@@ -106,26 +106,20 @@ pub struct TuningArgs {
     #[arg(long, value_name = "W", allow_negative_numbers = true,
         default_value_t = TrackerOptions::default().landmark_weight)]
     pub landmark_weight: f64,
-    /// Track the expressions that are not speech (smile, frown, cheek_raise, eye_closure,
-    /// brow_raise, brow_lower) from the landmarks of each frame, so that they move the mesh
-    /// instead of the FSP and the head pose; their weights are the CSV's last six columns.
-    /// `off`, the default, tracks the speech-only model (those columns empty).
-    #[arg(long, value_name = "ON|OFF", default_value = "off", value_parser = parse_on_off,
-        action = clap::ArgAction::Set)]
-    pub expressions: bool,
+    /// The expressions that are not speech (smile, frown, cheek_raise, eye_closure,
+    /// brow_raise, brow_lower), tracked from the landmarks of each frame so that they move the
+    /// mesh instead of the FSP and the head pose; their weights are the CSV's last six columns.
+    /// `auto`, the default, turns them on from the first frame of a clip on which an
+    /// expression other than frown has held at 0.5 or more for 12 frames in a row (neutral
+    /// speech never does); `on` tracks them on every frame, `off` never (the columns stay
+    /// empty where they are not tracked).
+    #[arg(long, value_name = "off|auto|on", default_value = "auto",
+        value_parser = ExpressionTracking::parse, action = clap::ArgAction::Set)]
+    pub expressions: ExpressionTracking,
     /// Leave the normal (shading) terms out of the gain fit: only g₀ + g₁u + g₂v absorbs
     /// lighting changes (how fsp tracked before they were added).
     #[arg(long)]
     pub no_shading: bool,
-}
-
-/// `on` or `off` (also `true`/`false`, `1`/`0`, `yes`/`no`).
-fn parse_on_off(s: &str) -> std::result::Result<bool, String> {
-    match s.to_ascii_lowercase().as_str() {
-        "on" | "true" | "1" | "yes" => Ok(true),
-        "off" | "false" | "0" | "no" => Ok(false),
-        _ => Err(format!("expected on or off, got {s:?}")),
-    }
 }
 
 impl Default for TuningArgs {

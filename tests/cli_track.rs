@@ -123,7 +123,8 @@ fn synth_then_track_follows_the_truth() {
 }
 
 /// `--expressions on` fills the six expression columns (0 on the first frame, the zero, and
-/// finite on every tracked frame); a value that is not on or off is refused, naming both.
+/// finite on every tracked frame); the default, `auto`, leaves them empty on a neutral face; a
+/// value that is not off, auto or on is refused, naming them.
 #[test]
 fn expressions_on_fills_their_columns() {
     let d = synth_dir();
@@ -146,6 +147,19 @@ fn expressions_on_fills_their_columns() {
             r.frame
         );
     }
+    let auto = out.path().join("auto.csv");
+    run_ok(
+        fsp()
+            .arg("track")
+            .arg(d.join("video.mp4"))
+            .args(["--end", "8", "--quiet", "--out"])
+            .arg(&auto),
+    );
+    let records = read_csv(&auto).unwrap();
+    assert_eq!(records.len(), 8);
+    assert!(records
+        .iter()
+        .all(|r| r.expressions().iter().all(|v| v.is_nan())));
     let bad = out.path().join("bad.csv");
     let o = fsp()
         .arg("track")
@@ -156,7 +170,7 @@ fn expressions_on_fills_their_columns() {
         .unwrap();
     assert!(!o.status.success());
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(err.contains("expected on or off"), "{err}");
+    assert!(err.contains("expected off, auto or on"), "{err}");
     assert!(!bad.exists());
 }
 
@@ -221,11 +235,41 @@ fn csv_and_json_schemas() {
     let v: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
     assert_eq!(v["columns"].as_array().unwrap().len(), 28);
-    assert_eq!(meta.options["expressions"], false);
+    assert_eq!(meta.options["expressions"], "auto");
     assert!(v["meta"]["fsp_version"].is_string());
 }
 
 // ---- real speech (GRID) ----
+
+/// GRID's brwg8p has twelve damaged first frames, which the tracker loses: the expressions'
+/// zero is the first tracked frame's face, not a broken one (which read as every expression at
+/// once, brow_raise near 1 on every later frame), so neutral speech reads no expression of 0.5
+/// (and `--expressions auto` stays off on it).
+#[test]
+fn a_damaged_first_frame_is_not_the_expressions_zero() {
+    let out = tempfile::tempdir().unwrap();
+    let csv = out.path().join("t.csv");
+    run_ok(
+        fsp()
+            .arg("track")
+            .arg(grid("brwg8p"))
+            .args(["--quiet", "--expressions", "on", "--out"])
+            .arg(&csv),
+    );
+    let records = read_csv(&csv).unwrap();
+    let lost = |r: &FrameRecord| r.jaw_opening.is_nan();
+    assert!(lost(&records[0]), "brwg8p's first frame is no longer lost");
+    let tracked: Vec<&FrameRecord> = records.iter().filter(|r| !lost(r)).collect();
+    assert!(tracked.len() > 50, "{} frames tracked", tracked.len());
+    for r in tracked {
+        let e = r.expressions();
+        assert!(
+            e.iter().all(|v| v.abs() < 0.5),
+            "frame {}: expressions {e:.2?}",
+            r.frame
+        );
+    }
+}
 
 #[test]
 fn gpu_backend_tracks_like_the_cpu_backend() {

@@ -157,7 +157,7 @@ pub fn track_meta(model: &SpeechModel, subject: &JobSubject, m: MetaInputs<'_>) 
             "pose_prediction": o.pose_prediction,
             "max_mouth_outliers": o.max_mouth_outliers,
             "landmark_weight": o.landmark_weight,
-            "expressions": o.expressions,
+            "expressions": o.expressions.name(),
             "illumination": o.illumination,
             "shading": o.shading,
             "textures": o.textures.to_string(),

@@ -5,7 +5,9 @@
 //! from fsp's Face Landmarker network). The generator adds ICT's own displacements to its whole
 //! head, not the tracking model's expression modes; the truth's FSP leave them out. The track
 //! must report the smile and the brows where they are (at least 0.4 and 0.3 of 0.7 and 0.6) and
-//! not elsewhere, and `--expressions off` must report none. Issue #32's target, each FSP's RMSE
+//! not elsewhere, and `--expressions off` must report none. The default, `auto`, must stay off
+//! on the sequence without them (the speech's own lip spreading is no smile) and turn on in the
+//! smile, reporting it from there on. Issue #32's target, each FSP's RMSE
 //! within 0.1σ of the same sequence without smiles and brows, is printed and not reached, with
 //! the expressions on or off (`docs/design-notes.md`).
 mod common;
@@ -14,7 +16,7 @@ use common::{full_sequence, ict_dir};
 use fsp_app::synthetic::{track_synthetic_guided, SyntheticRun};
 use fsp_core::ict::IctData;
 use fsp_synth::{ExtraExpression, SynthOptions};
-use fsp_track::tracker::{BackendChoice, TrackerOptions};
+use fsp_track::tracker::{BackendChoice, ExpressionTracking, TrackerOptions};
 
 const FRAMES: usize = 60;
 
@@ -68,16 +70,18 @@ fn smiles_and_raised_brows_are_read_as_expressions() {
     for identity in [0, 5, 11] {
         let base = full_sequence(&ict, identity);
         let expressive = with_expressions(&ict, &base, &smile, &brows);
-        let run = |opts: &SynthOptions, expressions: bool| -> SyntheticRun {
+        let run = |opts: &SynthOptions, expressions: ExpressionTracking| -> SyntheticRun {
             let options = TrackerOptions {
                 expressions,
                 ..TrackerOptions::default()
             };
             track_synthetic_guided(opts, options, BackendChoice::Cpu).unwrap()
         };
-        let plain = run(&base, true);
-        let with = run(&expressive, true);
-        let without_modes = run(&expressive, false);
+        let plain = run(&base, ExpressionTracking::On);
+        let with = run(&expressive, ExpressionTracking::On);
+        let without_modes = run(&expressive, ExpressionTracking::Off);
+        let plain_auto = run(&base, ExpressionTracking::Auto);
+        let with_auto = run(&expressive, ExpressionTracking::Auto);
         eprintln!(
             "identity {identity}: FSP RMSE (σ) without the expressions {:.3?}, with them {:.3?}, \
              with them and --expressions off {:.3?}; lost {} / {} / {}",
@@ -121,5 +125,38 @@ fn smiles_and_raised_brows_are_read_as_expressions() {
         );
         // Off, the track has no expression values.
         assert!(without_modes.records.iter().all(|r| r.smile.is_nan()));
+        // Auto: none on the neutral sequence; on the expressive one, from a frame inside the
+        // smile (at least AUTO_ENGAGE_FRAMES after it reaches 0.5) to the end, and the smile read
+        // on the smile's frames after that.
+        let engaged = |run: &SyntheticRun| run.records.iter().position(|r| !r.smile.is_nan());
+        assert_eq!(
+            engaged(&plain_auto),
+            None,
+            "identity {identity}: auto turned the expressions on without them"
+        );
+        let first = engaged(&with_auto);
+        eprintln!(
+            "  auto: on from frame {first:?}; FSP RMSE (σ) with them {:.3?}, without them {:.3?}",
+            with_auto.errors.fsp_rmse, plain_auto.errors.fsp_rmse
+        );
+        let first = first.unwrap_or_else(|| panic!("identity {identity}: auto never turned on"));
+        let twelve = fsp_track::expressions::AUTO_ENGAGE_FRAMES;
+        assert!(
+            (14 + twelve - 1..40).contains(&first),
+            "identity {identity}: auto on from frame {first}"
+        );
+        assert!(with_auto.records[first..]
+            .iter()
+            .all(|r| r.jaw_opening.is_nan() || r.smile.is_finite()));
+        let late_smile = mean(
+            with_auto.records[first..40]
+                .iter()
+                .map(|r| r.smile)
+                .filter(|v| v.is_finite()),
+        );
+        assert!(
+            late_smile > 0.4,
+            "identity {identity}: auto read the smile as {late_smile:.2}"
+        );
     }
 }

@@ -103,12 +103,18 @@ def test_iterables_and_options(seq, subject, track):
     stepped = [lw.step(f) for f in seq.frames[:3]]
     assert all(np.isfinite(r.fsp).all() for r in stepped)
     assert np.isfinite(lw.track(seq.frames[:3]).fsp).all()
-    # The expressions that are not speech: off by default (NaN), weights when on (0 on the
-    # first frame, their zero).
-    assert fsp.Tracker(subject).options["expressions"] is False
+    # The expressions that are not speech: "auto" by default (NaN on a neutral face), weights
+    # when on (0 on the first frame, their zero); a bool or "off" / "auto" / "on".
+    assert fsp.Tracker(subject).options["expressions"] == "auto"
     assert np.isnan(track.expressions).all() and track.expressions.shape == (len(track), 6)
+    assert fsp.Tracker(subject, expressions=False).options["expressions"] == "off"
+    assert fsp.Tracker(subject, expressions="ON").options["expressions"] == "on"
+    with pytest.raises(ValueError, match="expressions"):
+        fsp.Tracker(subject, expressions="sometimes")
+    with pytest.raises(ValueError, match="expressions"):
+        fsp.Tracker(subject, expressions=3.5)
     ex = fsp.Tracker(subject, expressions=True)
-    assert ex.options["expressions"] is True
+    assert ex.options["expressions"] == "on"
     et = ex.track(seq.frames[:3])
     assert et.expressions.shape == (3, 6) and np.isfinite(et.expressions).all()
     assert (et.expressions[0] == 0).all()

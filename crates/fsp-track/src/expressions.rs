@@ -45,6 +45,30 @@ pub const EXPRESSION_RANGE: (f64, f64) = (-1.0, 1.5);
 /// pulls the photometric fit's pose, and the lips with it. Soft thresholding
 /// (`sign(e) max(|e| − τ, 0)`) reported a synthetic smile of 0.7 as 0.3; this reports it as 0.57.
 pub const EXPRESSION_DEADZONE: f64 = 0.25;
+/// [`ExpressionTracking::Auto`](crate::options::ExpressionTracking::Auto): the weight (after
+/// [`EXPRESSION_DEADZONE`]) an expression other than frown must reach on
+/// [`AUTO_ENGAGE_FRAMES`] frames in a row for the expressions to move the mesh. On the 100 GRID
+/// s1 clips of `eval/` (neutral speech), tracked with them on, the longest such run was 8
+/// frames, except on the two clips whose first frames are damaged (the zero taken on a broken
+/// face); on the LatentSync clip and nine of the ten LivePortrait clips it was 14 to 72
+/// (`docs/design-notes.md`).
+pub const AUTO_ENGAGE_WEIGHT: f64 = 0.5;
+/// See [`AUTO_ENGAGE_WEIGHT`].
+pub const AUTO_ENGAGE_FRAMES: usize = 12;
+/// The expression [`auto_engages`] leaves out: the fit reads the lower lip tucked under the
+/// teeth of [f v] as a frown (up to 0.94 on GRID's neutral speech).
+const AUTO_IGNORED: &str = "frown";
+
+/// Whether `weights` (one frame's, in [`fsp_core::model::EXPRESSION_NAMES`]' order, after the
+/// dead zone) show an expression that is not speech's: one other than frown at
+/// [`AUTO_ENGAGE_WEIGHT`] or more.
+pub fn auto_engages(weights: &[f64]) -> bool {
+    weights
+        .iter()
+        .zip(fsp_core::model::EXPRESSION_NAMES)
+        .any(|(w, name)| name != AUTO_IGNORED && w.abs() >= AUTO_ENGAGE_WEIGHT)
+}
+
 /// Gauss–Newton iterations at most.
 const MAX_ITERATIONS: usize = 8;
 /// A step is the last when no parameter moves by more than this (rad, mm, σ, weight).
@@ -151,11 +175,13 @@ impl ExpressionFit {
                 translation: [x[3], x[4], x[5]],
             };
             let pj = ProjectionJacobian::new(camera, &pose);
-            let mut h = DMatrix::<f64>::zeros(m, m);
+            // H's upper triangle, row-major, and g; each point's two Jacobian rows (u and v)
+            // as contiguous slices, so that the accumulation vectorises.
+            let mut hu = vec![0.0f64; m * m];
             let mut g = DVector::<f64>::zeros(m);
             let mut sq = 0.0;
             let mut used = 0usize;
-            let mut row = vec![[0.0f64; 2]; m];
+            let (mut ru, mut rv) = (vec![0.0f64; m], vec![0.0f64; m]);
             for pl in &self.places {
                 let y = points[pl.landmark];
                 if !(y[0].is_finite() && y[1].is_finite()) {
@@ -183,28 +209,28 @@ impl ExpressionFit {
                 // IRLS weight of c² ρ(d², c²) = c² d² / (c² + d²): c⁴ / (c² + d²)².
                 let w = c2 * c2 / ((c2 + d2) * (c2 + d2));
                 for i in 0..N_PARAMS {
-                    row[i] = [j10[0][i] * inv_s, j10[1][i] * inv_s];
+                    ru[i] = j10[0][i] * inv_s;
+                    rv[i] = j10[1][i] * inv_s;
                 }
                 for (j, d) in pl.psi.iter().enumerate() {
                     let col = pj.direction(q, *d);
-                    row[N_PARAMS + j] = [col[0] * inv_s, col[1] * inv_s];
+                    ru[N_PARAMS + j] = col[0] * inv_s;
+                    rv[N_PARAMS + j] = col[1] * inv_s;
                 }
                 for i in 0..m {
-                    g[i] += w * (row[i][0] * r[0] + row[i][1] * r[1]);
-                    for k in i..m {
-                        h[(i, k)] += w * (row[i][0] * row[k][0] + row[i][1] * row[k][1]);
+                    let (wu, wv) = (w * ru[i], w * rv[i]);
+                    g[i] += wu * r[0] + wv * r[1];
+                    let row = &mut hu[i * m + i..(i + 1) * m];
+                    for ((h, u), v) in row.iter_mut().zip(&ru[i..]).zip(&rv[i..]) {
+                        *h += wu * u + wv * v;
                     }
                 }
             }
+            let mut h = DMatrix::<f64>::from_fn(m, m, |i, k| hu[i.min(k) * m + i.max(k)]);
             if used < 8 {
                 return None;
             }
             rms = (sq / used as f64).sqrt();
-            for i in 0..m {
-                for k in 0..i {
-                    h[(i, k)] = h[(k, i)];
-                }
-            }
             for k in 0..N_FSP {
                 let i = 6 + k;
                 h[(i, i)] += FSP_ANCHOR;

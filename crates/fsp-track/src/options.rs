@@ -75,16 +75,13 @@ pub struct TrackerOptions {
     /// [`LandmarkTerm`](crate::photometric::LandmarkTerm)); 0 tracks on the photometric error
     /// alone, as the paper does. See [`DEFAULT_LANDMARK_WEIGHT`].
     pub landmark_weight: f64,
-    /// Track the expressions that are not speech (smile, frown, cheeks, eyelids, brows: the
-    /// model's expression modes, [`crate::expressions`]) from the landmarks of each frame, so
-    /// that they move the mesh instead of the FSP and the pose; false tracks the speech-only
-    /// model, the default: on expressive video the expressions bring the tracked lips nearer a
-    /// landmark network's, but on GRID's neutral speech they cost the word tests up to 0.09 of
-    /// AUC, and on synthetic smiles they are read (0.57–0.86 of a 0.7 smile) but the FSP are no
-    /// better for it (`docs/design-notes.md`). Without landmarks (none given to
+    /// Whether the expressions that are not speech (smile, frown, cheeks, eyelids, brows: the
+    /// model's expression modes, [`crate::expressions`]) are tracked from the landmarks of each
+    /// frame, so that they move the mesh instead of the FSP and the pose. See
+    /// [`ExpressionTracking`]; without landmarks (none given to
     /// [`Tracker::set_landmarks`](crate::tracker::Tracker::set_landmarks), or a model without
-    /// expressions) the expressions stay at 0.
-    pub expressions: bool,
+    /// expressions) they stay untracked.
+    pub expressions: ExpressionTracking,
     /// Working resolution: the finest pyramid level is the frame box-filtered by this factor
     /// (1 = full resolution). Large videos track as fast as small ones at a small cost in
     /// precision; see [`auto_downscale`].
@@ -107,6 +104,56 @@ pub struct TrackerOptions {
     pub textures: Textures,
 }
 
+/// When the expressions that are not speech move the tracked mesh
+/// ([`TrackerOptions::expressions`]).
+///
+/// On expressive video they bring the tracked lips nearer refined FaceMesh's (on every
+/// LivePortrait clip and the LatentSync clip measured), but on GRID's neutral speech, where the
+/// fit reads speech's own lip spreading and lip tuck as small smiles and frowns, they cost the
+/// word tests up to 0.09 of AUC (`docs/design-notes.md`). `Auto` therefore turns them on only
+/// for a face that shows an expression: one that is not speech's.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum ExpressionTracking {
+    /// The speech-only model; the expressions' columns stay empty.
+    Off,
+    /// Fitted on every frame, and the mesh moved by them from the first frame on which some
+    /// expression has held at [`AUTO_ENGAGE_WEIGHT`](crate::expressions::AUTO_ENGAGE_WEIGHT)
+    /// or more for [`AUTO_ENGAGE_FRAMES`](crate::expressions::AUTO_ENGAGE_FRAMES) frames in a
+    /// row (frown left out of that test: it is how the fit reads the lower lip tucked under
+    /// the teeth of [f v]) to the end of the track; before it the columns stay empty.
+    #[default]
+    Auto,
+    /// Moved by them on every frame.
+    On,
+}
+
+impl ExpressionTracking {
+    /// `off`, `auto`, `on`: the command line's and Python's spelling.
+    pub fn name(self) -> &'static str {
+        match self {
+            ExpressionTracking::Off => "off",
+            ExpressionTracking::Auto => "auto",
+            ExpressionTracking::On => "on",
+        }
+    }
+
+    /// From `off`, `auto` or `on` (also `true`/`false`, `1`/`0`, `yes`/`no` for on and off).
+    pub fn parse(s: &str) -> Result<ExpressionTracking, String> {
+        match s.to_ascii_lowercase().as_str() {
+            "auto" => Ok(ExpressionTracking::Auto),
+            "on" | "true" | "1" | "yes" => Ok(ExpressionTracking::On),
+            "off" | "false" | "0" | "no" => Ok(ExpressionTracking::Off),
+            _ => Err(format!("expected off, auto or on, got {s:?}")),
+        }
+    }
+}
+
+impl std::fmt::Display for ExpressionTracking {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
 impl Default for TrackerOptions {
     fn default() -> Self {
         TrackerOptions {
@@ -125,7 +172,7 @@ impl Default for TrackerOptions {
             prior_rest_frames: DEFAULT_PRIOR_REST_FRAMES,
             lip_contact: DEFAULT_LIP_CONTACT,
             landmark_weight: DEFAULT_LANDMARK_WEIGHT,
-            expressions: false,
+            expressions: ExpressionTracking::Auto,
             pose_prediction: DEFAULT_POSE_PREDICTION,
             textures: Textures::Single,
         }

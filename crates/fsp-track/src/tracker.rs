@@ -44,8 +44,8 @@ use fsp_io::FrameRecord;
 
 pub use crate::frames::{auto_downscale, downsample, scaled_camera};
 pub use crate::options::{
-    OptionError, TrackerOptions, COST_TOLERANCE, DEFAULT_LANDMARK_WEIGHT, DEFAULT_LIP_CONTACT,
-    DEFAULT_POSE_PREDICTION, DEFAULT_PRIOR_REST_FRAMES, STEP_TOLERANCE,
+    ExpressionTracking, OptionError, TrackerOptions, COST_TOLERANCE, DEFAULT_LANDMARK_WEIGHT,
+    DEFAULT_LIP_CONTACT, DEFAULT_POSE_PREDICTION, DEFAULT_PRIOR_REST_FRAMES, STEP_TOLERANCE,
 };
 
 /// Number of the model's expressions that are not speech ([`fsp_core::model::EXPRESSION_NAMES`]).
@@ -262,8 +262,8 @@ pub struct Tracker {
     /// when on, and the next frame's targets ([`Tracker::set_landmarks`]; full resolution).
     landmark_term: Option<LandmarkTerm>,
     landmark_targets: Option<LandmarkTargets>,
-    /// The expressions that are not speech ([`TrackerOptions::expressions`]), when on: their
-    /// fit, the subject's mesh without them, their current weights and the next frame's
+    /// The expressions that are not speech ([`TrackerOptions::expressions`]), when tracked:
+    /// their fit, the subject's mesh without them, their current weights and the next frame's
     /// landmarks (all 468 or 478 points, full resolution).
     expressions: Option<Expressions>,
 }
@@ -279,11 +279,18 @@ struct Expressions {
     weights: Vec<f64>,
     /// The last fit's own weights (where the next fit starts).
     raw: Vec<f64>,
-    /// The fit's weights on the first frame with landmarks: the subject's mesh is the
+    /// The fit's weights on the first tracked (not lost) frame with landmarks: the subject's mesh is the
     /// adaptation frame's face, so what the landmarks and the mesh disagree on there (a bias of
     /// the network on this face, an expression the adaptation frame showed) is the zero.
     reference: Option<Vec<f64>>,
     points: Option<Vec<[f64; 2]>>,
+    /// [`ExpressionTracking::Auto`]: engaged by the face's own expressions.
+    auto: bool,
+    /// Whether the weights move the mesh ([`ExpressionTracking::Auto`] until engaged: false).
+    engaged: bool,
+    /// With [`ExpressionTracking::Auto`], not yet engaged: the frames in a row on which an
+    /// expression has held at [`crate::expressions::AUTO_ENGAGE_WEIGHT`] or more.
+    held: usize,
 }
 
 impl Expressions {
@@ -294,6 +301,9 @@ impl Expressions {
     }
 
     fn values(&self) -> [f64; N_EXPRESSIONS] {
+        if !self.engaged {
+            return [f64::NAN; N_EXPRESSIONS];
+        }
         std::array::from_fn(|j| self.weights.get(j).copied().unwrap_or(f64::NAN))
     }
 }
@@ -347,11 +357,13 @@ impl Tracker {
                 )
             })
             .flatten();
-        let expressions = options
-            .expressions
+        let expressions = (options.expressions != ExpressionTracking::Off)
             .then(|| {
                 let fit = ExpressionFit::new(model, &subject.mean)?;
                 Some(Expressions {
+                    auto: options.expressions == ExpressionTracking::Auto,
+                    engaged: options.expressions == ExpressionTracking::On,
+                    held: 0,
                     weights: vec![0.0; fit.len()],
                     raw: vec![0.0; fit.len()],
                     reference: None,
@@ -480,6 +492,10 @@ impl Tracker {
                 .clone()
                 .unwrap_or_else(|| vec![0.0; x.fit.len()]);
             x.set(vec![0.0; x.fit.len()], &mut self.face.mean);
+            if x.auto {
+                x.engaged = false;
+                x.held = 0;
+            }
         }
     }
 
@@ -562,10 +578,13 @@ impl Tracker {
         let sigma = f64::from(self.options.robust_sigma);
         let mut mouth_outliers = f64::NAN;
         let targets = self.landmark_targets.take();
+        // Whether this frame's expression fit set the zero (undone below if the frame is lost).
+        let mut zero_set_here = false;
         if let Some(x) = &mut self.expressions {
             if let Some(points) = x.points.take() {
                 let p0: [f64; N_PARAMS] = std::array::from_fn(|i| p[i]);
                 if let Some(est) = x.fit.fit(&self.camera, &p0, &x.raw, &points) {
+                    zero_set_here = x.reference.is_none();
                     let zero = x.reference.get_or_insert_with(|| est.weights.clone());
                     let tau = crate::expressions::EXPRESSION_DEADZONE;
                     let weights = est.weights.iter().zip(zero.iter()).map(|(e, z)| {
@@ -576,9 +595,16 @@ impl Tracker {
                             0.0
                         }
                     });
-                    let weights = weights.collect();
+                    let weights: Vec<f64> = weights.collect();
                     x.raw = est.weights;
-                    x.set(weights, &mut self.face.mean);
+                    if !x.engaged {
+                        let shown = crate::expressions::auto_engages(&weights);
+                        x.held = if shown { x.held + 1 } else { 0 };
+                        x.engaged = x.held >= crate::expressions::AUTO_ENGAGE_FRAMES;
+                    }
+                    if x.engaged {
+                        x.set(weights, &mut self.face.mean);
+                    }
                 }
             }
         }
@@ -657,6 +683,11 @@ impl Tracker {
         let held = self.landmark_term.is_some() && targets.is_some();
         let lost = infeasible || !cost.is_finite() || self.is_lost(&ps, pixels, cost, held);
         let low_confidence = !lost && mouth_outliers > self.options.max_mouth_outliers;
+        if let Some(x) = self.expressions.as_mut().filter(|_| lost && zero_set_here) {
+            // The expressions' zero is the first tracked frame's face, not a broken frame's
+            // (a damaged first frame read as every expression at once).
+            x.reference = None;
+        }
         if lost {
             self.state.current = self.state.good;
             self.state.velocity = None;

@@ -90,7 +90,7 @@ pub struct Sample {
     /// Head pose, model frame → camera frame (radians, mm).
     pub pose: Pose,
     /// The expressions that are not speech (`smile` … `brow_lower`, weights), 0 where the track
-    /// has none (`--expressions off`, a file written before them); held like the FSP.
+    /// has none (not tracked there, a file written before them); held like the FSP.
     pub expressions: [f64; fsp_core::model::N_EXPRESSIONS],
     /// True when the frame's values were held from another frame (a lost frame).
     pub held: bool,

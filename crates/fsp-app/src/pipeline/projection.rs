@@ -36,7 +36,7 @@ pub use fsp_core::landmarks::{MEDIAPIPE_LIPS, MEDIAPIPE_OUTER_EYE_CORNERS};
 
 /// The subject's mesh `mean` with a frame's expressions that are not speech added
 /// (`mean + Σ_j e_j Ψ_j`, the mesh the tracker fitted); `mean` itself when the record has none
-/// (`--expressions off`, a track written before them, a lost frame).
+/// (not tracked there, a track written before them, a lost frame).
 pub fn expressed_mean<'a>(
     model: &SpeechModel,
     mean: &'a [[f32; 3]],
@@ -117,7 +117,7 @@ mod tests {
     use super::*;
 
     /// A frame's smile widens the projected mouth (MediaPipe's corners 61 and 291); a frame
-    /// without expressions (NaN, `--expressions off`) projects the subject's mesh as it is.
+    /// without expressions (NaN: not tracked there) projects the subject's mesh as it is.
     #[test]
     fn a_frames_smile_moves_its_projected_landmarks() {
         let model = SpeechModel::builtin();

@@ -220,7 +220,7 @@ class Tracker:
         pose_prediction: float = 1.0,
         max_mouth_outliers: float = 0.4,
         landmark_weight: float = 30.0,
-        expressions: bool = False,
+        expressions: bool | str | None = None,
         initial: Optional[Fit] = None,
         textures: str = "single",
     ) -> None: ...

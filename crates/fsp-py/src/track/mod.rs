@@ -30,7 +30,7 @@ pub use frame::PyFrameResult;
 pub(crate) use options::parse_backend;
 pub use result::PyTrack;
 
-use options::{options_dict, parse_jacobian};
+use options::{options_dict, parse_expressions, parse_jacobian};
 use run::{Relocation, FROM_ARRAYS};
 
 /// The photometric tracker of one subject (paper §4).
@@ -48,9 +48,11 @@ use run::{Relocation, FROM_ARRAYS};
 /// outside the image or unmatched above which a frame is flagged ``low_confidence`` (as
 /// ``fsp track --max-mouth-outliers``), ``landmark_weight`` the weight of the landmark term
 /// (the lips of fsp's embedded Face Landmarker network on every frame drawn on the model's; 0:
-/// the photometric error alone; as ``fsp track --landmark-weight``), ``expressions`` whether the
+/// the photometric error alone; as ``fsp track --landmark-weight``), ``expressions`` when the
 /// expressions that are not speech (smile, frown, cheeks, eyelids, brows) are tracked beside the
-/// FSP (as ``fsp track --expressions on|off``; :attr:`Track.expressions`); ``initial`` a :class:`Fit` to start from (default:
+/// FSP: ``"auto"`` (the default: from the first frame where the face has held one, frown aside,
+/// for 12 frames), ``"on"`` (or ``True``), ``"off"`` (or ``False``), as ``fsp track
+/// --expressions`` (:attr:`Track.expressions`); ``initial`` a :class:`Fit` to start from (default:
 /// the subject's adaptation pose and a_rest). The defaults are those of ``fsp track``.
 ///
 /// :meth:`track` tracks a whole clip from that start, as ``fsp track`` does; :meth:`step`
@@ -120,7 +122,7 @@ fn make_tracker(
 #[pymethods]
 impl PyTracker {
     #[new]
-    #[pyo3(signature = (subject, jacobian="analytic", backend="auto", *, levels=2, iterations=10, downscale=None, fsp_prior=TrackerOptions::default().fsp_prior, prior_rest_frames=TrackerOptions::default().prior_rest_frames, lip_contact=TrackerOptions::default().lip_contact, pose_prediction=TrackerOptions::default().pose_prediction, max_mouth_outliers=TrackerOptions::default().max_mouth_outliers, landmark_weight=TrackerOptions::default().landmark_weight, expressions=TrackerOptions::default().expressions, initial=None, textures="single"))]
+    #[pyo3(signature = (subject, jacobian="analytic", backend="auto", *, levels=2, iterations=10, downscale=None, fsp_prior=TrackerOptions::default().fsp_prior, prior_rest_frames=TrackerOptions::default().prior_rest_frames, lip_contact=TrackerOptions::default().lip_contact, pose_prediction=TrackerOptions::default().pose_prediction, max_mouth_outliers=TrackerOptions::default().max_mouth_outliers, landmark_weight=TrackerOptions::default().landmark_weight, expressions=None, initial=None, textures="single"))]
     fn py_new(
         py: Python<'_>,
         subject: PyRef<'_, PySubject>,
@@ -135,7 +137,7 @@ impl PyTracker {
         pose_prediction: f64,
         max_mouth_outliers: f64,
         landmark_weight: f64,
-        expressions: bool,
+        expressions: Option<&Bound<'_, PyAny>>,
         initial: Option<PyRef<'_, PyFit>>,
         textures: &str,
     ) -> PyResult<Self> {
@@ -144,6 +146,7 @@ impl PyTracker {
             value(e.to_string().replacen("--textures", "textures", 1))
         })?;
         let backend = parse_backend(backend)?;
+        let expressions = parse_expressions(expressions)?;
         let file = subject.file.clone();
         let cam = file.subject.camera;
         let mut options = TrackerOptions {

@@ -3,7 +3,7 @@
 
 use fsp_app::pipeline::BackendKind;
 use fsp_track::photometric::JacobianMode;
-use fsp_track::tracker::TrackerOptions;
+use fsp_track::tracker::{ExpressionTracking, TrackerOptions};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
@@ -18,6 +18,27 @@ pub(super) fn parse_jacobian(s: &str) -> PyResult<JacobianMode> {
             "jacobian must be \"analytic\" or \"fd\", got {s:?}"
         ))),
     }
+}
+
+/// `expressions=`: `"off"`, `"auto"` or `"on"`, or a bool (`True` = `"on"`); `None` the
+/// default (`"auto"`).
+pub(super) fn parse_expressions(v: Option<&Bound<'_, PyAny>>) -> PyResult<ExpressionTracking> {
+    let Some(v) = v.filter(|v| !v.is_none()) else {
+        return Ok(ExpressionTracking::default());
+    };
+    if let Ok(b) = v.extract::<bool>() {
+        return Ok(if b {
+            ExpressionTracking::On
+        } else {
+            ExpressionTracking::Off
+        });
+    }
+    let s: String = v.extract().map_err(|_| {
+        value(format!(
+            "expressions must be \"off\", \"auto\" or \"on\" (or a bool), got {v}"
+        ))
+    })?;
+    ExpressionTracking::parse(&s).map_err(|e| value(format!("expressions: {e}")))
 }
 
 /// `backend="auto"`, `"gpu"` or `"cpu"`.
@@ -54,7 +75,7 @@ pub(super) fn options_dict<'py>(
     d.set_item("pose_prediction", o.pose_prediction)?;
     d.set_item("max_mouth_outliers", o.max_mouth_outliers)?;
     d.set_item("landmark_weight", o.landmark_weight)?;
-    d.set_item("expressions", o.expressions)?;
+    d.set_item("expressions", o.expressions.name())?;
     d.set_item("robust_sigma", o.robust_sigma)?;
     d.set_item("illumination", o.illumination)?;
     d.set_item("shading", o.shading)?;
