@@ -44,7 +44,8 @@ pub enum ExportCommand {
     /// (table: assets/arkit-map.json, made by `fsp model arkit-map`). A track with
     /// expressions (`fsp track --expressions`) adds them to their blendshapes (smile to MouthSmile, frown
     /// to MouthFrown, cheek_raise to CheekSquint, eye_closure to EyeBlink, brow_raise to
-    /// BrowInnerUp and BrowOuterUp, brow_lower to BrowDown); the other shapes ICT's speech set
+    /// BrowInnerUp and BrowOuterUp, brow_lower to BrowDown, mouth_left to MouthLeft or, negative,
+    /// MouthRight, smile_left half to each MouthSmile, opposite ways); the other shapes ICT's speech set
     /// lacks (eye gaze, nose, tongue) are 0, and so are the eye rotations. Head
     /// yaw, pitch, roll: radians, about the y-up axes (z towards the camera): −rot_y, rot_x,
     /// −rot_z of the track. A lost frame holds the last good values.

@@ -107,8 +107,9 @@ pub struct TuningArgs {
         default_value_t = TrackerOptions::default().landmark_weight)]
     pub landmark_weight: f64,
     /// The expressions that are not speech (smile, frown, cheek_raise, eye_closure,
-    /// brow_raise, brow_lower), tracked from the landmarks of each frame so that they move the
-    /// mesh instead of the FSP and the head pose; their weights are the CSV's last six columns.
+    /// brow_raise, brow_lower, mouth_left, smile_left), tracked from the landmarks of each frame
+    /// so that they move the mesh instead of the FSP and the head pose; their weights are the
+    /// CSV's last eight columns.
     /// `auto`, the default, turns them on from the first frame of a clip on which an
     /// expression other than frown has held at 0.5 or more for 12 frames in a row (neutral
     /// speech never does); `on` tracks them on every frame, `off` never (the columns stay

@@ -122,7 +122,7 @@ fn synth_then_track_follows_the_truth() {
     assert!(cr > 0.9, "lip rounding follows the truth: r = {cr:.3}");
 }
 
-/// `--expressions on` fills the six expression columns (0 on the first frame, the zero, and
+/// `--expressions on` fills the eight expression columns (0 on the first frame, the zero, and
 /// finite on every tracked frame); the default, `auto`, leaves them empty on a neutral face; a
 /// value that is not off, auto or on is refused, naming them.
 #[test]
@@ -197,7 +197,7 @@ fn csv_and_json_schemas() {
     let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
     assert_eq!(rows.len(), 6, "frames 3..9");
     for (k, row) in rows.iter().enumerate() {
-        assert_eq!(row.len(), 28);
+        assert_eq!(row.len(), 30);
         assert_eq!(row[0], (k + 3).to_string());
         let t: f64 = row[1].parse().unwrap();
         assert!(
@@ -234,7 +234,7 @@ fn csv_and_json_schemas() {
     assert_eq!(meta.subject["adapted_on"]["frame"], 0);
     let v: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
-    assert_eq!(v["columns"].as_array().unwrap().len(), 28);
+    assert_eq!(v["columns"].as_array().unwrap().len(), 30);
     assert_eq!(meta.options["expressions"], "auto");
     assert!(v["meta"]["fsp_version"].is_string());
 }
@@ -257,7 +257,7 @@ fn a_damaged_first_frame_is_not_the_expressions_zero() {
             .arg(&csv),
     );
     let records = read_csv(&csv).unwrap();
-    let lost = |r: &FrameRecord| r.jaw_opening.is_nan();
+    let lost = FrameRecord::is_lost;
     assert!(lost(&records[0]), "brwg8p's first frame is no longer lost");
     let tracked: Vec<&FrameRecord> = records.iter().filter(|r| !lost(r)).collect();
     assert!(tracked.len() > 50, "{} frames tracked", tracked.len());

@@ -147,7 +147,7 @@ fn smiles_and_raised_brows_are_read_as_expressions() {
         );
         assert!(with_auto.records[first..]
             .iter()
-            .all(|r| r.jaw_opening.is_nan() || r.smile.is_finite()));
+            .all(|r| r.is_lost() || r.smile.is_finite()));
         let late_smile = mean(
             with_auto.records[first..40]
                 .iter()

@@ -27,27 +27,38 @@ pub struct Mode {
 
 /// The facial expressions that are not speech, tracked beside the FSP (so that a smile is a
 /// smile, not a jaw movement or a head translation), and the ICT-FaceKit expressions each one
-/// is the sum of (both sides). A value is the weight of those ICT expressions: 0 the
-/// adaptation frame's face, 1 the full expression, as ARKit's blendshape weights.
-pub const EXPRESSION_RECIPES: [(&str, &[&str]); N_EXPRESSIONS] = [
-    ("smile", &["mouthSmile_L", "mouthSmile_R"]),
-    ("frown", &["mouthFrown_L", "mouthFrown_R"]),
-    ("cheek_raise", &["cheekSquint_L", "cheekSquint_R"]),
-    ("eye_closure", &["eyeBlink_L", "eyeBlink_R"]),
+/// is made of, with their weights. A value is the weight of that combination: 0 the adaptation
+/// frame's face, 1 the full expression, as ARKit's blendshape weights. The last two are signed:
+/// `mouth_left` is half ICT's mouthLeft less half its mouthRight (+1 the mouth pulled to the
+/// face's left, −1 to its right), `smile_left` half mouthSmile_L less half mouthSmile_R (the
+/// left corner raised more than the right; beside `smile`, a one-sided smile).
+pub const EXPRESSION_RECIPES: [(&str, &[(&str, f64)]); N_EXPRESSIONS] = [
+    ("smile", &[("mouthSmile_L", 1.0), ("mouthSmile_R", 1.0)]),
+    ("frown", &[("mouthFrown_L", 1.0), ("mouthFrown_R", 1.0)]),
+    (
+        "cheek_raise",
+        &[("cheekSquint_L", 1.0), ("cheekSquint_R", 1.0)],
+    ),
+    ("eye_closure", &[("eyeBlink_L", 1.0), ("eyeBlink_R", 1.0)]),
     (
         "brow_raise",
         &[
-            "browInnerUp_L",
-            "browInnerUp_R",
-            "browOuterUp_L",
-            "browOuterUp_R",
+            ("browInnerUp_L", 1.0),
+            ("browInnerUp_R", 1.0),
+            ("browOuterUp_L", 1.0),
+            ("browOuterUp_R", 1.0),
         ],
     ),
-    ("brow_lower", &["browDown_L", "browDown_R"]),
+    ("brow_lower", &[("browDown_L", 1.0), ("browDown_R", 1.0)]),
+    ("mouth_left", &[("mouthLeft", 0.5), ("mouthRight", -0.5)]),
+    (
+        "smile_left",
+        &[("mouthSmile_L", 0.5), ("mouthSmile_R", -0.5)],
+    ),
 ];
 
 /// Number of [`EXPRESSION_RECIPES`].
-pub const N_EXPRESSIONS: usize = 6;
+pub const N_EXPRESSIONS: usize = 8;
 
 /// The names of [`EXPRESSION_RECIPES`], in order: the expression columns of a track.
 pub const EXPRESSION_NAMES: [&str; N_EXPRESSIONS] = {

@@ -223,7 +223,7 @@ fn non_finite_vertices_are_refused() {
     assert!(e.to_string().contains("non-finite"), "{e}");
 }
 
-/// The built-in model holds the six expressions that are not speech; a file of format 1 (a
+/// The built-in model holds the eight expressions that are not speech; a file of format 1 (a
 /// model without them) still reads, with the same speech modes and no expressions.
 #[test]
 fn format_1_files_read_without_expressions() {

@@ -125,8 +125,9 @@ impl SubjectFile {
     }
 
     /// The subject a track JSON carries in `meta.subject.embedded` (written by `fsp track
-    /// --json` and `fsp batch`), with its texture the face crop and the uvs pointing into it;
-    /// the error is a message without the path.
+    /// --json` and `fsp batch`): its texture the frame's face crop, in a frame of the camera's
+    /// size that is black elsewhere, so that it saves as a subject file; the error is a message
+    /// without the path.
     pub fn from_track_meta(
         meta: &crate::track_file::TrackMeta,
         model: &SpeechModel,
@@ -206,24 +207,24 @@ impl SubjectFile {
                 subject.camera.width, subject.camera.height
             ));
         }
-        let texture = reader().decode().map_err(|e| e.to_string())?.into_rgb8();
+        let crop = reader().decode().map_err(|e| e.to_string())?.into_rgb8();
         let o: [u32; 2] = v
             .get("texture_origin")
             .cloned()
             .and_then(|o| serde_json::from_value(o).ok())
             .ok_or("no texture_origin")?;
-        let (cw, ch) = (subject.camera.width as f32, subject.camera.height as f32);
+        if o[0] + w > subject.camera.width || o[1] + h > subject.camera.height {
+            return Err(format!(
+                "a {w}x{h} texture at ({}, {}) outside its {}x{} camera",
+                o[0], o[1], subject.camera.width, subject.camera.height
+            ));
+        }
+        // The face crop back in a frame of the camera's size (black elsewhere), so that the uvs
+        // stay the whole frame's and the subject saves as a file `fsp adapt` would write.
+        let mut texture = RgbImage::new(subject.camera.width, subject.camera.height);
+        image::imageops::replace(&mut texture, &crop, i64::from(o[0]), i64::from(o[1]));
         subject.mean = mean.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
-        // The uvs were of the whole frame; now of the crop.
-        subject.uv = uv
-            .chunks_exact(2)
-            .map(|c| {
-                [
-                    (c[0] * cw - o[0] as f32) / w as f32,
-                    (c[1] * ch - o[1] as f32) / h as f32,
-                ]
-            })
-            .collect();
+        subject.uv = uv.chunks_exact(2).map(|c| [c[0], c[1]]).collect();
         let finite = subject.mean.iter().flatten().all(|x| x.is_finite())
             && subject.uv.iter().flatten().all(|x| x.is_finite());
         if !finite {

@@ -4,7 +4,8 @@
 //! that is NaN in memory (a lost frame's parameters) is an empty cell; `low_confidence` is `1`/`0`.
 //! Files written before the occlusion columns (the first [`CSV_COLUMNS_BEFORE_OCCLUSION`]) are
 //! read too, with `mouth_outliers` NaN and `low_confidence` false, and files written before the
-//! expression columns (the first [`CSV_COLUMNS_BEFORE_EXPRESSIONS`]) with those NaN. JSON:
+//! expression columns (the first [`CSV_COLUMNS_BEFORE_EXPRESSIONS`]) or before `mouth_left` and
+//! `smile_left` (the first [`CSV_COLUMNS_BEFORE_SIDEWAYS`]) with those NaN. JSON:
 //! `{"meta": TrackMeta, "columns": [...], "frames": [{column: value, ...}, ...]}` with NaN
 //! written as `null`.
 
@@ -41,7 +42,7 @@ const BASE_COLUMNS: [&str; CSV_COLUMNS_BEFORE_EXPRESSIONS] = [
     "low_confidence",
 ];
 /// The CSV columns, in order: [`BASE_COLUMNS`], then the expressions that are not speech
-/// ([`fsp_core::model::EXPRESSION_NAMES`]: `smile` … `brow_lower`).
+/// ([`fsp_core::model::EXPRESSION_NAMES`]: `smile` … `smile_left`).
 pub const CSV_COLUMNS: [&str; CSV_COLUMNS_BEFORE_EXPRESSIONS + N_EXPRESSIONS] = {
     let mut c = [""; CSV_COLUMNS_BEFORE_EXPRESSIONS + N_EXPRESSIONS];
     let mut i = 0;
@@ -59,6 +60,8 @@ pub const CSV_COLUMNS: [&str; CSV_COLUMNS_BEFORE_EXPRESSIONS + N_EXPRESSIONS] = 
 pub const CSV_COLUMNS_BEFORE_OCCLUSION: usize = 20;
 /// How many of [`CSV_COLUMNS`] a file written before the expression columns has.
 pub const CSV_COLUMNS_BEFORE_EXPRESSIONS: usize = 22;
+/// How many of [`CSV_COLUMNS`] a file written before `mouth_left` and `smile_left` has.
+pub const CSV_COLUMNS_BEFORE_SIDEWAYS: usize = 28;
 
 /// What was measured on one frame. NaN marks a value not measured (a lost frame).
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -127,6 +130,10 @@ pub struct FrameRecord {
     pub brow_raise: f64,
     #[serde(default = "nan", deserialize_with = "nan_if_null")]
     pub brow_lower: f64,
+    #[serde(default = "nan", deserialize_with = "nan_if_null")]
+    pub mouth_left: f64,
+    #[serde(default = "nan", deserialize_with = "nan_if_null")]
+    pub smile_left: f64,
 }
 
 fn nan() -> f64 {
@@ -170,10 +177,12 @@ impl FrameRecord {
             eye_closure: nan,
             brow_raise: nan,
             brow_lower: nan,
+            mouth_left: nan,
+            smile_left: nan,
         }
     }
 
-    /// The expressions that are not speech, in [`CSV_COLUMNS`]' order (`smile` … `brow_lower`).
+    /// The expressions that are not speech, in [`CSV_COLUMNS`]' order (`smile` … `smile_left`).
     pub fn expressions(&self) -> [f64; N_EXPRESSIONS] {
         [
             self.smile,
@@ -182,6 +191,8 @@ impl FrameRecord {
             self.eye_closure,
             self.brow_raise,
             self.brow_lower,
+            self.mouth_left,
+            self.smile_left,
         ]
     }
 
@@ -220,7 +231,7 @@ impl FrameRecord {
 
     /// The f64 columns in CSV order, with the columns before them (`frame`) and the integer and
     /// bool columns left out.
-    fn floats(&self) -> [f64; 23] {
+    fn floats(&self) -> [f64; 25] {
         [
             self.time_s,
             self.jaw_opening,
@@ -245,6 +256,8 @@ impl FrameRecord {
             self.eye_closure,
             self.brow_raise,
             self.brow_lower,
+            self.mouth_left,
+            self.smile_left,
         ]
     }
 
@@ -364,6 +377,7 @@ pub fn parse_csv(text: &str) -> Result<Vec<FrameRecord>, (usize, String)> {
     let header = rows.next().map(|(_, h)| h).unwrap_or_default();
     let n = header.len();
     if !(header == CSV_COLUMNS
+        || header == CSV_COLUMNS[..CSV_COLUMNS_BEFORE_SIDEWAYS]
         || header == CSV_COLUMNS[..CSV_COLUMNS_BEFORE_EXPRESSIONS]
         || header == CSV_COLUMNS[..CSV_COLUMNS_BEFORE_OCCLUSION])
     {
@@ -422,6 +436,8 @@ pub fn parse_csv(text: &str) -> Result<Vec<FrameRecord>, (usize, String)> {
             eye_closure: if n > 25 { float(25)? } else { f64::NAN },
             brow_raise: if n > 26 { float(26)? } else { f64::NAN },
             brow_lower: if n > 27 { float(27)? } else { f64::NAN },
+            mouth_left: if n > 28 { float(28)? } else { f64::NAN },
+            smile_left: if n > 29 { float(29)? } else { f64::NAN },
         });
     }
     Ok(records)

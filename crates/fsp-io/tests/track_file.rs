@@ -36,6 +36,8 @@ fn record(frame: usize) -> FrameRecord {
         eye_closure: if frame == 3 { f64::NAN } else { 0.75 },
         brow_raise: -0.125,
         brow_lower: 1.5,
+        mouth_left: -0.375,
+        smile_left: 0.0625,
     }
 }
 
@@ -75,7 +77,7 @@ fn csv_header_is_exactly_the_schema() {
         "frame,time_s,jaw_opening,lip_rounding,lip_closure,lip_raising,rot_x_deg,rot_y_deg,\
          rot_z_deg,tx,ty,tz,cost,iterations,pixels,converged,lip_aperture_mm,lip_width_mm,\
          lip_protrusion_mm,jaw_drop_mm,mouth_outliers,low_confidence,smile,frown,cheek_raise,\
-         eye_closure,brow_raise,brow_lower"
+         eye_closure,brow_raise,brow_lower,mouth_left,smile_left"
     );
     // The schema constant is what the writer writes.
     assert_eq!(header.split(',').collect::<Vec<_>>(), CSV_COLUMNS);
@@ -90,7 +92,7 @@ fn csv_rows_bools_and_lost_frames() {
         .skip(1)
         .map(|l| l.split(',').collect())
         .collect();
-    assert!(rows.iter().all(|r| r.len() == 28));
+    assert!(rows.iter().all(|r| r.len() == 30));
     assert_eq!(rows[0][0], "0");
     assert_eq!(rows[0][15], "1");
     assert_eq!(rows[1][15], "0");
@@ -99,7 +101,7 @@ fn csv_rows_bools_and_lost_frames() {
     // The expressions after the occlusion columns; one not measured is an empty cell.
     assert_eq!(
         &rows[0][22..],
-        &["0.5", "0", "0.25", "0.75", "-0.125", "1.5"]
+        &["0.5", "0", "0.25", "0.75", "-0.125", "1.5", "-0.375", "0.0625"]
     );
     assert_eq!(rows[3][25], "");
     assert_eq!(rows[0][11], "600.123456789");
@@ -130,7 +132,7 @@ fn csv_round_trip_is_exact() {
 }
 
 /// A file written before the occlusion columns (20 columns) still reads: its frames have
-/// `mouth_outliers` NaN and are not flagged. A row of 21 cells under 22 columns does not.
+/// `mouth_outliers` NaN and are not flagged. A row with a cell too few does not.
 #[test]
 fn csv_without_the_occlusion_columns_still_reads() {
     let text = to_csv_string(&records());
@@ -147,7 +149,7 @@ fn csv_without_the_occlusion_columns_still_reads() {
     let mut lines: Vec<String> = text.lines().map(str::to_string).collect();
     lines[2] = lines[2].rsplit_once(',').unwrap().0.to_string();
     let err = fsp_io::track_file::parse_csv(&(lines.join("\n") + "\n")).unwrap_err();
-    assert_eq!(err, (3, "27 cells, expected 28".to_string()));
+    assert_eq!(err, (3, "29 cells, expected 30".to_string()));
 }
 
 /// A file written before the expression columns (22 columns) still reads, its expressions NaN.
@@ -171,6 +173,24 @@ fn csv_without_the_expression_columns_still_reads() {
     assert!(back[3].low_confidence);
 }
 
+/// A file written before `mouth_left` and `smile_left` (28 columns) still reads, those two NaN
+/// and the six expressions before them as written.
+#[test]
+fn csv_without_the_sideways_expressions_still_reads() {
+    let text = to_csv_string(&records());
+    let old: String = text
+        .lines()
+        .map(|l| l.split(',').take(28).collect::<Vec<_>>().join(",") + "\n")
+        .collect();
+    let back = fsp_io::track_file::parse_csv(&old).unwrap();
+    assert_eq!(back.len(), 4);
+    assert!(back
+        .iter()
+        .all(|r| r.mouth_left.is_nan() && r.smile_left.is_nan()));
+    assert_eq!(back[0].brow_lower, 1.5);
+    assert_eq!(back[1].smile, 0.4);
+}
+
 #[test]
 fn json_schema_and_round_trip() {
     let dir = tempfile::tempdir().unwrap();
@@ -185,7 +205,7 @@ fn json_schema_and_round_trip() {
     let frames = doc["frames"].as_array().unwrap();
     assert_eq!(frames.len(), 4);
     let keys: Vec<&String> = frames[0].as_object().unwrap().keys().collect();
-    assert_eq!(keys.len(), 28);
+    assert_eq!(keys.len(), 30);
     for col in CSV_COLUMNS {
         assert!(frames[0].get(col).is_some(), "{col}");
     }

@@ -83,9 +83,9 @@ impl PySubject {
     }
 
     /// The subject a track JSON of ``fsp track --json`` or ``fsp batch`` carries (the one the
-    /// clip was tracked with; its texture is the face cut from the adaptation frame). Enough to
-    /// draw it or compute :meth:`fsp.Track.landmarks`; for tracking other clips of the speaker
-    /// save a subject with ``fsp adapt``.
+    /// clip was tracked with; its texture is the face cut from the adaptation frame, black
+    /// elsewhere). Enough to draw it, compute :meth:`fsp.Track.landmarks`, or :meth:`save` it
+    /// for tracking other clips of the speaker (``fsp track --subject``).
     ///
     /// >>> subject = fsp.Subject.from_track("out/bbaf2n.json")     # doctest: +SKIP
     #[staticmethod]

@@ -94,6 +94,15 @@ def test_subject_from_a_track_json_is_the_one_tracked_with(synth_dir, tmp_path):
     np.testing.assert_array_equal(embedded.mean, saved.mean)
     track = fsp.Track.load(out_json)
     np.testing.assert_array_equal(track.landmarks(embedded), track.landmarks(saved))
+    # It saves as a subject file that loads and tracks, its texture the frame's face.
+    resaved = tmp_path / "resaved.json"
+    embedded.save(resaved)
+    again = fsp.Subject.load(resaved)
+    np.testing.assert_array_equal(again.mean, saved.mean)
+    assert again.texture.shape == saved.texture.shape
+    np.testing.assert_array_equal(again.uv, saved.uv)
+    run_fsp("track", video, "--subject", resaved, "--end", 2, "--out", tmp_path / "t2.csv",
+            "--quiet")
     # A track without one (a CSV's JSON twin stripped of it) names the fix.
     doc = json.loads(out_json.read_text())
     del doc["meta"]["subject"]["embedded"]

@@ -106,7 +106,7 @@ def test_iterables_and_options(seq, subject, track):
     # The expressions that are not speech: "auto" by default (NaN on a neutral face), weights
     # when on (0 on the first frame, their zero); a bool or "off" / "auto" / "on".
     assert fsp.Tracker(subject).options["expressions"] == "auto"
-    assert np.isnan(track.expressions).all() and track.expressions.shape == (len(track), 6)
+    assert np.isnan(track.expressions).all() and track.expressions.shape == (len(track), 8)
     assert fsp.Tracker(subject, expressions=False).options["expressions"] == "off"
     assert fsp.Tracker(subject, expressions="ON").options["expressions"] == "on"
     with pytest.raises(ValueError, match="expressions"):
@@ -116,7 +116,7 @@ def test_iterables_and_options(seq, subject, track):
     ex = fsp.Tracker(subject, expressions=True)
     assert ex.options["expressions"] == "on"
     et = ex.track(seq.frames[:3])
-    assert et.expressions.shape == (3, 6) and np.isfinite(et.expressions).all()
+    assert et.expressions.shape == (3, 8) and np.isfinite(et.expressions).all()
     assert (et.expressions[0] == 0).all()
     assert list(et.columns()["smile"]) == list(et.expressions[:, 0])
     assert one.track(seq.frames[:2]).fsp.shape == (2, 4)

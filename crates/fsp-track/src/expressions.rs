@@ -1,6 +1,7 @@
-//! The expressions that are not speech — smile, frown, cheeks, eyelids, brows: the model's
-//! [`ExpressionMode`](fsp_core::model::ExpressionMode)s — estimated on each frame from a
-//! landmark network's points, so that they move the tracked mesh instead of the FSP and the pose.
+//! The expressions that are not speech — smile, frown, cheeks, eyelids, brows, the mouth pulled
+//! sideways: the model's [`ExpressionMode`](fsp_core::model::ExpressionMode)s — estimated on
+//! each frame from a landmark network's points, so that they move the tracked mesh instead of
+//! the FSP and the pose.
 //!
 //! On each frame with landmarks, [`ExpressionFit::fit`] fits the head pose, the four FSP and the
 //! expression weights `e` together to MediaPipe's 468 points (the face oval left out: it slides

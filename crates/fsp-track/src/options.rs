@@ -75,9 +75,9 @@ pub struct TrackerOptions {
     /// [`LandmarkTerm`](crate::photometric::LandmarkTerm)); 0 tracks on the photometric error
     /// alone, as the paper does. See [`DEFAULT_LANDMARK_WEIGHT`].
     pub landmark_weight: f64,
-    /// Whether the expressions that are not speech (smile, frown, cheeks, eyelids, brows: the
-    /// model's expression modes, [`crate::expressions`]) are tracked from the landmarks of each
-    /// frame, so that they move the mesh instead of the FSP and the pose. See
+    /// Whether the expressions that are not speech (smile, frown, cheeks, eyelids, brows, the
+    /// mouth pulled sideways: the model's expression modes, [`crate::expressions`]) are tracked
+    /// from the landmarks of each frame, so that they move the mesh instead of the FSP and the pose. See
     /// [`ExpressionTracking`]; without landmarks (none given to
     /// [`Tracker::set_landmarks`](crate::tracker::Tracker::set_landmarks), or a model without
     /// expressions) they stay untracked.

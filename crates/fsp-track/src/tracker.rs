@@ -152,6 +152,8 @@ impl FrameResult {
             eye_closure: self.expressions[3],
             brow_raise: self.expressions[4],
             brow_lower: self.expressions[5],
+            mouth_left: self.expressions[6],
+            smile_left: self.expressions[7],
         }
     }
 }

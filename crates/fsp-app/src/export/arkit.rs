@@ -372,28 +372,50 @@ pub fn head_yaw_pitch_roll(pose: &Pose) -> [f64; 3] {
 }
 
 /// The ARKit blendshapes each expression that is not speech drives
-/// ([`fsp_core::model::EXPRESSION_RECIPES`], whose ICT parts these are).
-pub const EXPRESSION_BLENDSHAPES: [&[&str]; fsp_core::model::N_EXPRESSIONS] = [
-    &["MouthSmileLeft", "MouthSmileRight"],
-    &["MouthFrownLeft", "MouthFrownRight"],
-    &["CheekSquintLeft", "CheekSquintRight"],
-    &["EyeBlinkLeft", "EyeBlinkRight"],
-    &["BrowInnerUp", "BrowOuterUpLeft", "BrowOuterUpRight"],
-    &["BrowDownLeft", "BrowDownRight"],
+/// ([`fsp_core::model::EXPRESSION_RECIPES`], whose ICT parts these are), each with what a
+/// weight `e` adds to it: `p·e` where `e ≥ 0`, `n·e` where `e < 0` (`(name, p, n)`). The model's
+/// expressions are those ICT blendshapes, so a weight carries over as it is; `smile_left`'s
+/// halves (`(s + a/2)` of mouthSmile_L and `(s − a/2)` of mouthSmile_R, with `smile` s) are
+/// exact, and `mouth_left` drives MouthLeft where positive and MouthRight where negative (ICT's
+/// mouthRight is close to the mirror of its mouthLeft).
+pub const EXPRESSION_BLENDSHAPES: [&[(&str, f64, f64)]; fsp_core::model::N_EXPRESSIONS] = [
+    &[("MouthSmileLeft", 1.0, 1.0), ("MouthSmileRight", 1.0, 1.0)],
+    &[("MouthFrownLeft", 1.0, 1.0), ("MouthFrownRight", 1.0, 1.0)],
+    &[
+        ("CheekSquintLeft", 1.0, 1.0),
+        ("CheekSquintRight", 1.0, 1.0),
+    ],
+    &[("EyeBlinkLeft", 1.0, 1.0), ("EyeBlinkRight", 1.0, 1.0)],
+    &[
+        ("BrowInnerUp", 1.0, 1.0),
+        ("BrowOuterUpLeft", 1.0, 1.0),
+        ("BrowOuterUpRight", 1.0, 1.0),
+    ],
+    &[("BrowDownLeft", 1.0, 1.0), ("BrowDownRight", 1.0, 1.0)],
+    &[("MouthLeft", 1.0, 0.0), ("MouthRight", 0.0, -1.0)],
+    &[
+        ("MouthSmileLeft", 0.5, 0.5),
+        ("MouthSmileRight", -0.5, -0.5),
+    ],
 ];
 
 /// `weights` (the FSP's, [`ArkitMap::weights`]) with the expressions that are not speech added
-/// to their blendshapes ([`EXPRESSION_BLENDSHAPES`]; the model's expressions are those ICT
-/// blendshapes, so a weight carries over as it is), each kept within [0, 1].
+/// to their blendshapes ([`EXPRESSION_BLENDSHAPES`]), each kept within [0, 1].
 pub fn with_expressions(
     mut weights: Vec<f64>,
     expressions: &[f64; fsp_core::model::N_EXPRESSIONS],
 ) -> Vec<f64> {
-    for (names, &e) in EXPRESSION_BLENDSHAPES.iter().zip(expressions) {
-        for n in *names {
-            if let Some(i) = ARKIT_NAMES.iter().position(|a| a == n) {
-                weights[i] = (weights[i] + e).clamp(0.0, 1.0);
+    let mut add = vec![0.0; weights.len()];
+    for (shapes, &e) in EXPRESSION_BLENDSHAPES.iter().zip(expressions) {
+        for &(n, p, q) in *shapes {
+            if let Some(i) = ARKIT_NAMES.iter().position(|a| *a == n) {
+                add[i] += if e >= 0.0 { p * e } else { q * e };
             }
+        }
+    }
+    for (w, a) in weights.iter_mut().zip(add) {
+        if a != 0.0 {
+            *w = (*w + a).clamp(0.0, 1.0);
         }
     }
     weights
@@ -429,20 +451,26 @@ mod tests {
     use super::*;
 
     /// A smile of 0.6 adds 0.6 to both MouthSmile weights, raised brows to the three brow-up
-    /// ones; a negative expression takes away and no weight leaves [0, 1].
+    /// ones; a negative expression takes away and no weight leaves [0, 1]; `smile_left` moves
+    /// the two smiles apart by halves, `mouth_left` drives MouthRight where negative.
     #[test]
     fn expressions_drive_their_blendshapes() {
         let at = |w: &[f64], n: &str| w[ARKIT_NAMES.iter().position(|a| *a == n).unwrap()];
         let base = vec![0.2; ARKIT_NAMES.len()];
-        let w = with_expressions(base.clone(), &[0.6, 0.0, 0.0, 1.5, 0.3, -0.5]);
+        let w = with_expressions(base.clone(), &[0.6, 0.0, 0.0, 1.5, 0.3, -0.5, 0.0, 0.0]);
         assert!((at(&w, "MouthSmileLeft") - 0.8).abs() < 1e-12);
         assert!((at(&w, "MouthSmileRight") - 0.8).abs() < 1e-12);
         assert_eq!(at(&w, "EyeBlinkLeft"), 1.0);
         assert!((at(&w, "BrowInnerUp") - 0.5).abs() < 1e-12);
         assert_eq!(at(&w, "BrowDownLeft"), 0.0);
         assert_eq!(at(&w, "JawOpen"), 0.2);
-        for names in EXPRESSION_BLENDSHAPES {
-            for n in names {
+        let w = with_expressions(base.clone(), &[0.4, 0.0, 0.0, 0.0, 0.0, 0.0, -0.5, 0.4]);
+        assert!((at(&w, "MouthSmileLeft") - 0.8).abs() < 1e-12);
+        assert!((at(&w, "MouthSmileRight") - 0.4).abs() < 1e-12);
+        assert!((at(&w, "MouthRight") - 0.7).abs() < 1e-12);
+        assert_eq!(at(&w, "MouthLeft"), 0.2);
+        for shapes in EXPRESSION_BLENDSHAPES {
+            for (n, _, _) in shapes {
                 assert!(ARKIT_NAMES.contains(n), "{n}");
             }
         }

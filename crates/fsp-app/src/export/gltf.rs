@@ -469,7 +469,7 @@ mod tests {
             time_s: frame as f64 * 0.04,
             fsp: [a, -a, 0.5 * a, 0.0],
             pose: Pose::frontal(600.0),
-            expressions: [0.0; 6],
+            expressions: [0.0; fsp_core::model::N_EXPRESSIONS],
             held: false,
         };
         let scene = GlbScene {

@@ -89,7 +89,7 @@ pub struct Sample {
     pub fsp: [f64; 4],
     /// Head pose, model frame → camera frame (radians, mm).
     pub pose: Pose,
-    /// The expressions that are not speech (`smile` … `brow_lower`, weights), 0 where the track
+    /// The expressions that are not speech (`smile` … `smile_left`, weights), 0 where the track
     /// has none (not tracked there, a file written before them); held like the FSP.
     pub expressions: [f64; fsp_core::model::N_EXPRESSIONS],
     /// True when the frame's values were held from another frame (a lost frame).

@@ -150,7 +150,9 @@ mod tests {
             r.eye_closure,
             r.brow_raise,
             r.brow_lower,
-        ) = (0.8, 0.0, 0.0, 0.0, 0.0, 0.0);
+            r.mouth_left,
+            r.smile_left,
+        ) = (0.8, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
         let smiling = width(&r);
         assert!(smiling > plain * 1.05, "{plain} px → {smiling} px");
     }

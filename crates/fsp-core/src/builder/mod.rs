@@ -157,11 +157,11 @@ pub fn build_with_corpus(ict: &IctData, corpus_text: &str) -> Result<Built, Buil
         .iter()
         .map(|(name, parts)| {
             let mut d = vec![[0.0; 3]; nv];
-            for part in *parts {
+            for (part, weight) in *parts {
                 let e = ict.expressions.get(*part).ok_or_else(|| {
                     BuildError::Invalid(format!("ICT-FaceKit's {part}.obj was not read"))
                 })?;
-                numeric::axpy(&mut d, 1.0, &mesh::restrict(e, &mesh.source));
+                numeric::axpy(&mut d, *weight, &mesh::restrict(e, &mesh.source));
             }
             Ok((name.to_string(), d))
         })

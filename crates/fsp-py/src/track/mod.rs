@@ -49,8 +49,8 @@ use run::{Relocation, FROM_ARRAYS};
 /// ``fsp track --max-mouth-outliers``), ``landmark_weight`` the weight of the landmark term
 /// (the lips of fsp's embedded Face Landmarker network on every frame drawn on the model's; 0:
 /// the photometric error alone; as ``fsp track --landmark-weight``), ``expressions`` when the
-/// expressions that are not speech (smile, frown, cheeks, eyelids, brows) are tracked beside the
-/// FSP: ``"auto"`` (the default: from the first frame where the face has held one, frown aside,
+/// expressions that are not speech (smile, frown, cheeks, eyelids, brows, the mouth pulled
+/// sideways) are tracked beside the FSP: ``"auto"`` (the default: from the first frame where the face has held one, frown aside,
 /// for 12 frames), ``"on"`` (or ``True``), ``"off"`` (or ``False``), as ``fsp track
 /// --expressions`` (:attr:`Track.expressions`); ``initial`` a :class:`Fit` to start from (default:
 /// the subject's adaptation pose and a_rest). The defaults are those of ``fsp track``.

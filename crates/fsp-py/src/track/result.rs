@@ -85,8 +85,8 @@ impl PyTrack {
         rows(py, &self.f64s(|r| r.fsp()))
     }
 
-    /// (n, 6): the expressions that are not speech — smile, frown, cheek_raise, eye_closure,
-    /// brow_raise, brow_lower (``fsp.EXPRESSION_NAMES``; weights, 0 = the adaptation frame's
+    /// (n, 8): the expressions that are not speech — smile, frown, cheek_raise, eye_closure,
+    /// brow_raise, brow_lower, mouth_left, smile_left (``fsp.EXPRESSION_NAMES``; weights, 0 = the adaptation frame's
     /// face, 1 = the full expression); NaN where they were not tracked
     /// (``expressions="off"``, and with ``"auto"`` before they turn on) and on lost frames.
     #[getter]
@@ -322,6 +322,8 @@ fn float_column(r: &FrameRecord, name: &str) -> f64 {
         "eye_closure" => r.eye_closure,
         "brow_raise" => r.brow_raise,
         "brow_lower" => r.brow_lower,
+        "mouth_left" => r.mouth_left,
+        "smile_left" => r.smile_left,
         _ => f64::NAN,
     }
 }
