@@ -110,10 +110,10 @@ pub struct TuningArgs {
     /// brow_raise, brow_lower, mouth_left, smile_left), tracked from the landmarks of each frame
     /// so that they move the mesh instead of the FSP and the head pose; their weights are the
     /// CSV's last eight columns.
-    /// `auto`, the default, turns them on from the first frame of a clip on which an
-    /// expression other than frown has held at 0.5 or more for 12 frames in a row (neutral
-    /// speech never does); `on` tracks them on every frame, `off` never (the columns stay
-    /// empty where they are not tracked).
+    /// `auto`, the default, tracks a clip with them on every frame when an expression other
+    /// than frown holds at 0.5 or more for 12 frames in a row somewhere in it (neutral speech
+    /// never does: the clip is then tracked again from its first frame, and otherwise without
+    /// them, the columns empty); `on` tracks them always, `off` never.
     #[arg(long, value_name = "off|auto|on", default_value = "auto",
         value_parser = ExpressionTracking::parse, action = clap::ArgAction::Set)]
     pub expressions: ExpressionTracking,

@@ -4,7 +4,7 @@ mod common;
 use std::path::Path;
 use std::sync::OnceLock;
 
-use common::{fixture, fsp, grid, root, run_err, run_ok};
+use common::{fixture, fsp, grid, root, run_err, run_ok, shared};
 use fsp_app::pipeline::lip_errors;
 use fsp_core::landmarks::Landmarks;
 use fsp_core::SpeechModel;
@@ -237,6 +237,35 @@ fn csv_and_json_schemas() {
     assert_eq!(v["columns"].as_array().unwrap().len(), 30);
     assert_eq!(meta.options["expressions"], "auto");
     assert!(v["meta"]["fsp_version"].is_string());
+}
+
+/// An expressive clip (LivePortrait's d0, a broad smile) as a user runs it: `auto` turns the
+/// expressions on partway and tracks the clip again from its first frame with them, so every
+/// frame has them (0 on the first, their zero) and the smile reads at least 0.5 somewhere.
+#[test]
+fn an_expressive_clip_has_its_expressions_from_the_first_frame() {
+    let out = tempfile::tempdir().unwrap();
+    let csv = out.path().join("t.csv");
+    run_ok(
+        fsp()
+            .arg("track")
+            .arg(shared("liveportrait/d0.mp4"))
+            .args(["--quiet", "--out"])
+            .arg(&csv),
+    );
+    let records = read_csv(&csv).unwrap();
+    assert!(records.len() > 70, "{} frames", records.len());
+    assert!(records[0].expressions().iter().all(|&v| v == 0.0));
+    for r in records.iter().filter(|r| !r.is_lost()) {
+        assert!(
+            r.expressions().iter().all(|v| v.is_finite()),
+            "frame {}: {:?}",
+            r.frame,
+            r.expressions()
+        );
+    }
+    let smile = records.iter().map(|r| r.smile).fold(f64::NAN, f64::max);
+    assert!(smile >= 0.5, "the broad smile read as {smile:.2} at most");
 }
 
 // ---- real speech (GRID) ----

@@ -147,6 +147,9 @@ fn track(
             let r = tracker.step(&f.image)?;
             step_ms.push(t0.elapsed().as_secs_f64() * 1e3);
             records.push(r.to_record(model, &file.subject.mean, f.index, f.time_s));
+            if tracker.expressions_turned_on() {
+                break; // tracked again from the start with them on (run_passes)
+            }
         }
         let cpu = cpu0
             .zip(fsp_render::synthetic::process_cpu_ms())

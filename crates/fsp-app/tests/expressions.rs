@@ -6,8 +6,8 @@
 //! head, not the tracking model's expression modes; the truth's FSP leave them out. The track
 //! must report the smile and the brows where they are (at least 0.4 and 0.3 of 0.7 and 0.6) and
 //! not elsewhere, and `--expressions off` must report none. The default, `auto`, must stay off
-//! on the sequence without them (the speech's own lip spreading is no smile) and turn on in the
-//! smile, reporting it from there on. Issue #32's target, each FSP's RMSE
+//! on the sequence without them (the speech's own lip spreading is no smile) and, once they turn
+//! on in the smile, track the sequence again with them from its first frame, as `on` does. Issue #32's target, each FSP's RMSE
 //! within 0.1σ of the same sequence without smiles and brows, is printed and not reached, with
 //! the expressions on or off (`docs/design-notes.md`).
 mod common;
@@ -125,38 +125,24 @@ fn smiles_and_raised_brows_are_read_as_expressions() {
         );
         // Off, the track has no expression values.
         assert!(without_modes.records.iter().all(|r| r.smile.is_nan()));
-        // Auto: none on the neutral sequence; on the expressive one, from a frame inside the
-        // smile (at least AUTO_ENGAGE_FRAMES after it reaches 0.5) to the end, and the smile read
-        // on the smile's frames after that.
-        let engaged = |run: &SyntheticRun| run.records.iter().position(|r| !r.smile.is_nan());
-        assert_eq!(
-            engaged(&plain_auto),
-            None,
+        // Auto: none on the neutral sequence; the expressive one, once they turn on inside the
+        // smile, tracked again from its first frame with them on: the same track as `on`'s.
+        assert!(
+            plain_auto.records.iter().all(|r| r.smile.is_nan()),
             "identity {identity}: auto turned the expressions on without them"
         );
-        let first = engaged(&with_auto);
+        let differ = with_auto
+            .records
+            .iter()
+            .zip(&with.records)
+            .filter(|(a, b)| !a.same_as(b))
+            .count();
         eprintln!(
-            "  auto: on from frame {first:?}; FSP RMSE (σ) with them {:.3?}, without them {:.3?}",
+            "  auto: FSP RMSE (σ) with them {:.3?}, without them {:.3?}; frames unlike on's: \
+             {differ}",
             with_auto.errors.fsp_rmse, plain_auto.errors.fsp_rmse
         );
-        let first = first.unwrap_or_else(|| panic!("identity {identity}: auto never turned on"));
-        let twelve = fsp_track::expressions::AUTO_ENGAGE_FRAMES;
-        assert!(
-            (14 + twelve - 1..40).contains(&first),
-            "identity {identity}: auto on from frame {first}"
-        );
-        assert!(with_auto.records[first..]
-            .iter()
-            .all(|r| r.is_lost() || r.smile.is_finite()));
-        let late_smile = mean(
-            with_auto.records[first..40]
-                .iter()
-                .map(|r| r.smile)
-                .filter(|v| v.is_finite()),
-        );
-        assert!(
-            late_smile > 0.4,
-            "identity {identity}: auto read the smile as {late_smile:.2}"
-        );
+        assert_eq!(with_auto.records.len(), with.records.len());
+        assert_eq!(differ, 0, "identity {identity}: auto's track is not on's");
     }
 }

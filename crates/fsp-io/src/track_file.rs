@@ -116,8 +116,8 @@ pub struct FrameRecord {
     pub low_confidence: bool,
     /// The expressions that are not speech (weights of ICT-FaceKit's expressions, 0 = the
     /// adaptation frame's face, 1 = the full expression; `fsp_core::model::EXPRESSION_RECIPES`):
-    /// NaN where they were not tracked (`--expressions off`, and with `auto` before they
-    /// turn on) and in a lost frame.
+    /// NaN where they were not tracked (`--expressions off`, `auto` on a clip without them)
+    /// and in a lost frame.
     #[serde(default = "nan", deserialize_with = "nan_if_null")]
     pub smile: f64,
     #[serde(default = "nan", deserialize_with = "nan_if_null")]

@@ -120,7 +120,11 @@ pub enum ExpressionTracking {
     /// expression has held at [`AUTO_ENGAGE_WEIGHT`](crate::expressions::AUTO_ENGAGE_WEIGHT)
     /// or more for [`AUTO_ENGAGE_FRAMES`](crate::expressions::AUTO_ENGAGE_FRAMES) frames in a
     /// row (frown left out of that test: it is how the fit reads the lower lip tucked under
-    /// the teeth of [f v]) to the end of the track; before it the columns stay empty.
+    /// the teeth of [f v]) to the end of the track; before it the columns stay empty. A clip
+    /// whose frames are all at hand (a video, frames given at once, through
+    /// `fsp_app::pipeline::run_passes`) is then tracked again from its first frame with them
+    /// on ([`Tracker::expressions_turned_on`](crate::tracker::Tracker::expressions_turned_on)),
+    /// so that it is tracked either without them or with them throughout.
     #[default]
     Auto,
     /// Moved by them on every frame.

@@ -238,6 +238,21 @@ pub struct TrackState {
     fsp_n: f64,
 }
 
+impl TrackState {
+    /// Before the first frame: at `start`, nothing tracked yet.
+    fn at(start: [f64; N_PARAMS]) -> TrackState {
+        TrackState {
+            current: start,
+            good: start,
+            velocity: None,
+            tracked_last: false,
+            first_pixels: None,
+            fsp_sum: [0.0; N_FSP],
+            fsp_n: 0.0,
+        }
+    }
+}
+
 /// The photometric tracker of one subject.
 #[derive(Debug)]
 pub struct Tracker {
@@ -389,15 +404,7 @@ impl Tracker {
             backend,
             config: vec![lm; options.levels],
             options,
-            state: TrackState {
-                current: start,
-                good: start,
-                velocity: None,
-                tracked_last: false,
-                first_pixels: None,
-                fsp_sum: [0.0; N_FSP],
-                fsp_n: 0.0,
-            },
+            state: TrackState::at(start),
             rest: fsp,
             start,
         })
@@ -478,6 +485,33 @@ impl Tracker {
             self.reinit(pose, fsp);
         }
         Ok(infos)
+    }
+
+    /// With [`ExpressionTracking::Auto`]: whether the expressions turned on during this pass (a
+    /// face that shows one). A clip's frames before that were tracked without them; a caller
+    /// that has the clip's frames stops the pass and tracks it again from its first frame with
+    /// them on ([`Tracker::expressions_from_the_start`]), as `fsp track` does.
+    pub fn expressions_turned_on(&self) -> bool {
+        self.expressions
+            .as_ref()
+            .is_some_and(|x| x.auto && x.engaged)
+    }
+
+    /// Back to the state of [`Tracker::new`] (the FSP prior's centre emptied too), with the
+    /// expressions on from the next frame, that frame their zero: after
+    /// [`Tracker::expressions_turned_on`], to track the clip again from its start. Does
+    /// nothing to a tracker without them.
+    pub fn expressions_from_the_start(&mut self) {
+        let Some(x) = &mut self.expressions else {
+            return;
+        };
+        x.auto = false;
+        x.engaged = true;
+        x.held = 0;
+        x.reference = None;
+        x.raw = vec![0.0; x.fit.len()];
+        x.set(vec![0.0; x.fit.len()], &mut self.face.mean);
+        self.state = TrackState::at(self.start);
     }
 
     /// Back to the state of [`Tracker::new`]: the start pose and FSP, no frame seen yet. The

@@ -134,6 +134,7 @@ pub fn track_source(
         tracker.reinit(pose, fsp);
     }
     let mut done = 0;
+    let mut total = total;
     let passes = run_passes(
         model,
         subject,
@@ -156,6 +157,10 @@ pub fn track_source(
                 },
             )?;
             done += s.frames;
+            if tracker.expressions_turned_on() {
+                // This pass stops here and the clip is tracked again (run_passes).
+                total = total.map(|t| t + s.frames);
+            }
             Ok((records, s))
         },
         |i| {
@@ -182,10 +187,12 @@ pub struct Passes<P> {
 }
 
 /// The one- or two-pass schedule of paper §5, for every source of frames (a video, frames in
-/// memory, a synthetic sequence): `pass` tracks every frame once with the tracker as it is.
-/// With one texture that is all. With blended textures, the first pass's records choose the
-/// reference frames (read with `frame`), the tracker restarts from `initial` with them
-/// blended, and `pass` runs again.
+/// memory, a synthetic sequence): `pass` tracks every frame once with the tracker as it is,
+/// stopping early where [`Tracker::expressions_turned_on`] (`--expressions auto` on a face
+/// that shows an expression), and the clip is then tracked again from `initial` with the
+/// expressions on from its first frame. With one texture that is all. With blended textures,
+/// the first pass's records choose the reference frames (read with `frame`), the tracker
+/// restarts from `initial` with them blended, and `pass` runs again.
 pub fn run_passes<P>(
     model: &SpeechModel,
     subject: &SubjectFile,
@@ -194,7 +201,14 @@ pub fn run_passes<P>(
     mut pass: impl FnMut(&mut Tracker) -> Result<(Vec<FrameRecord>, P)>,
     frame: impl FnMut(usize) -> std::result::Result<RgbImage, String>,
 ) -> Result<Passes<P>> {
-    let (records, info) = pass(tracker)?;
+    let (mut records, mut info) = pass(tracker)?;
+    if tracker.expressions_turned_on() {
+        tracker.expressions_from_the_start();
+        if let Some((pose, fsp)) = initial {
+            tracker.reinit(pose, fsp);
+        }
+        (records, info) = pass(tracker)?;
+    }
     if !tracker.options().textures.is_multi() {
         return Ok(Passes {
             records,
@@ -337,6 +351,10 @@ fn track_pass(
         summary.frames += 1;
         records.push(result.to_record(model, &subject.subject.mean, frame.index, frame.time_s));
         progress(summary.frames);
+        if tracker.expressions_turned_on() {
+            // Tracked again from the start with them on (run_passes).
+            break;
+        }
     }
     if records.is_empty() {
         return Err(PipelineError::NoFrames);

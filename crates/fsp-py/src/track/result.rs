@@ -88,7 +88,7 @@ impl PyTrack {
     /// (n, 8): the expressions that are not speech — smile, frown, cheek_raise, eye_closure,
     /// brow_raise, brow_lower, mouth_left, smile_left (``fsp.EXPRESSION_NAMES``; weights, 0 = the adaptation frame's
     /// face, 1 = the full expression); NaN where they were not tracked
-    /// (``expressions="off"``, and with ``"auto"`` before they turn on) and on lost frames.
+    /// (``expressions="off"``, ``"auto"`` on a clip without them) and on lost frames.
     #[getter]
     fn expressions<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
         rows(py, &self.f64s(|r| r.expressions()))

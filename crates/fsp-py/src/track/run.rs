@@ -77,6 +77,9 @@ impl PyTracker {
                 summary.lost += usize::from(r.lost);
                 summary.low_confidence += usize::from(r.low_confidence);
                 records.push(r.to_record(model, mean, index, index as f64 / fps));
+                if tracker.expressions_turned_on() {
+                    break; // tracked again from the start with them on (run_passes)
+                }
             }
             Ok((records, summary))
         };
