@@ -507,21 +507,19 @@ impl Tracker {
         };
         x.auto = false;
         x.engaged = true;
-        x.held = 0;
         x.reference = None;
-        x.raw = vec![0.0; x.fit.len()];
-        x.set(vec![0.0; x.fit.len()], &mut self.face.mean);
+        self.restart();
         self.state = TrackState::at(self.start);
     }
 
     /// Back to the state of [`Tracker::new`]: the start pose and FSP, no frame seen yet. The
     /// FSP prior's centre keeps the frames tracked before ([`TrackerOptions::prior_rest_frames`]).
     pub fn restart(&mut self) {
-        self.state.current = self.start;
-        self.state.good = self.start;
-        self.state.velocity = None;
-        self.state.tracked_last = false;
-        self.state.first_pixels = None;
+        self.state = TrackState {
+            fsp_sum: self.state.fsp_sum,
+            fsp_n: self.state.fsp_n,
+            ..TrackState::at(self.start)
+        };
         if let Some(x) = &mut self.expressions {
             x.raw = x
                 .reference
