@@ -47,27 +47,28 @@ pub const EXPRESSION_RANGE: (f64, f64) = (-1.0, 1.5);
 /// (`sign(e) max(|e| − τ, 0)`) reported a synthetic smile of 0.7 as 0.3; this reports it as 0.57.
 pub const EXPRESSION_DEADZONE: f64 = 0.25;
 /// [`ExpressionTracking::Auto`](crate::options::ExpressionTracking::Auto): the weight (after
-/// [`EXPRESSION_DEADZONE`]) an expression other than frown must reach on
+/// [`EXPRESSION_DEADZONE`]) an expression other than frown and cheek_raise must reach on
 /// [`AUTO_ENGAGE_FRAMES`] frames in a row for the expressions to move the mesh. On the 100 GRID
-/// s1 clips of `eval/` (neutral speech), tracked with them on, the longest such run was 8
-/// frames, except on the two clips whose first frames are damaged (the zero taken on a broken
-/// face); on the LatentSync clip and nine of the ten LivePortrait clips it was 14 to 72
+/// s1 clips of `eval/` (neutral speech), tracked with them on, the longest such run was 1
+/// frame; on the LatentSync clip and the ten LivePortrait clips it was 19 to 144
 /// (`docs/design-notes.md`).
-pub const AUTO_ENGAGE_WEIGHT: f64 = 0.5;
+pub const AUTO_ENGAGE_WEIGHT: f64 = 0.4;
 /// See [`AUTO_ENGAGE_WEIGHT`].
 pub const AUTO_ENGAGE_FRAMES: usize = 12;
-/// The expression [`auto_engages`] leaves out: the fit reads the lower lip tucked under the
-/// teeth of [f v] as a frown (up to 0.94 on GRID's neutral speech).
-const AUTO_IGNORED: &str = "frown";
+/// The expressions [`auto_engages`] leaves out, because the fit reads speech itself as them:
+/// the lower lip tucked under the teeth of [f v] as a frown (up to 0.94 on GRID's neutral
+/// speech), and the cheeks of spread or open lips as cheek_raise (runs of up to 21 frames at
+/// 0.4 there).
+const AUTO_IGNORED: [&str; 2] = ["frown", "cheek_raise"];
 
 /// Whether `weights` (one frame's, in [`fsp_core::model::EXPRESSION_NAMES`]' order, after the
-/// dead zone) show an expression that is not speech's: one other than frown at
+/// dead zone) show an expression that is not speech's: one other than frown and cheek_raise at
 /// [`AUTO_ENGAGE_WEIGHT`] or more.
 pub fn auto_engages(weights: &[f64]) -> bool {
     weights
         .iter()
         .zip(fsp_core::model::EXPRESSION_NAMES)
-        .any(|(w, name)| name != AUTO_IGNORED && w.abs() >= AUTO_ENGAGE_WEIGHT)
+        .any(|(w, name)| !AUTO_IGNORED.contains(&name) && w.abs() >= AUTO_ENGAGE_WEIGHT)
 }
 
 /// Gauss–Newton iterations at most.
@@ -305,6 +306,32 @@ mod tests {
 
     /// The model's own mesh with a smile and raised brows of known weights, projected: the fit
     /// finds the weights, and the FSP stay where they were (a smile is not a rounding).
+    #[test]
+    fn auto_engages_on_expressions_speech_does_not_make() {
+        let names = fsp_core::model::EXPRESSION_NAMES;
+        let one = |name: &str, w: f64| -> Vec<f64> {
+            names
+                .iter()
+                .map(|n| if *n == name { w } else { 0.0 })
+                .collect()
+        };
+        // What the fit reads speech as, however strong: no.
+        assert!(!auto_engages(&one("frown", 1.0)));
+        assert!(!auto_engages(&one("cheek_raise", -1.0)));
+        // Anything else at the weight, of either sign: yes; just under it: no.
+        for name in names
+            .iter()
+            .filter(|n| !["frown", "cheek_raise"].contains(n))
+        {
+            assert!(auto_engages(&one(name, AUTO_ENGAGE_WEIGHT)), "{name}");
+            assert!(auto_engages(&one(name, -AUTO_ENGAGE_WEIGHT)), "{name}");
+            assert!(
+                !auto_engages(&one(name, 0.99 * AUTO_ENGAGE_WEIGHT)),
+                "{name}"
+            );
+        }
+    }
+
     #[test]
     fn the_fit_recovers_the_weights_of_projected_expressions() {
         let model = SpeechModel::builtin();

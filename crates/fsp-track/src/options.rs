@@ -119,8 +119,8 @@ pub enum ExpressionTracking {
     /// Fitted on every frame, and the mesh moved by them from the first frame on which some
     /// expression has held at [`AUTO_ENGAGE_WEIGHT`](crate::expressions::AUTO_ENGAGE_WEIGHT)
     /// or more for [`AUTO_ENGAGE_FRAMES`](crate::expressions::AUTO_ENGAGE_FRAMES) frames in a
-    /// row (frown left out of that test: it is how the fit reads the lower lip tucked under
-    /// the teeth of [f v]) to the end of the track; before it the columns stay empty. A clip
+    /// row (frown and cheek_raise left out of that test: the fit reads speech's lip tuck and
+    /// lip spreading as them) to the end of the track; before it the columns stay empty. A clip
     /// whose frames are all at hand (a video, frames given at once, through
     /// `fsp_app::pipeline::run_passes`) is then tracked again from its first frame with them
     /// on ([`Tracker::expressions_turned_on`](crate::tracker::Tracker::expressions_turned_on)),
