@@ -12,7 +12,8 @@ pub struct SyntheticRun {
     /// The sequence's truth, frame by frame.
     pub truth: Vec<fsp_synth::SynthTruth>,
     pub errors: TruthErrors,
-    /// Milliseconds of each `Tracker::step` (of the blended pass, with multi-texture).
+    /// Milliseconds of each frame's step ([`crate::pipeline::step_guided`]: with its landmarks
+    /// found and the second try where guided; of the blended pass, with multi-texture).
     pub step_ms: Vec<f64>,
     /// Process CPU time (user + system, every thread) per frame over the pass of those steps
     /// (steps and records), in ms, mean;
@@ -47,8 +48,8 @@ pub fn track_synthetic(
 }
 
 /// [`track_synthetic`] with each frame's landmarks found by fsp's Face Landmarker network and
-/// given to the tracker, as `fsp track` does ([`crate::pipeline::Guide`]): the landmark term
-/// and the expressions that are not speech at work.
+/// given to the tracker, as `fsp track` does ([`crate::pipeline::step_guided`]): the landmark
+/// term, the expressions that are not speech and the second try at work.
 pub fn track_synthetic_guided(
     opts: &SynthOptions,
     options: fsp_track::tracker::TrackerOptions,
@@ -130,7 +131,7 @@ fn track(
         options,
     )?;
     let pass = |tracker: &mut fsp_track::tracker::Tracker| {
-        let mut records = Vec::with_capacity(frames.len());
+        let mut pass = crate::pipeline::PassRecorder::default();
         let mut step_ms = Vec::with_capacity(frames.len());
         let cpu0 = fsp_render::synthetic::process_cpu_ms();
         let mut guide = if guided && tracker.wants_landmarks() {
@@ -139,22 +140,18 @@ fn track(
             None
         };
         for f in &frames {
-            if let Some(g) = guide.as_mut() {
-                let points = g.find(model, &file, tracker, &f.image);
-                tracker.set_landmarks(points.as_deref());
-            }
             let t0 = std::time::Instant::now();
-            let r = tracker.step(&f.image)?;
+            let (r, again) =
+                crate::pipeline::step_guided(model, &file, tracker, guide.as_mut(), &f.image)?;
             step_ms.push(t0.elapsed().as_secs_f64() * 1e3);
-            records.push(r.to_record(model, &file.subject.mean, f.index, f.time_s));
-            if tracker.expressions_turned_on() {
-                break; // tracked again from the start with them on (run_passes)
+            if !pass.push(model, &file, tracker, &r, again, f.index, f.time_s) {
+                break;
             }
         }
         let cpu = cpu0
             .zip(fsp_render::synthetic::process_cpu_ms())
             .map(|(a, b)| (b - a) / frames.len().max(1) as f64);
-        Ok::<_, PipelineError>((records, (step_ms, cpu)))
+        Ok::<_, PipelineError>((pass.records, (step_ms, cpu)))
     };
     let passes = crate::pipeline::run_passes(model, &file, &mut tracker, None, pass, |i| {
         frames

@@ -37,8 +37,8 @@ use fsp_track::tracker::TrackError;
 pub use backend::{make_backend, BackendKind};
 pub use guide::{landmarker, Guide};
 pub use passes::{
-    landmarks_file_relocator, run_passes, second_try, track_source, Passes, Progress, Relocator,
-    TrackSummary, REDO_POSE_DISAGREEMENT,
+    landmarks_file_relocator, run_passes, second_try, step_guided, track_source, PassRecorder,
+    Passes, Progress, Relocator, TrackSummary, REDO_POSE_DISAGREEMENT,
 };
 pub use projection::{
     expressed_mean, lip_distances, lip_errors, project_landmarks, record_landmarks, MEDIAPIPE_LIPS,

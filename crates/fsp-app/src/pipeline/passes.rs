@@ -59,6 +59,72 @@ pub struct TrackSummary {
     pub first_pass_lost: Option<usize>,
 }
 
+/// One pass's records and counts, frame by frame: every loop that steps a tracker through a
+/// clip (a video, frames given as arrays, a synthetic sequence) records into one, so that each
+/// stops where [`run_passes`] wants it to.
+#[derive(Debug, Default)]
+pub struct PassRecorder {
+    pub records: Vec<FrameRecord>,
+    pub summary: TrackSummary,
+}
+
+impl PassRecorder {
+    /// Records frame `index` (at `time_s`), tracked by `tracker` as `result`; `again`: the frame
+    /// was tracked a second time ([`second_try`]). Returns whether the pass goes on: not once
+    /// [`Tracker::expressions_turned_on`], the clip being then tracked again from its start
+    /// with them on ([`run_passes`]).
+    #[allow(clippy::too_many_arguments)]
+    pub fn push(
+        &mut self,
+        model: &SpeechModel,
+        subject: &SubjectFile,
+        tracker: &Tracker,
+        result: &FrameResult,
+        again: bool,
+        index: usize,
+        time_s: f64,
+    ) -> bool {
+        self.summary.frames += 1;
+        self.summary.lost += usize::from(result.lost);
+        self.summary.low_confidence += usize::from(result.low_confidence);
+        self.summary.reinitialised += usize::from(again);
+        self.records
+            .push(result.to_record(model, &subject.subject.mean, index, time_s));
+        !tracker.expressions_turned_on()
+    }
+}
+
+/// One frame stepped as `fsp track` steps it when frames come one at a time (frames given as
+/// arrays, Python's `Tracker.step`, a synthetic sequence): with a `guide`, its landmarks found
+/// (in the region of the guide's own points, else of the tracked model's) and given to the
+/// tracker; the step; and [`second_try`]. Returns the frame's result and whether the second
+/// try was kept.
+pub fn step_guided(
+    model: &SpeechModel,
+    subject: &SubjectFile,
+    tracker: &mut Tracker,
+    guide: Option<&mut Guide>,
+    image: &RgbImage,
+) -> Result<(FrameResult, bool)> {
+    let before = tracker.state();
+    let points = guide.map(|g| {
+        let points = g.find(model, subject, tracker, image);
+        tracker.set_landmarks(points.as_deref());
+        points
+    });
+    let first = tracker.step(image)?;
+    let points = points.flatten();
+    second_try(
+        model,
+        subject,
+        tracker,
+        image,
+        points.as_deref(),
+        before,
+        first,
+    )
+}
+
 /// Finds landmarks on a frame after a lost one: returns one-image landmarks of that frame, or
 /// None (no face, or none known for it).
 pub type Relocator<'a> = dyn FnMut(&Frame) -> Option<Landmarks> + 'a;
@@ -251,8 +317,7 @@ fn track_pass(
     mut relocate: Option<&mut Relocator<'_>>,
     progress: &mut dyn FnMut(usize),
 ) -> Result<(Vec<FrameRecord>, TrackSummary)> {
-    let mut records = Vec::new();
-    let mut summary = TrackSummary::default();
+    let mut pass = PassRecorder::default();
     let mut previous_lost = false;
     let mut previous_low_confidence = false;
     let mut guide = if tracker.wants_landmarks() {
@@ -281,7 +346,7 @@ fn track_pass(
                     if let Some((pose, _)) = far {
                         let p = tracker.params();
                         tracker.reinit(pose, [p[6], p[7], p[8], p[9]]);
-                        summary.reinitialised += 1;
+                        pass.summary.reinitialised += 1;
                     }
                 }
             }
@@ -302,7 +367,7 @@ fn track_pass(
                     });
                     if let Ok(fit) = fit {
                         tracker.reinit(fit.pose, fit.fsp);
-                        summary.reinitialised += 1;
+                        pass.summary.reinitialised += 1;
                     }
                 }
             }
@@ -343,23 +408,26 @@ fn track_pass(
             before,
             result,
         )?;
-        summary.reinitialised += usize::from(again);
         previous_lost = result.lost;
         previous_low_confidence = result.low_confidence;
-        summary.lost += usize::from(result.lost);
-        summary.low_confidence += usize::from(result.low_confidence);
-        summary.frames += 1;
-        records.push(result.to_record(model, &subject.subject.mean, frame.index, frame.time_s));
-        progress(summary.frames);
-        if tracker.expressions_turned_on() {
-            // Tracked again from the start with them on (run_passes).
+        let go_on = pass.push(
+            model,
+            subject,
+            tracker,
+            &result,
+            again,
+            frame.index,
+            frame.time_s,
+        );
+        progress(pass.summary.frames);
+        if !go_on {
             break;
         }
     }
-    if records.is_empty() {
+    if pass.records.is_empty() {
         return Err(PipelineError::NoFrames);
     }
-    Ok((records, summary))
+    Ok((pass.records, pass.summary))
 }
 
 /// The camera of landmarks `l`: the tracker's when they lie on the frames it is given (a face

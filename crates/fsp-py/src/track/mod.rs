@@ -306,23 +306,8 @@ impl PyTracker {
         let (model, file) = (&self.model, &self.file);
         let result = py
             .detach(|| {
-                let before = live.state();
-                let points = guide.as_mut().and_then(|g| g.find(model, file, live, &img));
-                if guide.is_some() {
-                    live.set_landmarks(points.as_deref());
-                }
-                let first = live
-                    .step(&img)
-                    .map_err(fsp_app::pipeline::PipelineError::from)?;
-                let (r, _) = fsp_app::pipeline::second_try(
-                    model,
-                    file,
-                    live,
-                    &img,
-                    points.as_deref(),
-                    before,
-                    first,
-                )?;
+                let (r, _) =
+                    fsp_app::pipeline::step_guided(model, file, live, guide.as_mut(), &img)?;
                 Ok::<_, fsp_app::pipeline::PipelineError>(r)
             })
             .map_err(errors::pipeline)?;

@@ -5,8 +5,8 @@ use std::path::PathBuf;
 
 use fsp_app::job::{track_meta, JobSubject, MetaInputs, Provenance};
 use fsp_app::pipeline::{
-    check_landmark_size, landmarks_file_relocator, make_backend, run_passes, second_try,
-    track_source, Relocator, TrackSummary,
+    check_landmark_size, landmarks_file_relocator, make_backend, run_passes, step_guided,
+    track_source, PassRecorder, Relocator, TrackSummary,
 };
 use fsp_app::PipelineError;
 use fsp_core::landmarks::Landmarks;
@@ -42,10 +42,8 @@ impl PyTracker {
         fps: f64,
     ) -> Result<(Vec<FrameRecord>, TrackSummary), PipelineError> {
         let model: &SpeechModel = &self.model;
-        let mean = &self.file.subject.mean;
         let pass = |tracker: &mut Tracker| {
-            let mut records = Vec::with_capacity(images.len());
-            let mut summary = TrackSummary::default();
+            let mut pass = PassRecorder::default();
             // The landmark term's landmarks, found as `fsp track` finds them (one frame at a
             // time here: the frames are already in memory).
             let mut guide = if tracker.wants_landmarks() {
@@ -55,33 +53,20 @@ impl PyTracker {
             };
             for (i, img) in images.iter().enumerate() {
                 let index = start + i;
-                let before = tracker.state();
-                let points = guide
-                    .as_mut()
-                    .and_then(|g| g.find(model, &self.file, tracker, img));
-                if guide.is_some() {
-                    tracker.set_landmarks(points.as_deref());
-                }
-                let r = tracker.step(img)?;
-                let (r, again) = second_try(
+                let (r, again) = step_guided(model, &self.file, tracker, guide.as_mut(), img)?;
+                if !pass.push(
                     model,
                     &self.file,
                     tracker,
-                    img,
-                    points.as_deref(),
-                    before,
-                    r,
-                )?;
-                summary.reinitialised += usize::from(again);
-                summary.frames += 1;
-                summary.lost += usize::from(r.lost);
-                summary.low_confidence += usize::from(r.low_confidence);
-                records.push(r.to_record(model, mean, index, index as f64 / fps));
-                if tracker.expressions_turned_on() {
-                    break; // tracked again from the start with them on (run_passes)
+                    &r,
+                    again,
+                    index,
+                    index as f64 / fps,
+                ) {
+                    break;
                 }
             }
-            Ok((records, summary))
+            Ok((pass.records, pass.summary))
         };
         let passes = run_passes(model, &self.file, tracker, self.initial, pass, |f| {
             f.checked_sub(start)
