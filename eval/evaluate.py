@@ -693,6 +693,13 @@ def main():
                 if g != "GRID":
                     real[n] = real_video_row(tr.columns(), d, mp[n]["refined"][: len(pl)],
                                              mp[n]["size"])
+                    # The same measure for MediaPipe's other network, Face Landmarker (whose
+                    # lips drive fsp's landmark term): how far two of MediaPipe's own
+                    # landmark sets lie apart on this clip.
+                    fl = mp[n]["lmk_mesh"][: len(pl), LIPS, :2].astype(float)
+                    dl = np.linalg.norm(fl - m[:, LIPS, :2], axis=2).mean(1) / eye
+                    real[n]["landmarker"] = float(np.nanmean(dl)) if (~np.isnan(dl)).any() \
+                        else float("nan")
         fid[g] = {k: num[k] / max(num["frames"], 1) for k in (4, 6)}
         agree[g] = {path: (float(np.mean(d)) if d else float("nan"),
                            float(np.percentile(d, 95)) if d else float("nan"), len(d))
@@ -790,14 +797,17 @@ def main():
             "out), the share of those frames beyond 5 %, the frames fsp lost, and the share of "
             "the frames where FaceMesh has all 40 lip points inside the image on which an FSP "
             "lies beyond ±2.7σ. Targets (issue #32): mean ≤ 2.5 %, ≤ 5 % of frames beyond 5 %, "
-            "lost ≤ 2 %, FSP beyond ±2.7σ on ≤ 1 %.")
+            "lost ≤ 2 %, FSP beyond ±2.7σ on ≤ 1 %. The last column is the same mean for "
+            "MediaPipe's other network, Face Landmarker (whose lips fsp's landmark term follows), "
+            "against refined FaceMesh: how far MediaPipe's own two landmark sets disagree.")
         add("")
-        add("| video | FaceMesh frames | mean | frames > 5 % | fsp lost | FSP beyond ±2.7σ |")
-        add("|---|---|---|---|---|---|")
+        add("| video | FaceMesh frames | mean | frames > 5 % | fsp lost | FSP beyond ±2.7σ "
+            "| Face Landmarker's mean |")
+        add("|---|---|---|---|---|---|---|")
         for n, r in real.items():
             add(f"| {n} | {r['frames']} | {fmt(100 * r['mean'], 2)} % | "
                 f"{fmt(100 * r['over5'], 1)} % | {r['lost']} ({fmt(100 * r['lost_share'], 1)} %) | "
-                f"{fmt(100 * r['beyond'], 1)} % |")
+                f"{fmt(100 * r['beyond'], 1)} % | {fmt(100 * r['landmarker'], 2)} % |")
         add("")
     add("## Speed and memory, whole process against whole process")
     add("")
