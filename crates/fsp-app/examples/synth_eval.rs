@@ -65,6 +65,14 @@ struct Args {
     /// Scale of the head motion (0: the head still).
     #[arg(long, default_value_t = 1.0)]
     head_motion: f64,
+    /// Amplitudes of the head's pitch, yaw and roll, degrees (before --head-motion's scale);
+    /// e.g. `30,45,6` with `--rotation-limit 20,30,15` for the head turns of
+    /// `tests/head_motion.rs`.
+    #[arg(long, value_delimiter = ',', default_values_t = SynthOptions::default().rotation_amplitude_deg)]
+    rotation_amplitude: Vec<f64>,
+    /// Each head rotation (pitch, yaw, roll) clamped to ± this, degrees.
+    #[arg(long, value_delimiter = ',', default_values_t = SynthOptions::default().rotation_limit_deg)]
+    rotation_limit: Vec<f64>,
     /// Scale of the motion outside the four modes.
     #[arg(long, default_value_t = 1.0)]
     off_subspace: f64,
@@ -131,6 +139,16 @@ fn synth_options(a: &Args) -> SynthOptions {
         lighting_change: !a.no_light_change,
         motion: a.motion,
         head_motion: a.head_motion,
+        rotation_amplitude_deg: [
+            a.rotation_amplitude[0],
+            a.rotation_amplitude[1],
+            a.rotation_amplitude[2],
+        ],
+        rotation_limit_deg: [
+            a.rotation_limit[0],
+            a.rotation_limit[1],
+            a.rotation_limit[2],
+        ],
         off_subspace: a.off_subspace,
         in_subspace: a.in_subspace,
         lambert: !a.no_lambert,
@@ -337,6 +355,15 @@ fn dump_frame(
 
 fn main() {
     let a = Args::parse();
+    for (flag, v) in [
+        ("--rotation-amplitude", &a.rotation_amplitude),
+        ("--rotation-limit", &a.rotation_limit),
+    ] {
+        if v.len() != 3 {
+            eprintln!("{flag}: give three angles, pitch,yaw,roll (degrees), e.g. 30,45,6");
+            std::process::exit(2);
+        }
+    }
     let opts = synth_options(&a);
     let mut frames = Vec::new();
     let seq = synthesize(&opts, |fr| {

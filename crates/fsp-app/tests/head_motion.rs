@@ -32,14 +32,34 @@ fn yaw_of_30_and_pitch_of_20_degrees_keep_the_rotation_within_a_degree() {
                 let d = t.rotation_deg();
                 std::array::from_fn(|i| m[i].max(d[i].abs()))
             });
-            (r.errors, peak)
+            // How each FSP's error follows the head's turn: Pearson r of the error with |yaw|.
+            let with_yaw: [f64; 4] = std::array::from_fn(|k| {
+                let pairs: Vec<(f64, f64)> = r
+                    .truth
+                    .iter()
+                    .zip(&r.records)
+                    .map(|(t, rec)| {
+                        let got = [
+                            rec.jaw_opening,
+                            rec.lip_rounding,
+                            rec.lip_closure,
+                            rec.lip_raising,
+                        ];
+                        (got[k] - t.fsp[k], t.rotation_deg()[1].abs())
+                    })
+                    .filter(|(e, _)| e.is_finite())
+                    .collect();
+                pearson(&pairs)
+            });
+            (r.errors, peak, with_yaw)
         };
-        let (small, small_peak) = run(&base);
-        let (large, large_peak) = run(&wide);
+        let (small, small_peak, _) = run(&base);
+        let (large, large_peak, with_yaw) = run(&wide);
         eprintln!(
             "identity {identity}: default motion (peak |rotation| {small_peak:.1?}°): FSP RMSE \
              {:.3?} σ, rotation RMSE {:.2?}°, lost {}\n  wide motion (peak {large_peak:.1?}°): \
-             FSP RMSE {:.3?} σ, rotation RMSE {:.2?}°, lost {}",
+             FSP RMSE {:.3?} σ, rotation RMSE {:.2?}°, lost {}; r(FSP error, |yaw|) \
+             {with_yaw:.2?}",
             small.fsp_rmse,
             small.rotation_rmse_deg,
             small.lost,
@@ -67,4 +87,20 @@ fn yaw_of_30_and_pitch_of_20_degrees_keep_the_rotation_within_a_degree() {
             );
         }
     }
+}
+
+/// Pearson's correlation of the pairs (NaN with fewer than two).
+fn pearson(pairs: &[(f64, f64)]) -> f64 {
+    let n = pairs.len() as f64;
+    let (mx, my) = pairs
+        .iter()
+        .fold((0.0, 0.0), |(a, b), (x, y)| (a + x / n, b + y / n));
+    let (sxy, sxx, syy) = pairs.iter().fold((0.0, 0.0, 0.0), |(a, b, c), (x, y)| {
+        (
+            a + (x - mx) * (y - my),
+            b + (x - mx).powi(2),
+            c + (y - my).powi(2),
+        )
+    });
+    sxy / (sxx * syy).sqrt()
 }
