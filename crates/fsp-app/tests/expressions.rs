@@ -107,9 +107,34 @@ fn smiles_and_raised_brows_are_read_as_expressions() {
         let smile_off = at(&smile, false, |r| r.smile);
         let brows_on = at(&brows, true, |r| r.brow_raise);
         let brows_off = at(&brows, false, |r| r.brow_raise);
+        // Where the FSP go wrong: their mean error (tracked − truth) on the smile's frames
+        // (weight ≥ 0.5), with the smile and on the same frames of the sequence without it.
+        let bias_in_smile = |run: &SyntheticRun| -> [f64; 4] {
+            std::array::from_fn(|k| {
+                mean(
+                    run.records
+                        .iter()
+                        .zip(&run.truth)
+                        .zip(&smile)
+                        .filter(|(_, &w)| w >= 0.5)
+                        .map(|((rec, t), _)| {
+                            let got = [
+                                rec.jaw_opening,
+                                rec.lip_rounding,
+                                rec.lip_closure,
+                                rec.lip_raising,
+                            ];
+                            got[k] - t.fsp[k]
+                        }),
+                )
+            })
+        };
         eprintln!(
             "  smile reported {smile_on:.2} in the smile, {smile_off:.2} outside; brow_raise \
-             {brows_on:.2} / {brows_off:.2}"
+             {brows_on:.2} / {brows_off:.2}; FSP mean error on the smile's frames {:.2?} σ \
+             (without the smile {:.2?})",
+            bias_in_smile(&with),
+            bias_in_smile(&plain)
         );
         assert_eq!(with.errors.lost, 0, "identity {identity}: frames lost");
         // Issue #32's target is each FSP within 0.1σ of the sequence without the expressions;
