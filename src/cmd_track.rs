@@ -111,9 +111,10 @@ pub struct TuningArgs {
     /// so that they move the mesh instead of the FSP and the head pose; their weights are the
     /// CSV's last eight columns.
     /// `auto`, the default, tracks a clip with them on every frame when an expression other
-    /// than frown holds at 0.5 or more for 12 frames in a row somewhere in it (neutral speech
-    /// never does: the clip is then tracked again from its first frame, and otherwise without
-    /// them, the columns empty); `on` tracks them always, `off` never.
+    /// than frown and cheek_raise (which speech itself moves) holds at 0.4 or more for 12
+    /// frames in a row somewhere in it (none of GRID's neutral clips does: the clip is then
+    /// tracked again from its first frame, and otherwise without them, the columns empty);
+    /// `on` tracks them always, `off` never.
     #[arg(long, value_name = "off|auto|on", default_value = "auto",
         value_parser = ExpressionTracking::parse, action = clap::ArgAction::Set)]
     pub expressions: ExpressionTracking,
