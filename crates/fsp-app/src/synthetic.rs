@@ -131,7 +131,7 @@ fn track(
         options,
     )?;
     let pass = |tracker: &mut fsp_track::tracker::Tracker| {
-        let mut pass = crate::pipeline::PassRecorder::default();
+        let mut pass = crate::pipeline::PassRecorder::new(model, &file);
         let mut step_ms = Vec::with_capacity(frames.len());
         let cpu0 = fsp_render::synthetic::process_cpu_ms();
         let mut guide = if guided && tracker.wants_landmarks() {
@@ -144,7 +144,7 @@ fn track(
             let (r, again) =
                 crate::pipeline::step_guided(model, &file, tracker, guide.as_mut(), &f.image)?;
             step_ms.push(t0.elapsed().as_secs_f64() * 1e3);
-            if !pass.push(model, &file, tracker, &r, again, f.index, f.time_s) {
+            if !pass.push(tracker, &r, again, f.index, f.time_s) {
                 break;
             }
         }

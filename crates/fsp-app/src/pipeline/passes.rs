@@ -62,22 +62,31 @@ pub struct TrackSummary {
 /// One pass's records and counts, frame by frame: every loop that steps a tracker through a
 /// clip (a video, frames given as arrays, a synthetic sequence) records into one, so that each
 /// stops where [`run_passes`] wants it to.
-#[derive(Debug, Default)]
-pub struct PassRecorder {
+#[derive(Debug)]
+pub struct PassRecorder<'a> {
+    model: &'a SpeechModel,
+    subject: &'a SubjectFile,
     pub records: Vec<FrameRecord>,
     pub summary: TrackSummary,
 }
 
-impl PassRecorder {
+impl<'a> PassRecorder<'a> {
+    /// An empty pass of `subject`'s tracker.
+    pub fn new(model: &'a SpeechModel, subject: &'a SubjectFile) -> PassRecorder<'a> {
+        PassRecorder {
+            model,
+            subject,
+            records: Vec::new(),
+            summary: TrackSummary::default(),
+        }
+    }
+
     /// Records frame `index` (at `time_s`), tracked by `tracker` as `result`; `again`: the frame
     /// was tracked a second time ([`second_try`]). Returns whether the pass goes on: not once
     /// [`Tracker::expressions_turned_on`], the clip being then tracked again from its start
     /// with them on ([`run_passes`]).
-    #[allow(clippy::too_many_arguments)]
     pub fn push(
         &mut self,
-        model: &SpeechModel,
-        subject: &SubjectFile,
         tracker: &Tracker,
         result: &FrameResult,
         again: bool,
@@ -88,8 +97,9 @@ impl PassRecorder {
         self.summary.lost += usize::from(result.lost);
         self.summary.low_confidence += usize::from(result.low_confidence);
         self.summary.reinitialised += usize::from(again);
+        let mean = &self.subject.subject.mean;
         self.records
-            .push(result.to_record(model, &subject.subject.mean, index, time_s));
+            .push(result.to_record(self.model, mean, index, time_s));
         !tracker.expressions_turned_on()
     }
 }
@@ -317,7 +327,7 @@ fn track_pass(
     mut relocate: Option<&mut Relocator<'_>>,
     progress: &mut dyn FnMut(usize),
 ) -> Result<(Vec<FrameRecord>, TrackSummary)> {
-    let mut pass = PassRecorder::default();
+    let mut pass = PassRecorder::new(model, subject);
     let mut previous_lost = false;
     let mut previous_low_confidence = false;
     let mut guide = if tracker.wants_landmarks() {
@@ -410,15 +420,7 @@ fn track_pass(
         )?;
         previous_lost = result.lost;
         previous_low_confidence = result.low_confidence;
-        let go_on = pass.push(
-            model,
-            subject,
-            tracker,
-            &result,
-            again,
-            frame.index,
-            frame.time_s,
-        );
+        let go_on = pass.push(tracker, &result, again, frame.index, frame.time_s);
         progress(pass.summary.frames);
         if !go_on {
             break;

@@ -50,10 +50,10 @@ use run::{Relocation, FROM_ARRAYS};
 /// (the lips of fsp's embedded Face Landmarker network on every frame drawn on the model's; 0:
 /// the photometric error alone; as ``fsp track --landmark-weight``), ``expressions`` when the
 /// expressions that are not speech (smile, frown, cheeks, eyelids, brows, the mouth pulled
-/// sideways) are tracked beside the FSP: ``"auto"`` (the default: a clip where the face holds one, frown and cheek_raise aside, at
-/// 0.4 for 12 frames is
-/// tracked with them throughout, as ``fsp track`` does; :meth:`step` turns them on from that
-/// frame), ``"on"`` (or ``True``), ``"off"`` (or ``False``), as ``fsp track --expressions``
+/// sideways) are tracked beside the FSP: ``"auto"`` (the default: a clip where the face holds
+/// one, frown and cheek_raise aside, at 0.4 for 12 frames is tracked with them throughout, as
+/// ``fsp track`` does; :meth:`step` turns them on from that frame), ``"on"`` (or ``True``),
+/// ``"off"`` (or ``False``), as ``fsp track --expressions``
 /// (:attr:`Track.expressions`); ``initial`` a :class:`Fit` to start from (default:
 /// the subject's adaptation pose and a_rest). The defaults are those of ``fsp track``.
 ///

@@ -43,7 +43,7 @@ impl PyTracker {
     ) -> Result<(Vec<FrameRecord>, TrackSummary), PipelineError> {
         let model: &SpeechModel = &self.model;
         let pass = |tracker: &mut Tracker| {
-            let mut pass = PassRecorder::default();
+            let mut pass = PassRecorder::new(model, &self.file);
             // The landmark term's landmarks, found as `fsp track` finds them (one frame at a
             // time here: the frames are already in memory).
             let mut guide = if tracker.wants_landmarks() {
@@ -54,15 +54,7 @@ impl PyTracker {
             for (i, img) in images.iter().enumerate() {
                 let index = start + i;
                 let (r, again) = step_guided(model, &self.file, tracker, guide.as_mut(), img)?;
-                if !pass.push(
-                    model,
-                    &self.file,
-                    tracker,
-                    &r,
-                    again,
-                    index,
-                    index as f64 / fps,
-                ) {
+                if !pass.push(tracker, &r, again, index, index as f64 / fps) {
                     break;
                 }
             }
